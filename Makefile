@@ -1,0 +1,32 @@
+# mjquad — thin aliases. Two commands on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+# Off-screen rendering on Mesa's EGL (headless); must be set before mujoco is imported.
+export MUJOCO_GL ?= egl
+
+.PHONY: demo test bench install clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# The main job: fly the demo flight and write its video, plots and metrics.
+demo: $(STAMP)
+	$(BIN)/mjquad run square --controller pd --out runs/demo
+
+# The whole test suite, headless (rendering included).
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+# Speed, measured (never asserted in tests); writes BENCHMARKS.md.
+bench: $(STAMP)
+	$(BIN)/python bench/run_all.py
+
+clean:
+	rm -rf runs .pytest_cache

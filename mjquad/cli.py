@@ -1,0 +1,147 @@
+"""Command line: ``mjquad run``, ``mjquad list``, ``mjquad render``.
+
+Exit status: 0 completed; 2 bad input (one line on stderr naming the field, nothing written);
+3 diverged; 4 controller failed; 5 I/O error; 130 interrupted. A run that stops early keeps
+everything it recorded in its run directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+import mjquad  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints usage + error otherwise)
+        print(f"mjquad: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}") from None
+    if w <= 0 or h <= 0 or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"expected positive even width and height, got {text!r}")
+    return w, h
+
+
+def _fps(text: str) -> float:
+    try:
+        f = float(text)
+    except ValueError:
+        f = -1.0
+    if not (0 < f <= 240):
+        raise argparse.ArgumentTypeError(f"expected a frame rate in (0, 240] frames/s, got {text!r}")
+    return f
+
+
+def _seed(text: str) -> int:
+    try:
+        s = int(text)
+    except ValueError:
+        s = -1
+    if s < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return s
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="mjquad", description="MuJoCo testbed for MPC of quadrotors")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="fly a scenario and write its run directory")
+    r.add_argument("scenario", help="built-in scenario name (see `mjquad list`) or a .toml file")
+    r.add_argument("--controller", help="controller for every vehicle (overrides the scenario)")
+    r.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<controller>-<time>)")
+    r.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
+    r.add_argument("--no-video", action="store_true", help="skip the video")
+    r.add_argument("--gif", action="store_true", help="also write video.gif")
+    r.add_argument("--video-size", type=_size, default=(640, 480), help="WIDTHxHEIGHT [px] (default 640x480)")
+    r.add_argument("--fps", type=_fps, default=30.0, help="video frame rate [1/s] (default 30)")
+    r.add_argument("--full-look", action="store_true", help="shadows and reflections (slow on a CPU)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    sub.add_parser("list", help="list scenarios and controllers")
+    rd = sub.add_parser("render", help="re-render the video of a saved run from its log")
+    rd.add_argument("run_dir", type=Path)
+    rd.add_argument("--gif", action="store_true", help="also write video.gif")
+    rd.add_argument("--video-size", type=_size, default=(640, 480))
+    rd.add_argument("--fps", type=_fps, default=30.0)
+    rd.add_argument("--full-look", action="store_true")
+    return p
+
+
+def _sigterm(signum, frame):  # turn SIGTERM into the same clean stop as Ctrl-C
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        if args.cmd == "list":
+            from mjquad import control, scenarios
+
+            print("scenarios:   " + ", ".join(scenarios.names()))
+            print("controllers: " + ", ".join(control.names()))
+            return 0
+        if args.cmd == "run":
+            from mjquad import runner, scenarios
+
+            s = scenarios.get(args.scenario)
+            res = runner.run(
+                s,
+                controller=args.controller,
+                out_dir=args.out,
+                seed=args.seed,
+                video=not args.no_video,
+                gif=args.gif,
+                progress=None if not args.quiet else False,
+                video_size=args.video_size,
+                video_fps=args.fps,
+                full_look=args.full_look,
+            )
+            if not args.quiet:
+                print(runner.vehicle_summary(res.metrics))
+                print(f"results in {res.out_dir}/ (metrics.json, log.npz, plots, {res.metrics.get('video')})")
+            if res.status is not ExitStatus.COMPLETED:
+                print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
+            return res.status.code
+        if args.cmd == "render":
+            from mjquad import runner
+
+            prep, log = runner.load_run(args.run_dir)
+            desc = runner.write_video(prep, log, args.run_dir, gif=args.gif, size=args.video_size, fps=args.fps, full_look=args.full_look)
+            mpath = args.run_dir / "metrics.json"
+            if mpath.exists():
+                m = json.loads(mpath.read_text())
+                m["video"] = desc
+                runner.atomic_write_text(mpath, json.dumps(m, indent=2, allow_nan=False) + "\n")
+            print(f"wrote {args.run_dir / 'video.mp4'}: {desc}")
+            return 0
+    except ConfigError as e:
+        print(f"mjquad: error: {e}", file=sys.stderr)
+        return ExitStatus.CONFIG_ERROR.code
+    except RenderUnavailable as e:
+        print(f"mjquad: error: {e}", file=sys.stderr)
+        return ExitStatus.IO_ERROR.code
+    except KeyboardInterrupt:
+        print("mjquad: interrupted", file=sys.stderr)
+        return ExitStatus.INTERRUPTED.code
+    except OSError as e:
+        print(f"mjquad: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return ExitStatus.IO_ERROR.code
+    except MjquadError as e:
+        print(f"mjquad: error: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,441 @@
+"""Scenarios as data: frozen dataclasses, the TOML format, and validation.
+
+A scenario says what is flown: vehicles with their start and waypoints, the obstacles, an
+optional leader–follower formation, the run length and the rates. It holds no logic. The
+TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
+
+- top level: ``name`` (optional), ``duration_s``, ``physics_dt_s``, ``control_dt_s``,
+  ``reach_tolerance_m``;
+- ``[[vehicles]]``: ``name``, ``start`` [m], ``waypoints`` [m], ``dwell_s`` [s],
+  ``controller`` (optional);
+- ``[[obstacles]]``: ``center`` [m], ``radius`` [m], ``height`` [m] (vertical cylinders on the floor);
+- ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
+  table follower → vehicle whose measured state places its virtual point; default the leader).
+
+Structural checks (keys, types, lengths, signs, rates) happen here and need nothing but the
+file. Geometric checks that need the vehicle's size (a start inside an obstacle, two vehicles
+closer than their size) are in :func:`check_geometry`, called once the model is compiled and
+the vehicle radius has been read back from the MJCF.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+from mjquad.errors import ConfigError
+
+#: Default physics step [s] (500 Hz, issue 2).
+DEFAULT_PHYSICS_DT_S = 0.002
+#: Default control period [s] (50 Hz, issue 2).
+DEFAULT_CONTROL_DT_S = 0.02
+#: Default distance [m] within which a waypoint counts as reached while it is active.
+DEFAULT_REACH_TOLERANCE_M = 0.15
+#: Relative tolerance on control_dt / physics_dt being a whole number (dm_control uses 1e-8).
+RATE_RATIO_TOLERANCE = 1e-8
+#: Horizontal half-extent of the arena [m]: the floor in assets/arena.xml is 10 m x 10 m half-size.
+ARENA_HALF_EXTENT_M = 10.0
+#: Highest altitude [m] a start or waypoint may have (the arena's limit is above it, see sim.py).
+MAX_ALTITUDE_M = 6.0
+
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """A vertical cylinder standing on the floor.
+
+    Attributes:
+        center: (x, y) of its axis [m], world frame.
+        radius: radius R0 [m], > 0.
+        height: height [m], > 0; it stands from z = 0 to z = height.
+    """
+
+    center: tuple[float, float]
+    radius: float
+    height: float = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle of a scenario.
+
+    Attributes:
+        name: identifier, also the MJCF prefix of all its elements (``name/thrust1``...).
+        start: (x, y, z) [m]; the vehicle hovers there at t = 0.
+        waypoints: each (x, y, z) [m]; each is the reference for ``dwell_s`` seconds, in order,
+            then the last one stays. Empty for formation followers.
+        dwell_s: how long each waypoint is the reference [s].
+        controller: registered controller name, or None to use the run's default.
+    """
+
+    name: str
+    start: tuple[float, float, float]
+    waypoints: tuple[tuple[float, float, float], ...] = ()
+    dwell_s: float = 10.0
+    controller: str | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Formation:
+    """Leader–follower formation (SPEC §7).
+
+    Attributes:
+        leader: name of the vehicle that flies the waypoints.
+        followers: names of the followers; the first takes the left slot of the triangle
+            (SPEC §7 follower 2), the second the right slot (follower 3).
+        spacing_m: l_d, side of the equilateral triangle [m].
+        targets: follower name → name of the vehicle whose measured state places its
+            virtual point (the seed: the nearest one; in the triangle, the leader).
+    """
+
+    leader: str
+    followers: tuple[str, ...]
+    spacing_m: float = 1.3
+    targets: tuple[tuple[str, str], ...] = ()
+
+    def target_of(self, follower: str) -> str:
+        return dict(self.targets).get(follower, self.leader)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a flight (see the module docstring for the TOML format)."""
+
+    name: str
+    duration_s: float
+    vehicles: tuple[VehicleSpec, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    formation: Formation | None = None
+    physics_dt_s: float = DEFAULT_PHYSICS_DT_S
+    control_dt_s: float = DEFAULT_CONTROL_DT_S
+    reach_tolerance_m: float = DEFAULT_REACH_TOLERANCE_M
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period (validated to be a whole number)."""
+        return control_substeps(self.control_dt_s, self.physics_dt_s)
+
+    def vehicle(self, name: str) -> VehicleSpec:
+        for v in self.vehicles:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain dict in the TOML layout (used to write ``scenario.toml`` of a run)."""
+        out: dict[str, Any] = {
+            "name": self.name,
+            "duration_s": self.duration_s,
+            "physics_dt_s": self.physics_dt_s,
+            "control_dt_s": self.control_dt_s,
+            "reach_tolerance_m": self.reach_tolerance_m,
+            "vehicles": [],
+        }
+        for v in self.vehicles:
+            d: dict[str, Any] = {
+                "name": v.name,
+                "start": list(v.start),
+                "waypoints": [list(w) for w in v.waypoints],
+                "dwell_s": v.dwell_s,
+            }
+            if v.controller is not None:
+                d["controller"] = v.controller
+            out["vehicles"].append(d)
+        if self.obstacles:
+            out["obstacles"] = [
+                {"center": list(o.center), "radius": o.radius, "height": o.height}
+                for o in self.obstacles
+            ]
+        if self.formation is not None:
+            f = self.formation
+            out["formation"] = {
+                "leader": f.leader,
+                "followers": list(f.followers),
+                "spacing_m": f.spacing_m,
+            }
+            if f.targets:
+                out["formation"]["targets"] = dict(f.targets)
+        return out
+
+
+def control_substeps(control_dt_s: float, physics_dt_s: float) -> int:
+    """Number of physics steps per control period; ConfigError unless it is a whole number."""
+    if not (physics_dt_s > 0 and math.isfinite(physics_dt_s)):
+        raise ConfigError("physics_dt_s", f"expected a positive number of seconds, got {physics_dt_s!r}")
+    if not (control_dt_s > 0 and math.isfinite(control_dt_s)):
+        raise ConfigError("control_dt_s", f"expected a positive number of seconds, got {control_dt_s!r}")
+    ratio = control_dt_s / physics_dt_s
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > RATE_RATIO_TOLERANCE * max(1.0, ratio):
+        raise ConfigError(
+            "control_dt_s",
+            f"expected a whole multiple of physics_dt_s = {physics_dt_s} s, got {control_dt_s} s "
+            f"(ratio {ratio:.6g})",
+        )
+    return n
+
+
+def _positive(field: str, x: float, unit: str) -> None:
+    if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+        raise ConfigError(field, f"expected a positive number [{unit}], got {x!r}")
+
+
+def _point(field: str, p: Any, n: int) -> tuple[float, ...]:
+    if (
+        not isinstance(p, (list, tuple))
+        or len(p) != n
+        or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in p)
+    ):
+        raise ConfigError(field, f"expected a list of {n} numbers [m], got {p!r}")
+    if not all(math.isfinite(c) for c in p):
+        raise ConfigError(field, f"expected finite numbers [m], got {p!r}")
+    return tuple(float(c) for c in p)
+
+
+def validate(s: Scenario) -> None:
+    """Structural validation of a scenario (everything that needs no vehicle model)."""
+    if not isinstance(s.name, str) or not s.name:
+        raise ConfigError("name", f"expected a non-empty string, got {s.name!r}")
+    _positive("duration_s", s.duration_s, "s")
+    control_substeps(s.control_dt_s, s.physics_dt_s)
+    if s.duration_s < s.control_dt_s:
+        raise ConfigError("duration_s", f"expected at least one control period ({s.control_dt_s} s), got {s.duration_s}")
+    _positive("reach_tolerance_m", s.reach_tolerance_m, "m")
+    if not s.vehicles:
+        raise ConfigError("vehicles", "expected at least one [[vehicles]] entry")
+    names = set()
+    for i, v in enumerate(s.vehicles):
+        f = f"vehicles[{i}]"
+        if not isinstance(v.name, str) or not _NAME_RE.match(v.name):
+            raise ConfigError(f"{f}.name", f"expected an identifier (letter, then letters, digits, _ or -), got {v.name!r}")
+        if v.name in names:
+            raise ConfigError(f"{f}.name", f"duplicate vehicle name {v.name!r}")
+        names.add(v.name)
+        _point(f"{f}.start", v.start, 3)
+        for j, w in enumerate(v.waypoints):
+            _point(f"{f}.waypoints[{j}]", w, 3)
+        _positive(f"{f}.dwell_s", v.dwell_s, "s")
+        for j, p in [(-1, v.start)] + list(enumerate(v.waypoints)):
+            fld = f"{f}.start" if j < 0 else f"{f}.waypoints[{j}]"
+            if max(abs(p[0]), abs(p[1])) > ARENA_HALF_EXTENT_M - 1.0:
+                raise ConfigError(fld, f"expected |x|, |y| <= {ARENA_HALF_EXTENT_M - 1.0} m (inside the arena), got {list(p)}")
+            if p[2] > MAX_ALTITUDE_M:
+                raise ConfigError(fld, f"expected z <= {MAX_ALTITUDE_M} m, got {p[2]}")
+        if v.controller is not None and not isinstance(v.controller, str):
+            raise ConfigError(f"{f}.controller", f"expected a controller name, got {v.controller!r}")
+    for i, o in enumerate(s.obstacles):
+        f = f"obstacles[{i}]"
+        _point(f"{f}.center", o.center, 2)
+        _positive(f"{f}.radius", o.radius, "m")
+        _positive(f"{f}.height", o.height, "m")
+    fm = s.formation
+    if fm is not None:
+        if fm.leader not in names:
+            raise ConfigError("formation.leader", f"expected one of the vehicle names {sorted(names)}, got {fm.leader!r}")
+        if not s.vehicle(fm.leader).waypoints:
+            raise ConfigError("formation.leader", f"the leader {fm.leader!r} needs waypoints")
+        if not fm.followers:
+            raise ConfigError("formation.followers", "expected at least one follower")
+        if len(fm.followers) > 2:
+            raise ConfigError("formation.followers", f"expected at most 2 followers (the triangle of SPEC §7), got {len(fm.followers)}")
+        for j, fn in enumerate(fm.followers):
+            if fn not in names or fn == fm.leader or list(fm.followers).count(fn) > 1:
+                raise ConfigError(f"formation.followers[{j}]", f"expected a distinct vehicle other than the leader, got {fn!r}")
+            if s.vehicle(fn).waypoints:
+                raise ConfigError(f"vehicles.{fn}.waypoints", "a formation follower gets no waypoints (it tracks its virtual point)")
+        _positive("formation.spacing_m", fm.spacing_m, "m")
+        for fn, tn in fm.targets:
+            if fn not in fm.followers:
+                raise ConfigError(f"formation.targets.{fn}", f"expected a follower name {list(fm.followers)}")
+            if tn not in names or tn == fn:
+                raise ConfigError(f"formation.targets.{fn}", f"expected another vehicle's name, got {tn!r}")
+    followers = set(fm.followers) if fm else set()
+    for i, v in enumerate(s.vehicles):
+        if v.name not in followers and not v.waypoints:
+            raise ConfigError(f"vehicles[{i}].waypoints", "expected at least one waypoint [[x, y, z], ...]")
+
+
+def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: float) -> None:
+    """Geometric validation that needs the vehicle's size (read back from the MJCF).
+
+    Rejects a start or waypoint whose vehicle hull would overlap an obstacle or the floor, and
+    two vehicles whose hulls would overlap at the start.
+    """
+    for i, v in enumerate(s.vehicles):
+        pts = [(f"vehicles[{i}].start", v.start)] + [
+            (f"vehicles[{i}].waypoints[{j}]", w) for j, w in enumerate(v.waypoints)
+        ]
+        for fld, p in pts:
+            if p[2] - vehicle_half_height_m <= 0.0:
+                raise ConfigError(fld, f"expected z > {vehicle_half_height_m} m (the hull above the floor), got z = {p[2]} m")
+            for k, o in enumerate(s.obstacles):
+                d = math.hypot(p[0] - o.center[0], p[1] - o.center[1])
+                if d < o.radius + vehicle_radius_m and p[2] - vehicle_half_height_m < o.height:
+                    raise ConfigError(
+                        fld,
+                        f"the vehicle (radius {vehicle_radius_m} m) at {list(p)} would be inside obstacles[{k}] "
+                        f"(centre {list(o.center)}, radius {o.radius} m): axis distance {d:.3f} m, "
+                        f"expected at least {o.radius + vehicle_radius_m:.3f} m",
+                    )
+    for i, a in enumerate(s.vehicles):
+        for j in range(i + 1, len(s.vehicles)):
+            b = s.vehicles[j]
+            d = math.dist(a.start, b.start)
+            if d < 2.0 * vehicle_radius_m:
+                raise ConfigError(
+                    f"vehicles[{j}].start",
+                    f"{b.name!r} starts {d:.3f} m from {a.name!r}; expected at least {2 * vehicle_radius_m:.3f} m (two hull radii)",
+                )
+
+
+# ----------------------------------------------------------------------------- TOML loading
+
+_TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation"}
+_VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller"}
+_OBSTACLE_KEYS = {"center", "radius", "height"}
+_FORMATION_KEYS = {"leader", "followers", "spacing_m", "targets"}
+
+
+def _check_keys(field: str, d: Any, allowed: set[str], required: set[str]) -> None:
+    if not isinstance(d, Mapping):
+        raise ConfigError(field or "scenario", f"expected a table, got {type(d).__name__}")
+    for k in d:
+        if k not in allowed:
+            raise ConfigError(f"{field}.{k}" if field else k, f"unknown key (expected one of {sorted(allowed)})")
+    for k in sorted(required):
+        if k not in d:
+            raise ConfigError(f"{field}.{k}" if field else k, "missing required key")
+
+
+def _number(field: str, x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ConfigError(field, f"expected a number, got {x!r}")
+    return float(x)
+
+
+def _string(field: str, x: Any) -> str:
+    if not isinstance(x, str):
+        raise ConfigError(field, f"expected a string, got {x!r}")
+    return x
+
+
+def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
+    """Build a :class:`Scenario` from the TOML layout, rejecting unknown keys and bad types."""
+    _check_keys("", d, _TOP_KEYS, {"duration_s", "vehicles"})
+    vehicles = []
+    raw_v = d["vehicles"]
+    if not isinstance(raw_v, list):
+        raise ConfigError("vehicles", "expected an array of tables [[vehicles]]")
+    for i, rv in enumerate(raw_v):
+        f = f"vehicles[{i}]"
+        _check_keys(f, rv, _VEHICLE_KEYS, {"name", "start"})
+        wps = rv.get("waypoints", [])
+        if not isinstance(wps, list):
+            raise ConfigError(f"{f}.waypoints", f"expected a list of [x, y, z] points [m], got {wps!r}")
+        vehicles.append(
+            VehicleSpec(
+                name=_string(f"{f}.name", rv["name"]),
+                start=_point(f"{f}.start", rv["start"], 3),  # type: ignore[arg-type]
+                waypoints=tuple(_point(f"{f}.waypoints[{j}]", w, 3) for j, w in enumerate(wps)),  # type: ignore[misc]
+                dwell_s=_number(f"{f}.dwell_s", rv.get("dwell_s", 10.0)),
+                controller=_string(f"{f}.controller", rv["controller"]) if "controller" in rv else None,
+            )
+        )
+    obstacles = []
+    raw_o = d.get("obstacles", [])
+    if not isinstance(raw_o, list):
+        raise ConfigError("obstacles", "expected an array of tables [[obstacles]]")
+    for i, ro in enumerate(raw_o):
+        f = f"obstacles[{i}]"
+        _check_keys(f, ro, _OBSTACLE_KEYS, {"center", "radius"})
+        obstacles.append(
+            Obstacle(
+                center=_point(f"{f}.center", ro["center"], 2),  # type: ignore[arg-type]
+                radius=_number(f"{f}.radius", ro["radius"]),
+                height=_number(f"{f}.height", ro.get("height", 2.0)),
+            )
+        )
+    formation = None
+    if "formation" in d:
+        rf = d["formation"]
+        _check_keys("formation", rf, _FORMATION_KEYS, {"leader", "followers"})
+        fol = rf["followers"]
+        if not isinstance(fol, list):
+            raise ConfigError("formation.followers", f"expected a list of vehicle names, got {fol!r}")
+        targets = rf.get("targets", {})
+        if not isinstance(targets, Mapping):
+            raise ConfigError("formation.targets", f"expected a table follower = \"vehicle\", got {targets!r}")
+        formation = Formation(
+            leader=_string("formation.leader", rf["leader"]),
+            followers=tuple(_string(f"formation.followers[{j}]", x) for j, x in enumerate(fol)),
+            spacing_m=_number("formation.spacing_m", rf.get("spacing_m", 1.3)),
+            targets=tuple((str(k), _string(f"formation.targets.{k}", t)) for k, t in targets.items()),
+        )
+    return Scenario(
+        name=_string("name", d.get("name", default_name)),
+        duration_s=_number("duration_s", d["duration_s"]),
+        vehicles=tuple(vehicles),
+        obstacles=tuple(obstacles),
+        formation=formation,
+        physics_dt_s=_number("physics_dt_s", d.get("physics_dt_s", DEFAULT_PHYSICS_DT_S)),
+        control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),
+        reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
+    )
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Read a TOML scenario file; every problem is a one-line :class:`ConfigError`."""
+    p = Path(path)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise ConfigError(str(p), f"cannot read scenario file: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(p), "expected a UTF-8 TOML file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(str(p), f"malformed TOML: {e}") from None
+    return scenario_from_dict(data, default_name=p.stem)
+
+
+def to_toml(d: Mapping[str, Any]) -> str:
+    """Serialise the TOML layout produced by :meth:`Scenario.to_dict` (a small, exact writer)."""
+
+    def val(x: Any) -> str:
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        if isinstance(x, (int, float)):
+            return repr(float(x)) if isinstance(x, float) else str(x)
+        if isinstance(x, str):
+            return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(x, (list, tuple)):
+            return "[" + ", ".join(val(e) for e in x) + "]"
+        if isinstance(x, Mapping):
+            return "{ " + ", ".join(f"{k} = {val(v)}" for k, v in x.items()) + " }"
+        raise TypeError(type(x))
+
+    lines = []
+    tables = []
+    for k, v in d.items():
+        if isinstance(v, list) and v and isinstance(v[0], Mapping):
+            tables.append((k, v, True))
+        elif isinstance(v, Mapping):
+            tables.append((k, v, False))
+        else:
+            lines.append(f"{k} = {val(v)}")
+    for k, v, is_array in tables:
+        for item in v if is_array else [v]:
+            lines.append("")
+            lines.append(f"[[{k}]]" if is_array else f"[{k}]")
+            for kk, vv in item.items():
+                lines.append(f"{kk} = {val(vv)}")
+    return "\n".join(lines) + "\n"

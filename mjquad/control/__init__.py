@@ -1,0 +1,82 @@
+"""Controller registry.
+
+Built-in controllers register with the :func:`register` decorator. Another installed package
+adds one without touching mjquad by declaring an entry point in the ``mjquad.controllers``
+group, whose value is a :class:`~mjquad.control.base.Controller` subclass::
+
+    [project.entry-points."mjquad.controllers"]
+    my-ctrl = "my_package.module:MyController"
+
+Entry points are loaded the first time the registry is consulted. A name registered twice is
+an error; an unknown name is a :class:`~mjquad.errors.ConfigError` that lists the valid ones.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import entry_points
+from typing import Any, Callable
+
+from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.errors import ConfigError
+
+ENTRY_POINT_GROUP = "mjquad.controllers"
+#: Modules of the built-in controllers (imported on first use of the registry).
+BUILTIN_MODULES = ("mjquad.control.pd",)
+
+_REGISTRY: dict[str, type[Controller]] = {}
+_loaded = False
+
+__all__ = ["Command", "Controller", "ControllerContext", "register", "names", "get", "make"]
+
+
+def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
+    """Class decorator: register a Controller subclass under ``name`` (duplicates rejected)."""
+
+    def deco(cls: type[Controller]) -> type[Controller]:
+        _add(name, cls)
+        return cls
+
+    return deco
+
+
+def _add(name: str, cls: Any) -> None:
+    if not isinstance(cls, type) or not issubclass(cls, Controller):
+        raise TypeError(f"controller {name!r} must be a subclass of mjquad.control.Controller, got {cls!r}")
+    if name in _REGISTRY and _REGISTRY[name] is not cls:
+        raise ValueError(f"controller {name!r} is already registered (by {_REGISTRY[name].__module__})")
+    cls.name = name
+    _REGISTRY[name] = cls
+
+
+def _load() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for mod in BUILTIN_MODULES:
+        importlib.import_module(mod)
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY:
+            raise ValueError(f"entry point {ep.value!r} redefines controller {ep.name!r}")
+        _add(ep.name, ep.load())
+
+
+def names() -> list[str]:
+    """Names of all registered controllers."""
+    _load()
+    return sorted(_REGISTRY)
+
+
+def get(name: str) -> type[Controller]:
+    """The controller class registered as ``name``."""
+    _load()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ConfigError("controller", f"unknown controller {name!r}; expected one of {sorted(_REGISTRY)}") from None
+
+
+def make(name: str, **options: Any) -> Controller:
+    """A new instance of controller ``name``; options go to its constructor."""
+    return get(name)(**options)

@@ -1,0 +1,92 @@
+"""The controller plugin interface.
+
+A controller closes the loop for **one** vehicle. The simulation loop calls, in this order:
+
+1. ``reset(ctx)`` once before the flight: binds the controller to the vehicle
+   (:class:`ControllerContext`: its parameters read back from the MJCF, the control period,
+   the physics step, the obstacles, a seeded random generator). Clears all internal state.
+2. ``compute(t, state, ref)`` at every control tick (t = k·control_dt_s, k = 0, 1, …) with the
+   vehicle's measured :class:`~mjquad.plant.VehicleState` and its
+   :class:`~mjquad.reference.Reference` (which may be read ahead). It returns either a
+   :class:`Command` — held (zero-order hold) until the next tick — or ``None`` when the
+   controller has an inner loop (``inner_loop = True``).
+3. If ``inner_loop`` is True, ``inner(phi, theta, psi, dphi, dtheta, dpsi)`` at **every
+   physics step** (including the one right after ``compute``), with the Euler angles [rad] and
+   their rates [rad/s] as plain floats; it returns (u, τ̃φ, τ̃θ, τ̃ψ). Keep it lean: it is the
+   hot path of the simulation.
+4. ``stats()`` once after the flight: a JSON-serialisable dict that goes into
+   ``metrics.json`` under ``solver`` (MPCs report solve counts and times).
+
+Units: u is the total thrust [N]; τ̃ = (τ̃φ, τ̃θ, τ̃ψ) are angular accelerations [rad/s²] about
+body x, y, z, which the plant turns into torques τ = I·τ̃ + ω × (I·ω) (SPEC §2).
+
+Write your own controller by subclassing :class:`Controller` and registering it (see
+``mjquad/control/__init__.py``), in mjquad or, through the ``mjquad.controllers`` entry-point
+group, in another installed package.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+
+from mjquad.config import Obstacle
+from mjquad.model.world import VehicleParams
+from mjquad.plant import VehicleState
+from mjquad.reference import Reference
+
+
+class Command(NamedTuple):
+    """Total thrust u [N] and angular-acceleration command τ̃ [rad/s²] about body x, y, z."""
+
+    thrust_n: float
+    acc_phi: float
+    acc_theta: float
+    acc_psi: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerContext:
+    """What a controller learns about its vehicle and the run at ``reset``.
+
+    Attributes:
+        params: the vehicle's physical parameters (from the compiled MJCF).
+        control_dt_s: control period [s].
+        physics_dt_s: physics step [s].
+        obstacles: the scenario's obstacles (the same objects MuJoCo collides with).
+        rng: seeded random generator (the run's seed).
+    """
+
+    params: VehicleParams
+    control_dt_s: float
+    physics_dt_s: float
+    obstacles: tuple[Obstacle, ...] = ()
+    rng: np.random.Generator = dataclasses.field(default_factory=lambda: np.random.default_rng(0))
+
+
+class Controller(abc.ABC):
+    """Base class of controller plugins (see the module docstring for the call order)."""
+
+    #: Registered name (set by the registry decorator).
+    name: ClassVar[str] = ""
+    #: True if ``inner`` must be called at every physics step.
+    inner_loop: ClassVar[bool] = False
+
+    @abc.abstractmethod
+    def reset(self, ctx: ControllerContext) -> None:
+        """Bind to a vehicle and clear all internal state."""
+
+    @abc.abstractmethod
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
+        """Control-tick update; a held Command, or None for an inner-loop controller."""
+
+    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
+        """Physics-rate attitude update (only if ``inner_loop``)."""
+        raise NotImplementedError(f"{type(self).__name__} has no inner loop")
+
+    def stats(self) -> dict[str, Any]:
+        """Per-flight statistics for ``metrics.json`` (``solver``)."""
+        return {}

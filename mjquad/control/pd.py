@@ -1,0 +1,146 @@
+"""``pd``: the thesis' saturated PD controller (seed §3, SPEC §4).
+
+With σ_b(s) = min(max(s, −b), b), in the frame of SPEC §1:
+
+    τ̃θ = −σ(k_dθ·θ̇) − σ(k_pθ·(θ − θ_d)) − σ(k_dx·ẋ) − σ(k_px·(x − x_d))
+    τ̃φ = −σ(k_dφ·φ̇) − σ(k_pφ·(φ − φ_d)) + σ(k_dy·ẏ) + σ(k_py·(y − y_d))
+    τ̃ψ = −σ(k_dψ·ψ̇) − σ(k_pψ·(ψ − ψ_d))
+    u  = (m·g + u_z)/(cos φ·cos θ),   u_z = −σ(k_dz·ż) − σ(k_pz·(z − z_d))
+
+with θ_d = φ_d = 0. Horizontal errors and velocities are taken in the yaw-aligned frame.
+The position terms are computed at the control rate and held; the attitude terms run at the
+physics rate (``inner``). Each σ has its own bound.
+
+Tuning (a cascade reading of the law): the attitude terms make the angle loop a second-order
+system with ω_a = √k_pθ ≈ 8 rad/s, ζ ≈ 0.7; in steady flight the position terms then set the
+tilt θ ≈ −(σ_dx + σ_px)/k_pθ, so the largest tilt is (b_dx + b_px)/k_pθ = (5.6 + 5.6)/64 rad
+= 10.0° (the seed saw about ±10°), and the effective position loop ẍ = −(g/k_pθ)(k_dx ẋ +
+k_px e) has ω_p = √(g·k_px/k_pθ) ≈ 1.0 rad/s, ζ ≈ 0.6, with a cruise speed b_px/k_dx ≈ 0.7 m/s
+while σ_px is saturated. The altitude loop has ω_z = 2 rad/s (k_pz = m·ω_z²).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from mjquad.control import register
+from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.plant import VehicleState
+from mjquad.reference import Reference
+
+
+@dataclasses.dataclass(frozen=True)
+class PDGains:
+    """Gains and saturation bounds of the saturated PD (SPEC §4).
+
+    Angle gains k_p* [1/s²] and k_d* [1/s] produce angular accelerations [rad/s²]; their
+    bounds b_* are in rad/s². Horizontal position gains k_px, k_py [rad/(s² m)] and velocity
+    gains k_dx, k_dy [rad/(s² m/s)] also produce angular accelerations (bounds in rad/s²).
+    Altitude gains k_pz [N/m], k_dz [N/(m/s)] produce a thrust correction (bounds in N).
+    """
+
+    kp_att: float = 64.0  # k_pθ = k_pφ [1/s²]
+    kd_att: float = 11.0  # k_dθ = k_dφ [1/s]
+    b_p_att: float = 20.0  # bound of σ(k_pθ (θ−θ_d)) [rad/s²]
+    b_d_att: float = 20.0  # bound of σ(k_dθ θ̇) [rad/s²]
+    kp_yaw: float = 16.0  # k_pψ [1/s²]
+    kd_yaw: float = 8.0  # k_dψ [1/s]
+    b_p_yaw: float = 4.0  # [rad/s²]
+    b_d_yaw: float = 4.0  # [rad/s²]
+    kp_xy: float = 6.5  # k_px = k_py [rad/(s² m)]
+    kd_xy: float = 8.0  # k_dx = k_dy [rad/(s² m/s)]
+    b_p_xy: float = 5.6  # [rad/s²]
+    b_d_xy: float = 5.6  # [rad/s²]
+    kp_z: float = 1.68  # k_pz [N/m] = m ω_z², ω_z = 2 rad/s
+    kd_z: float = 1.4  # k_dz [N/(m/s)]
+    b_p_z: float = 1.5  # [N]
+    b_d_z: float = 1.5  # [N]
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PDGains.{f.name}: expected a positive number, got {v!r}")
+
+    @property
+    def max_tilt_rad(self) -> float:
+        """Largest steady tilt the position terms can command, (b_dx + b_px)/k_pθ [rad]."""
+        return (self.b_d_xy + self.b_p_xy) / self.kp_att
+
+
+def sat(s: float, b: float) -> float:
+    """σ_b(s) = min(max(s, −b), b)."""
+    return b if s > b else (-b if s < -b else s)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [−π, π) [rad]."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@register("pd")
+class SaturatedPD(Controller):
+    """The saturated PD of SPEC §4 (see the module docstring).
+
+    Args:
+        gains: the gains and bounds (:class:`PDGains`).
+        attitude_at_physics_rate: run the attitude terms at every physics step (True) or
+            compute the whole law at the control rate and hold it (False, the default).
+            The default is a digital implementation of the continuous law: the attitude loop's
+            bandwidth (ω_a ≈ 8 rad/s) is about 1/40 of the 50 Hz sampling rate (314 rad/s),
+            where a zero-order hold adds only ≈ 5° of phase lag at ω_a; the flights agree
+            within the reach tolerance and it runs about twice as fast (see BENCHMARKS.md).
+    """
+
+    def __init__(self, gains: PDGains | None = None, attitude_at_physics_rate: bool = False):
+        self.gains = gains or PDGains()
+        self.inner_loop = bool(attitude_at_physics_rate)
+
+    def reset(self, ctx: ControllerContext) -> None:
+        self.weight_n = ctx.params.mass_kg * ctx.params.gravity_mps2
+        self.u_pitch = 0.0  # held σ_dx + σ_px [rad/s²]
+        self.u_roll = 0.0  # held σ_dy + σ_py [rad/s²]
+        self.u_z = 0.0  # held altitude correction [N]
+        self.psi_d = 0.0
+        self.ticks = 0
+
+    def position_terms(self, state: VehicleState, r_pos, r_vel, psi_d: float) -> None:
+        """Update the held position terms from the measured state and the reference.
+
+        The velocity terms act on the velocity error ẋ − ẋ_r: with the waypoint schedule
+        ẋ_r = 0 and this is exactly the seed's law; a moving reference (a formation virtual
+        point) supplies its velocity as feed-forward (SPEC §7).
+        """
+        g = self.gains
+        psi = float(state.euler[2])
+        c, s = math.cos(psi), math.sin(psi)
+        ex = float(state.pos[0] - r_pos[0])
+        ey = float(state.pos[1] - r_pos[1])
+        vx, vy = float(state.vel[0] - r_vel[0]), float(state.vel[1] - r_vel[1])
+        # errors and velocities in the yaw-aligned frame (rotate world by -psi)
+        exb, eyb = c * ex + s * ey, -s * ex + c * ey
+        vxb, vyb = c * vx + s * vy, -s * vx + c * vy
+        self.u_pitch = sat(g.kd_xy * vxb, g.b_d_xy) + sat(g.kp_xy * exb, g.b_p_xy)
+        self.u_roll = sat(g.kd_xy * vyb, g.b_d_xy) + sat(g.kp_xy * eyb, g.b_p_xy)
+        self.u_z = -sat(g.kd_z * float(state.vel[2] - r_vel[2]), g.b_d_z) - sat(g.kp_z * float(state.pos[2] - r_pos[2]), g.b_p_z)
+        self.psi_d = psi_d
+
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
+        self.position_terms(state, ref.position(t), ref.velocity(t), ref.yaw(t))
+        self.ticks += 1
+        if self.inner_loop:
+            return None
+        e, r = state.euler, state.euler_rates
+        return self.inner(float(e[0]), float(e[1]), float(e[2]), float(r[0]), float(r[1]), float(r[2]))
+
+    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
+        g = self.gains
+        acc_theta = -sat(g.kd_att * dtheta, g.b_d_att) - sat(g.kp_att * theta, g.b_p_att) - self.u_pitch
+        acc_phi = -sat(g.kd_att * dphi, g.b_d_att) - sat(g.kp_att * phi, g.b_p_att) + self.u_roll
+        acc_psi = -sat(g.kd_yaw * dpsi, g.b_d_yaw) - sat(g.kp_yaw * wrap_angle(psi - self.psi_d), g.b_p_yaw)
+        u = (self.weight_n + self.u_z) / (math.cos(phi) * math.cos(theta))
+        return Command(u, acc_phi, acc_theta, acc_psi)
+
+    def stats(self) -> dict:
+        return {"max_commanded_tilt_deg": math.degrees(self.gains.max_tilt_rad)}

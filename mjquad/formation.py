@@ -1,0 +1,74 @@
+"""Leader–follower formation (SPEC §7): virtual points and the follower reference.
+
+Each follower tracks a virtual point computed, at every control tick, from the **measured**
+position (x₁, y₁) and yaw α₁ of its target vehicle (the leader in the triangle) and the
+spacing l_d. The triangle is equilateral with side l_d, the target at its apex:
+
+    slot +1 (SPEC follower 2): x′ = x₁ − (√3/2)·l_d·cos α₁ − ½·l_d·sin α₁,
+                               y′ = y₁ − (√3/2)·l_d·sin α₁ + ½·l_d·cos α₁
+    slot −1 (SPEC follower 3): x′ = x₁ − (√3/2)·l_d·cos α₁ + ½·l_d·sin α₁,
+                               y′ = y₁ − (√3/2)·l_d·sin α₁ − ½·l_d·cos α₁
+
+i.e. the point (−(√3/2)·l_d, ±½·l_d) of the target's yaw-aligned frame. The follower keeps the
+target's altitude. Tracking a moving point from its position alone lags, so the reference
+also provides the virtual point's velocity, from the target's measured velocity and yaw rate
+(v′ = v₁ + α̇₁ ẑ × offset), and predicts it ahead along that velocity for an MPC's preview.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mjquad.reference import Reference
+
+SQRT3_2 = math.sqrt(3.0) / 2.0
+
+
+def virtual_point(x1: float, y1: float, yaw1: float, spacing_m: float, slot: int) -> tuple[float, float]:
+    """Virtual point (x′, y′) [m] of a follower in ``slot`` (+1 left/follower 2, −1 right/follower 3)."""
+    if slot not in (1, -1):
+        raise ValueError(f"slot must be +1 or -1, got {slot}")
+    c, s = math.cos(yaw1), math.sin(yaw1)
+    back, side = -SQRT3_2 * spacing_m, 0.5 * spacing_m * slot
+    return x1 + c * back - s * side, y1 + s * back + c * side
+
+
+class VirtualPointReference(Reference):
+    """The reference of one follower: its virtual point, updated from the target's measured state.
+
+    Args:
+        target: name of the vehicle whose state places the point.
+        spacing_m: l_d [m].
+        slot: +1 (SPEC follower 2) or −1 (SPEC follower 3).
+        initial: (x, y, z) [m] used before the first update (the follower's start).
+    """
+
+    def __init__(self, target: str, spacing_m: float, slot: int, initial):
+        self.target = target
+        self.spacing_m = float(spacing_m)
+        self.slot = int(slot)
+        self._t = 0.0
+        self._pos = np.asarray(initial, dtype=float).copy()
+        self._vel = np.zeros(3)
+
+    def update(self, t: float, states) -> None:
+        s = states[self.target]
+        x, y, z = (float(v) for v in s.pos)
+        yaw, yaw_rate = float(s.euler[2]), float(s.euler_rates[2])
+        px, py = virtual_point(x, y, yaw, self.spacing_m, self.slot)
+        ox, oy = px - x, py - y  # offset from the target, world frame
+        self._t = t
+        self._pos = np.array([px, py, z])
+        self._vel = np.array([float(s.vel[0]) - yaw_rate * oy, float(s.vel[1]) + yaw_rate * ox, float(s.vel[2])])
+
+    def position(self, t: float) -> np.ndarray:
+        return self._pos + self._vel * (t - self._t)
+
+    def velocity(self, t: float) -> np.ndarray:
+        return self._vel.copy()
+
+    def preview(self, t: float, dt: float, n: int) -> np.ndarray:
+        steps = (t - self._t) + dt * np.arange(1, n + 1)
+        return self._pos + steps[:, None] * self._vel

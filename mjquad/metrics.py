@@ -1,0 +1,155 @@
+"""Closed-loop metrics from a :class:`~mjquad.sim.Log` (pure functions, no simulator).
+
+Per vehicle (``metrics.json`` → ``vehicles.<name>``):
+
+- ``rmse_m``: RMS over the run of the 3-D distance to the active reference [m];
+- ``max_error_m``: its maximum [m];
+- ``final_error_m``: distance to the last waypoint at the end of the run [m];
+- ``waypoints_reached`` / ``waypoints_total``: a waypoint is reached when the vehicle came within
+  ``reach_tolerance_m`` of it while it was the active one (checked at every physics step);
+- ``max_tilt_deg``: largest angle between body z and world z [deg] over the physics steps;
+- ``min_clearance_m``: smallest distance from the collision hull to an obstacle's surface [m]
+  over the physics steps (null without obstacles), see :func:`clearance`;
+- ``collisions``: contact events between the vehicle and anything else (MuJoCo contacts);
+- ``saturation_fraction``: fraction of physics steps in which the mixer saturated.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from mjquad.config import Obstacle, Scenario
+from mjquad.model.world import VehicleParams
+from mjquad.reference import WaypointSchedule
+
+
+def tilt_rad(qpos_quat: np.ndarray) -> np.ndarray:
+    """Angle between body z and world z [rad] for quaternions (…, 4), w first."""
+    qx, qy = qpos_quat[..., 1], qpos_quat[..., 2]
+    # R[2,2] = 1 - 2 (qx^2 + qy^2) for a unit quaternion
+    return np.arccos(np.clip(1.0 - 2.0 * (qx * qx + qy * qy), -1.0, 1.0))
+
+
+def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle], p: VehicleParams) -> np.ndarray:
+    """Distance from the vehicle's collision hull to the nearest obstacle surface [m], (N,).
+
+    Both are vertical cylinders when the vehicle is level. A hull of radius r and half-height h
+    tilted by α reaches at most r·cos α + h·sin α ≤ r + h·sin α from its axis horizontally;
+    that bound is used, so the clearance is never overstated. Above an obstacle's top the
+    vertical gap counts instead (the larger of the two separations).
+    """
+    out = np.full(len(pos), np.inf)
+    reach = p.radius_m * np.cos(tilt) + p.half_height_m * np.sin(tilt)
+    bottom = pos[:, 2] - (p.half_height_m * np.cos(tilt) + p.radius_m * np.sin(tilt))
+    for o in obstacles:
+        horiz = np.hypot(pos[:, 0] - o.center[0], pos[:, 1] - o.center[1]) - o.radius - reach
+        vert = bottom - o.height
+        out = np.minimum(out, np.maximum(horiz, vert))
+    return out
+
+
+def vehicle_metrics(
+    name: str,
+    index: int,
+    log,
+    scenario: Scenario,
+    params: VehicleParams,
+    qpos_adr: int,
+    reference_positions_phys: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """Metrics of one vehicle (see the module docstring)."""
+    spec = scenario.vehicle(name)
+    qp = log.qpos[:, qpos_adr : qpos_adr + 7]
+    pos_phys = qp[:, 0:3]
+    tilt = tilt_rad(qp[:, 3:7])
+    err = np.linalg.norm(log.pos[:, index] - log.ref[:, index], axis=1)
+    out: dict[str, Any] = {
+        "rmse_m": float(np.sqrt(np.mean(err**2))) if len(err) else None,
+        "max_error_m": float(err.max()) if len(err) else None,
+    }
+    if spec.waypoints:
+        sched = WaypointSchedule(spec.waypoints, spec.dwell_s)
+        last = np.asarray(spec.waypoints[-1])
+        out["final_error_m"] = float(np.linalg.norm(pos_phys[-1] - last)) if len(pos_phys) else None
+        idx = sched.indices(log.t_phys - log.physics_dt_s)  # reference active during step n
+        d = np.linalg.norm(pos_phys - sched.waypoints[idx], axis=1)
+        reached = sorted({int(i) for i in idx[d <= scenario.reach_tolerance_m]})
+        out["waypoints_reached"] = len(reached)
+        out["waypoints_total"] = len(spec.waypoints)
+    else:
+        out["final_error_m"] = float(err[-1]) if len(err) else None
+        out["waypoints_reached"] = 0
+        out["waypoints_total"] = 0
+    out["max_tilt_deg"] = float(np.degrees(tilt.max())) if len(tilt) else None
+    if scenario.obstacles and len(pos_phys):
+        out["min_clearance_m"] = float(clearance(pos_phys, tilt, scenario.obstacles, params).min())
+    else:
+        out["min_clearance_m"] = None
+    out["collisions"] = sum(1 for _, v, _ in log.contacts if v == index)
+    out["collision_partners"] = sorted({g for _, v, g in log.contacts if v == index})
+    out["saturation_fraction"] = float(log.saturated[:, index].mean()) if len(log.saturated) else 0.0
+    return out
+
+
+def finite_or_none(x: Any) -> Any:
+    """Replace non-finite floats by None, recursively (JSON has no NaN or Infinity)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_or_none(v) for v in x]
+    return x
+
+
+def percentiles_us(samples_s: np.ndarray) -> dict[str, float | None]:
+    """Median, p95 and max of wall-time samples [s], in microseconds."""
+    s = np.asarray(samples_s, dtype=float).ravel()
+    if s.size == 0:
+        return {"median_us": None, "p95_us": None, "max_us": None}
+    return {
+        "median_us": float(np.median(s) * 1e6),
+        "p95_us": float(np.percentile(s, 95) * 1e6),
+        "max_us": float(s.max() * 1e6),
+    }
+
+
+#: Formation errors are measured after this settling time [s]: the followers start on their
+#: virtual points, and the first 2 s cover the start-up transient of the leader's first move
+#: (about one closed-loop time constant 1/(ζ ω_p) of the position loops).
+FORMATION_SETTLING_S = 2.0
+
+
+def formation_metrics(log, scenario: Scenario, world) -> dict[str, Any]:
+    """``formation`` block: each follower's error from its virtual point after the settling
+    time (RMS and max, 3-D [m]), and the smallest centre-to-centre distance between any two
+    vehicles over the physics steps [m] (with the hull diameter for comparison)."""
+    fm = scenario.formation
+    names = list(log.vehicle_names)
+    mask = log.t >= FORMATION_SETTLING_S
+    out: dict[str, Any] = {"settling_time_s": FORMATION_SETTLING_S, "spacing_m": fm.spacing_m, "followers": {}}
+    for f in fm.followers:
+        i = names.index(f)
+        e = np.linalg.norm(log.pos[mask, i] - log.ref[mask, i], axis=1)
+        out["followers"][f] = {
+            "target": fm.target_of(f),
+            "rms_error_m": float(np.sqrt(np.mean(e**2))) if e.size else None,
+            "max_error_m": float(e.max()) if e.size else None,
+        }
+    sep = np.inf
+    adr = [h.qpos_adr for h in world.handles]
+    for a in range(len(adr)):
+        for b in range(a + 1, len(adr)):
+            d = np.linalg.norm(log.qpos[:, adr[a] : adr[a] + 3] - log.qpos[:, adr[b] : adr[b] + 3], axis=1)
+            if d.size:
+                sep = min(sep, float(d.min()))
+    out["min_separation_m"] = sep if math.isfinite(sep) else None
+    out["hull_diameter_m"] = 2.0 * world.vehicles[0].radius_m
+    fe = [v["rms_error_m"] for v in out["followers"].values() if v["rms_error_m"] is not None]
+    out["rms_error_m"] = float(np.sqrt(np.mean(np.square(fe)))) if fe else None
+    mx = [v["max_error_m"] for v in out["followers"].values() if v["max_error_m"] is not None]
+    out["max_error_m"] = max(mx) if mx else None
+    return out

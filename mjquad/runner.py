@@ -1,0 +1,341 @@
+"""One flight, end to end: scenario → model → loop → log → metrics, plots, video on disk.
+
+A run directory holds:
+
+- ``scenario.toml``: the resolved scenario (with each vehicle's controller), enough to rebuild
+  the identical model for ``mjquad render``;
+- ``scene.xml``: the composed MJCF (open it in MuJoCo's viewer);
+- ``log.npz``: the :class:`~mjquad.sim.Log` (time, states, references, commands, rotor thrusts,
+  qpos at every physics step for replay);
+- ``metrics.json``: see :mod:`mjquad.metrics` and :func:`run`;
+- the plots (``*.png``) and ``video.mp4`` (and ``video.gif`` on request).
+
+Input is validated completely before anything is written; the output directory is probed
+before the flight. A flight that stops early (divergence, controller failure, interrupt) still
+writes everything it recorded.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import sys
+import time
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from mjquad import control
+from mjquad.config import Scenario, check_geometry, scenario_from_dict, to_toml
+from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
+from mjquad.formation import VirtualPointReference
+from mjquad.metrics import finite_or_none, percentiles_us, vehicle_metrics
+from mjquad.model.world import World, build_scenario_world
+from mjquad.reference import Reference, WaypointSchedule
+from mjquad.sim import Log, Simulator
+
+#: Controller used when neither the command line nor the scenario names one.
+DEFAULT_CONTROLLER = "pd"
+
+
+@dataclasses.dataclass
+class Prepared:
+    """A validated, compiled flight ready to simulate."""
+
+    scenario: Scenario
+    world: World
+    controller_names: tuple[str, ...]
+    controllers: list
+    references: list[Reference]
+    seed: int
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What :func:`run` produced."""
+
+    out_dir: Path
+    status: ExitStatus
+    metrics: dict[str, Any]
+    log: Log
+
+
+def resolve_controllers(s: Scenario, override: str | None) -> tuple[str, ...]:
+    """Controller name per vehicle: --controller wins, then the scenario's, then the default."""
+    names = []
+    for i, v in enumerate(s.vehicles):
+        name = override or v.controller or DEFAULT_CONTROLLER
+        try:
+            control.get(name)
+        except ConfigError as e:
+            field = "--controller" if override else (f"vehicles[{i}].controller" if v.controller else "controller")
+            raise ConfigError(field, str(e).split(": ", 1)[1]) from None
+        names.append(name)
+    return tuple(names)
+
+
+def make_references(s: Scenario) -> list[Reference]:
+    """One reference per vehicle: its waypoint schedule, or its formation virtual point."""
+    refs: list[Reference] = []
+    fm = s.formation
+    for v in s.vehicles:
+        if fm is not None and v.name in fm.followers:
+            slot = 1 if fm.followers.index(v.name) == 0 else -1
+            refs.append(VirtualPointReference(fm.target_of(v.name), fm.spacing_m, slot, v.start))
+        else:
+            refs.append(WaypointSchedule(v.waypoints, v.dwell_s))
+    return refs
+
+
+def prepare(s: Scenario, controller: str | None = None, seed: int = 0, render_size=(640, 480)) -> Prepared:
+    """Validate, compose and compile; nothing is written."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError("--seed", f"expected a non-negative integer, got {seed!r}")
+    names = resolve_controllers(s, controller)
+    world = build_scenario_world(s, render_size=render_size)
+    p0 = world.vehicles[0]
+    check_geometry(s, p0.radius_m, p0.half_height_m)
+    ctrls = [control.make(n) for n in names]
+    return Prepared(s, world, names, ctrls, make_references(s), seed)
+
+
+def prepare_out_dir(out: Path) -> Path:
+    """Create the run directory and prove it is writable; ConfigError otherwise."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError("--out", f"cannot write to output directory {str(out)!r}: {e.strerror or e}") from None
+    return out
+
+
+def default_out_dir(s: Scenario, controller_names: Sequence[str]) -> Path:
+    """runs/<scenario>-<controller>-<UTC time>[-n], never an existing directory."""
+    ctrl = "+".join(sorted(set(controller_names)))
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    base = Path("runs") / f"{s.name}-{ctrl}-{stamp}"
+    p, i = base, 1
+    while p.exists():
+        p = base.with_name(f"{base.name}-{i}")
+        i += 1
+    return p
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write via a temporary file in the same directory and rename (no half-written file)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulator]:
+    s = prep.scenario
+    sim = Simulator(
+        prep.world,
+        prep.controllers,
+        prep.references,
+        [v.start for v in s.vehicles],
+        s.duration_s,
+        s.control_dt_s,
+        rng=np.random.default_rng(prep.seed),
+        progress=progress,
+    )
+    return sim.run(), sim
+
+
+def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
+    s = prep.scenario
+    out: dict[str, Any] = {
+        "scenario": s.name,
+        "controller": prep.controller_names[0] if len(set(prep.controller_names)) == 1 else "+".join(prep.controller_names),
+        "seed": prep.seed,
+        "exit_status": log.exit_status.label,
+        "message": log.message,
+        "sim_time_s": len(log.qpos) * log.physics_dt_s,
+        "wall_time_s": sim.wall_time_s,
+        "realtime_factor": (len(log.qpos) * log.physics_dt_s / sim.wall_time_s) if sim.wall_time_s > 0 else None,
+        "physics_dt_s": log.physics_dt_s,
+        "control_dt_s": log.control_dt_s,
+        "vehicles": {},
+    }
+    all_times = []
+    solver: dict[str, Any] = {}
+    for i, (v, h, p) in enumerate(zip(s.vehicles, prep.world.handles, prep.world.vehicles)):
+        vm = vehicle_metrics(v.name, i, log, s, p, h.qpos_adr)
+        vm["controller"] = prep.controller_names[i]
+        times = sim.compute_time_s[:, i] if len(sim.compute_time_s) else np.zeros(0)
+        st = dict(prep.controllers[i].stats())
+        st.update({f"compute_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
+        vm["solver"] = st
+        all_times.append(times)
+        for k, val in st.items():
+            if isinstance(val, (int, float)) and not isinstance(val, bool) and not k.startswith(("compute_time", "solve_time")):
+                solver[k] = solver.get(k, 0) + val if k in solver else val
+        out["vehicles"][v.name] = vm
+    cat = np.concatenate(all_times) if all_times else np.zeros(0)
+    solver.update({f"compute_time_{k}": v_ for k, v_ in percentiles_us(cat).items()})
+    out["solver"] = solver
+    if s.formation is not None:
+        from mjquad.metrics import formation_metrics
+
+        out["formation"] = formation_metrics(log, s, prep.world)
+    out["versions"] = {
+        "mjquad": version("mjquad"),
+        "mujoco": version("mujoco"),
+        "dm-control": version("dm-control"),
+        "osqp": version("osqp"),
+        "numpy": version("numpy"),
+        "python": platform.python_version(),
+    }
+    return finite_or_none(out)
+
+
+def write_plots(prep: Prepared, log: Log, out: Path) -> dict[str, str]:
+    """The plots of the flight (SPEC §8 figures); returns figure number → file name."""
+    from mjquad import plots
+
+    s = prep.scenario
+    ctrl = prep.controller_names[0]
+    figs: dict[str, str] = {}
+    first = {"square": (5 if ctrl != "pd" else 1), "obstacle": 9}.get(s.name)
+    label = f"{s.name}, {ctrl}"
+    circles = []
+    for c in prep.controllers[:1]:
+        for o in s.obstacles:
+            for attr, lab in (("danger_radius_m", "danger zone d_D"), ("dm_radius_m", "d_M")):
+                r = getattr(c, attr, None)
+                if callable(r):
+                    circles.append((o.center[0], o.center[1], r(o), lab if o is s.obstacles[0] else None))
+    if s.formation is None:
+        files = [
+            plots.plot_xy(log, s, out / "xy_path.png", f"xy path ({label})", circles),
+            plots.plot_axis(log, 0, out / "x_t.png", f"x(t) ({label})"),
+            plots.plot_axis(log, 1, out / "y_t.png", f"y(t) ({label})"),
+            plots.plot_angles(log, out / "angles.png", f"angles ({label})", getattr(prep.controllers[0], "angle_limit_deg", None)),
+        ]
+        for j, f in enumerate(files):
+            key = f"fig8.{first + j}" if first else f.stem
+            figs[key] = f.name
+    else:
+        from mjquad.plots_formation import formation_plots
+
+        figs.update(formation_plots(log, s, out, label))
+    return figs
+
+
+def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(640, 480), fps: float = 30.0, full_look: bool = False) -> str:
+    """Render the video of a saved run; returns a description for metrics.json."""
+    from mjquad import video
+
+    video.check_backend()
+    s = prep.scenario
+    wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]
+    label = f"{s.name} | " + ", ".join(f"{v.name}: {c}" for v, c in zip(s.vehicles, prep.controller_names))
+    frames = video.render_frames(
+        prep.world.model,
+        log,
+        wps,
+        [h.qpos_adr for h in prep.world.handles],
+        label,
+        size=size,
+        fps=fps,
+        chase=f"{s.vehicles[0].name}/chase",
+        full_look=full_look,
+    )
+    n = video.write_video(frames, out / "video.mp4", fps=fps, gif_path=(out / "video.gif") if gif else None)
+    return f"video.mp4 ({n} frames, {size[0]}x{size[1]} at {fps:g} fps)"
+
+
+def run(
+    s: Scenario,
+    controller: str | None = None,
+    out_dir: Path | None = None,
+    seed: int = 0,
+    video: bool = True,
+    gif: bool = False,
+    progress: bool | None = None,
+    video_size=(640, 480),
+    video_fps: float = 30.0,
+    full_look: bool = False,
+) -> RunResult:
+    """Fly a scenario and write its run directory (see the module docstring)."""
+    prep = prepare(s, controller, seed, render_size=video_size)
+    out = prepare_out_dir(out_dir or default_out_dir(s, prep.controller_names))
+    resolved = dataclasses.replace(
+        s, vehicles=tuple(dataclasses.replace(v, controller=c) for v, c in zip(s.vehicles, prep.controller_names))
+    )
+    atomic_write_text(out / "scenario.toml", f"# resolved scenario of this run (seed {seed})\n" + to_toml(resolved.to_dict()))
+    atomic_write_text(out / "scene.xml", prep.world.to_xml())
+    log, sim = simulate(prep, progress)
+    log.save(out / "log.npz")
+    metrics = compute_metrics(prep, log, sim)
+    metrics["figures"] = write_plots(prep, log, out)
+    if video:
+        try:
+            metrics["video"] = write_video(prep, log, out, gif=gif, size=video_size, fps=video_fps, full_look=full_look)
+        except RenderUnavailable as e:
+            metrics["video"] = _render_fallback(out, str(e), gif)
+    else:
+        metrics["video"] = "skipped (--no-video)"
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+    return RunResult(out, log.exit_status, metrics, log)
+
+
+def _render_fallback(out: Path, reason: str, gif: bool) -> str:
+    """EGL failed in this process: try OSMesa in a child process, else record why."""
+    from mjquad import video
+
+    if os.environ.get("MUJOCO_GL", "") != "osmesa":
+        print(f"mjquad: EGL rendering failed; trying OSMesa ({reason.split(';')[0]})", file=sys.stderr)
+        r = video.render_in_subprocess(out, "osmesa", ["--gif"] if gif else [])
+        if r.returncode == 0:
+            print("mjquad: rendered the video with OSMesa (software)", file=sys.stderr)
+            return "video.mp4 (rendered with OSMesa)"
+    print(f"mjquad: warning: video unavailable: {reason}", file=sys.stderr)
+    return f"unavailable: {reason}"
+
+
+def load_run(run_dir: Path) -> tuple[Prepared, Log]:
+    """Rebuild a saved run's model and load its log (for ``mjquad render``)."""
+    import tomllib
+
+    run_dir = Path(run_dir)
+    try:
+        data = tomllib.loads((run_dir / "scenario.toml").read_text(encoding="utf-8"))
+        log = Log.load(run_dir / "log.npz")
+    except FileNotFoundError as e:
+        raise ConfigError("RUN_DIR", f"{str(run_dir)!r} is not a run directory (missing {Path(e.filename).name})") from None
+    s = scenario_from_dict(data)
+    ctrl_names = tuple(v.controller or DEFAULT_CONTROLLER for v in s.vehicles)
+    world = build_scenario_world(s)
+    metrics_path = run_dir / "metrics.json"
+    seed = 0
+    if metrics_path.exists():
+        seed = int(json.loads(metrics_path.read_text()).get("seed", 0))
+    prep = Prepared(s, world, ctrl_names, [control.make(n) for n in ctrl_names], make_references(s), seed)
+    return prep, log
+
+
+def vehicle_summary(metrics: dict[str, Any]) -> str:
+    """A few lines for the terminal."""
+    lines = [f"{metrics['scenario']} with {metrics['controller']}: {metrics['exit_status']}"
+             + (f" ({metrics['message']})" if metrics.get("message") else "")
+             + f", {metrics['sim_time_s']:.1f} s simulated at {metrics['realtime_factor'] or math.nan:.0f}x real time"]
+    for name, v in metrics["vehicles"].items():
+        lines.append(
+            f"  {name}: waypoints {v['waypoints_reached']}/{v['waypoints_total']}, rmse {v['rmse_m']:.3f} m, "
+            f"max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
+            + (f", min clearance {v['min_clearance_m']:.3f} m" if v.get("min_clearance_m") is not None else "")
+        )
+    return "\n".join(lines)

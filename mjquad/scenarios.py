@@ -1,0 +1,94 @@
+"""Built-in scenarios: the seed's flights exactly as SPEC §8 defines them, and a registry.
+
+All fly at the seed's hover altitude of 1 m and start in stable hover. Each waypoint is the
+reference for 10 s, in order (the same r(t) for every controller).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from mjquad.config import Formation, Obstacle, Scenario, VehicleSpec, load_scenario_file
+from mjquad.errors import ConfigError
+
+#: Hover altitude of all the seed's flights [m] (SPEC §8).
+HOVER_ALTITUDE_M = 1.0
+#: How long each waypoint is the reference [s] (SPEC §8).
+SEED_DWELL_S = 10.0
+
+_REGISTRY: dict[str, Callable[[], Scenario]] = {}
+
+
+def register(name: str) -> Callable[[Callable[[], Scenario]], Callable[[], Scenario]]:
+    """Decorator registering a scenario factory under ``name``; duplicates are rejected."""
+
+    def deco(fn: Callable[[], Scenario]) -> Callable[[], Scenario]:
+        if name in _REGISTRY:
+            raise ValueError(f"scenario {name!r} is already registered")
+        _REGISTRY[name] = fn
+        return fn
+
+    return deco
+
+
+def names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def get(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a TOML scenario file by path."""
+    if name_or_path in _REGISTRY:
+        return _REGISTRY[name_or_path]()
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return load_scenario_file(p)
+    raise ConfigError("scenario", f"unknown scenario {name_or_path!r}; expected one of {names()} or a .toml file")
+
+
+def _z(*xy: tuple[float, float]) -> tuple[tuple[float, float, float], ...]:
+    return tuple((float(x), float(y), HOVER_ALTITUDE_M) for x, y in xy)
+
+
+@register("square")
+def square() -> Scenario:
+    """SPEC §8.1/8.2: start (0, 0), the square (-2,-2), (-2,2), (2,2), (2,-2), (-2,-2); 50 s."""
+    wps = _z((-2, -2), (-2, 2), (2, 2), (2, -2), (-2, -2))
+    return Scenario(
+        name="square",
+        duration_s=SEED_DWELL_S * len(wps),
+        vehicles=(VehicleSpec("uav1", (0.0, 0.0, HOVER_ALTITUDE_M), wps, SEED_DWELL_S),),
+    )
+
+
+@register("obstacle")
+def obstacle() -> Scenario:
+    """SPEC §8.3: start (-3, 0), goal (2, 0), cylinder R0 = 0.15 m at (0, 0); 20 s, head-on."""
+    return Scenario(
+        name="obstacle",
+        duration_s=20.0,
+        vehicles=(VehicleSpec("uav1", (-3.0, 0.0, HOVER_ALTITUDE_M), _z((2, 0)), 20.0),),
+        obstacles=(Obstacle((0.0, 0.0), 0.15, 2.0),),
+    )
+
+
+@register("formation")
+def formation() -> Scenario:
+    """SPEC §8.4: leader from (2, 0) through (2,-2), (2,2), (2,0), (1,0), (0,0); l_d = 1.3 m.
+
+    The followers start on their virtual points for the leader's start (SPEC §7 with yaw 0):
+    (2 - 1.3*sqrt(3)/2, +-0.65) = (0.874, +-0.65).
+    """
+    ld = 1.3
+    back = 2.0 - ld * 3**0.5 / 2
+    wps = _z((2, -2), (2, 2), (2, 0), (1, 0), (0, 0))
+    return Scenario(
+        name="formation",
+        duration_s=SEED_DWELL_S * len(wps),
+        vehicles=(
+            VehicleSpec("uav1", (2.0, 0.0, HOVER_ALTITUDE_M), wps, SEED_DWELL_S),
+            VehicleSpec("uav2", (back, ld / 2, HOVER_ALTITUDE_M)),
+            VehicleSpec("uav3", (back, -ld / 2, HOVER_ALTITUDE_M)),
+        ),
+        formation=Formation(leader="uav1", followers=("uav2", "uav3"), spacing_m=ld),
+    )

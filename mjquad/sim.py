@@ -1,0 +1,445 @@
+"""The simulation loop: physics rate ≠ control rate, held commands, divergence detection.
+
+Per control tick k (t = k·control_dt_s):
+
+1. read every vehicle's state from MuJoCo (:func:`mjquad.plant.read_state`) and record it;
+2. stop if the run diverged: a MuJoCo warning was raised, the state is not finite, or a
+   vehicle left the arena (:class:`ArenaLimits`);
+3. update references that depend on other vehicles (formation virtual points), record r(t);
+4. call each controller's ``compute``; a returned :class:`~mjquad.control.base.Command` is
+   turned into torques and rotor thrusts once and **held** for the whole period;
+5. step the physics ``substeps`` times; a controller with an inner loop runs it before every
+   physics step (angles and rates from MuJoCo's quaternion and body rates, τ = I·τ̃ + ω×Iω,
+   mixer), so its attitude part runs at the physics rate.
+
+Everything recorded up to a stop is kept in the :class:`Log`. The loop never renders: videos
+are made by replaying ``Log.qpos`` (see :mod:`mjquad.video`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from typing import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from mjquad.config import ARENA_HALF_EXTENT_M
+from mjquad.control.base import Controller, ControllerContext
+from mjquad.errors import ExitStatus
+from mjquad.mixer import Mixer
+from mjquad.model.world import World
+from mjquad.plant import STATE_ROW_SIZE, body_torques, euler_rates, quat_to_euler, read_state_into
+from mjquad.reference import Reference
+
+
+@dataclasses.dataclass(frozen=True)
+class ArenaLimits:
+    """Where a vehicle may be [m]; leaving this box counts as divergence.
+
+    The horizontal limit is the floor's half-extent (assets/arena.xml); the floor is at z = 0,
+    so z below ``z_min_m`` means the vehicle went through it.
+    """
+
+    half_extent_m: float = ARENA_HALF_EXTENT_M
+    z_min_m: float = -0.5
+    z_max_m: float = 10.0
+
+
+@dataclasses.dataclass
+class Log:
+    """Everything a run recorded. Control-rate arrays have K rows, physics-rate arrays N rows.
+
+    Control rate (index k, time ``t[k]`` [s]); V = number of vehicles:
+        pos, vel [m, m/s] (K, V, 3) world frame; euler [rad], euler_rates [rad/s] (K, V, 3),
+        order (φ, θ, ψ); ref [m] (K, V, 3) reference position; command (K, V, 4) the wrench
+        applied right after the tick, (u [N], τψ, τθ, τφ [N m]); thrust [N] (K, V, 4) rotor
+        thrusts f1…f4 applied right after the tick.
+    Physics rate (index n, time ``t_phys[n]`` [s], the state *after* step n):
+        qpos (N, nq) for replay; ctrl [N] (N, nu) rotor thrusts applied in step n;
+        saturated (N, V) whether the mixer saturated in step n.
+    Events: contacts, a list of (t [s], vehicle index, other geom name) for each new contact.
+    """
+
+    vehicle_names: tuple[str, ...]
+    physics_dt_s: float
+    control_dt_s: float
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    euler: np.ndarray
+    euler_rates: np.ndarray
+    ref: np.ndarray
+    command: np.ndarray
+    thrust: np.ndarray
+    t_phys: np.ndarray
+    qpos: np.ndarray
+    ctrl: np.ndarray
+    saturated: np.ndarray
+    contacts: list = dataclasses.field(default_factory=list)
+    exit_status: ExitStatus = ExitStatus.COMPLETED
+    message: str = ""
+    qpos_initial: np.ndarray | None = None
+
+    def save(self, path) -> None:
+        """Write the log as ``.npz`` (deterministic content: no wall-clock data)."""
+        c = np.array([(t, v, g) for t, v, g in self.contacts], dtype=[("t", "f8"), ("vehicle", "i4"), ("other", "U64")])
+        np.savez(
+            path,
+            vehicle_names=np.array(self.vehicle_names),
+            physics_dt_s=self.physics_dt_s,
+            control_dt_s=self.control_dt_s,
+            t=self.t,
+            pos=self.pos,
+            vel=self.vel,
+            euler=self.euler,
+            euler_rates=self.euler_rates,
+            ref=self.ref,
+            command=self.command,
+            thrust=self.thrust,
+            t_phys=self.t_phys,
+            qpos=self.qpos,
+            ctrl=self.ctrl,
+            saturated=self.saturated,
+            contacts=c,
+            exit_status=self.exit_status.label,
+            message=self.message,
+            qpos_initial=self.qpos_initial if self.qpos_initial is not None else np.zeros(0),
+        )
+
+    @classmethod
+    def load(cls, path) -> "Log":
+        with np.load(path, allow_pickle=False) as z:
+            status = {s.label: s for s in ExitStatus}[str(z["exit_status"])]
+            return cls(
+                vehicle_names=tuple(str(n) for n in z["vehicle_names"]),
+                physics_dt_s=float(z["physics_dt_s"]),
+                control_dt_s=float(z["control_dt_s"]),
+                t=z["t"],
+                pos=z["pos"],
+                vel=z["vel"],
+                euler=z["euler"],
+                euler_rates=z["euler_rates"],
+                ref=z["ref"],
+                command=z["command"],
+                thrust=z["thrust"],
+                t_phys=z["t_phys"],
+                qpos=z["qpos"],
+                ctrl=z["ctrl"],
+                saturated=z["saturated"],
+                contacts=[(float(r["t"]), int(r["vehicle"]), str(r["other"])) for r in z["contacts"]],
+                exit_status=status,
+                message=str(z["message"]),
+                qpos_initial=z["qpos_initial"] if z["qpos_initial"].size else None,
+            )
+
+
+class _WarningSink:
+    """Collects MuJoCo warning messages (the callback must never raise, FACTS.md)."""
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+
+    def __call__(self, msg: str) -> None:
+        self.messages.append(str(msg).strip())
+
+
+def hover_state(world: World, data: mujoco.MjData, starts: Sequence[Sequence[float]]) -> None:
+    """Put every vehicle at rest, level, at its start; thrusts at hover (m g / 4 each)."""
+    mujoco.mj_resetData(world.model, data)
+    data.qpos[:] = world.initial_qpos(starts)
+    data.qvel[:] = 0.0
+    for h, p in zip(world.handles, world.vehicles):
+        data.ctrl[list(h.ctrl_adr)] = p.hover_thrust_n / 4.0
+    mujoco.mj_forward(world.model, data)
+
+
+class Simulator:
+    """Closes the loop between MuJoCo and one controller per vehicle.
+
+    Args:
+        world: the compiled scene.
+        controllers: one per vehicle, in the world's vehicle order.
+        references: one per vehicle. A reference with an ``update(t, states)`` method is
+            updated at every tick, before the controllers, with the measured states of all
+            vehicles (a dict name → VehicleState): formation virtual points work this way.
+        starts: (x, y, z) [m] of each vehicle at t = 0.
+        duration_s: simulated time [s].
+        control_dt_s: control period [s]; a whole multiple of the model's timestep.
+        rng: the run's seeded generator (handed to the controllers).
+        limits: arena limits.
+        progress: show a progress bar (default: when stderr is a terminal).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        controllers: Sequence[Controller],
+        references: Sequence[Reference],
+        starts: Sequence[Sequence[float]],
+        duration_s: float,
+        control_dt_s: float,
+        rng: np.random.Generator | None = None,
+        limits: ArenaLimits = ArenaLimits(),
+        progress: bool | None = None,
+    ):
+        from mjquad.config import control_substeps
+
+        self.world = world
+        self.model = world.model
+        self.data = mujoco.MjData(self.model)
+        self.controllers = list(controllers)
+        self.references = list(references)
+        if len(self.controllers) != len(world.vehicles) or len(self.references) != len(world.vehicles):
+            raise ValueError("one controller and one reference per vehicle are required")
+        self.starts = [tuple(float(c) for c in s) for s in starts]
+        self.physics_dt_s = float(self.model.opt.timestep)
+        self.control_dt_s = float(control_dt_s)
+        self.substeps = control_substeps(self.control_dt_s, self.physics_dt_s)
+        self.n_ticks = int(round(duration_s / self.control_dt_s))
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.limits = limits
+        self.progress = sys.stderr.isatty() if progress is None else progress
+        self.mixers = [Mixer(p) for p in world.vehicles]
+        #: wall time of each controller's compute per tick [s] (K, V); not part of the Log
+        self.compute_time_s = np.zeros((self.n_ticks, len(world.vehicles)))
+        #: optional hook called after every physics step with (data, step index); for tests
+        self.after_step: Callable[[mujoco.MjData, int], None] | None = None
+        self.wall_time_s = 0.0
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> Log:
+        """Fly the scenario; returns the log (complete, or up to the stop)."""
+        m, d = self.model, self.data
+        V = len(self.world.vehicles)
+        K, S = self.n_ticks, self.substeps
+        N = K * S
+        handles = self.world.handles
+        params = self.world.vehicles
+        names = tuple(p.name for p in params)
+        hover_state(self.world, d, self.starts)
+        qpos_initial = d.qpos.copy()
+        for c, p in zip(self.controllers, params):
+            c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, self.world.obstacles, self.rng))
+
+        t_arr = np.zeros(K)
+        state_log = np.zeros((K, V, STATE_ROW_SIZE))
+        ref = np.zeros((K, V, 3))
+        thr = np.zeros((K, V, 4))
+        qpos_log = np.zeros((N, m.nq))
+        ctrl_log = np.zeros((N, m.nu))
+        sat_log = np.zeros((N, V), dtype=bool)
+        contacts: list = []
+        compute_time = self.compute_time_s
+
+        geom_vehicle = np.full(m.ngeom, -1, dtype=int)
+        for i, h in enumerate(handles):
+            geom_vehicle[list(h.geom_ids)] = i
+        geom_vehicle_l = geom_vehicle.tolist()
+        active_pairs: set = set()
+
+        sink = _WarningSink()
+        mujoco.set_mju_user_warning(sink)
+        warn_total = int(d.warning.number.sum())
+
+        qadr = [h.qpos_adr for h in handles]
+        vadr = [h.qvel_adr for h in handles]
+        cadr = [list(h.ctrl_adr) for h in handles]
+        inertia = [p.inertia_kgm2 for p in params]
+        mix = [mx.mix for mx in self.mixers]
+        controllers = self.controllers
+        references = self.references
+        updaters = [r.update for r in references if hasattr(r, "update")]
+        inner_idx = [i for i, c in enumerate(controllers) if c.inner_loop]
+        inner_fn = [controllers[i].inner for i in inner_idx]
+        held_idx = [i for i in range(V) if i not in inner_idx]
+        qpos_v, qvel_v, ctrl_v = d.qpos, d.qvel, d.ctrl  # persistent views into MjData
+        ctrl_now = ctrl_v.tolist()
+        after_step = self.after_step
+        lim = self.limits
+        hx, zlo, zhi = lim.half_extent_m, lim.z_min_m, lim.z_max_m
+        status, message = ExitStatus.COMPLETED, ""
+        k = 0
+        n = 0  # physics steps done
+        bar = self._progress_bar(K)
+        step = mujoco.mj_step
+        perf = time.perf_counter
+        isfinite = math.isfinite
+        t_wall0 = perf()
+        try:
+            for k in range(K):
+                t = k * self.control_dt_s
+                t_arr[k] = t
+                # -- 1. states
+                ql = qpos_v.tolist()
+                vl = qvel_v.tolist()
+                states = {}
+                for i in range(V):
+                    states[names[i]] = read_state_into(ql, vl, qadr[i], vadr[i], state_log[k, i])
+                # -- 2. divergence
+                bad = ""
+                if int(d.warning.number.sum()) != warn_total:
+                    bad = self._warning_text(d, sink)
+                else:
+                    for i in range(V):
+                        a0, b0 = qadr[i], vadr[i]
+                        x, y, z = ql[a0], ql[a0 + 1], ql[a0 + 2]
+                        if not isfinite(x + y + z + sum(ql[a0 + 3 : a0 + 7]) + sum(vl[b0 : b0 + 6])):
+                            bad = f"{names[i]}: non-finite state"
+                            break
+                        if abs(x) > hx or abs(y) > hx or z < zlo or z > zhi:
+                            bad = f"{names[i]} left the arena at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+                            break
+                if bad:
+                    status, message = ExitStatus.DIVERGED, f"t = {t:.3f} s: {bad}"
+                    break
+                # -- 3. references
+                for upd in updaters:
+                    upd(t, states)
+                for i in range(V):
+                    ref[k, i] = references[i].position(t)
+                # -- 4. controllers
+                failed = ""
+                for i in range(V):
+                    c = controllers[i]
+                    tc = perf()
+                    try:
+                        out = c.compute(t, states[names[i]], references[i])
+                    except Exception as e:  # a controller bug must not lose the flight's log
+                        failed = f"{names[i]}: {type(e).__name__}: {e}"
+                        break
+                    compute_time[k, i] = perf() - tc
+                    if out is None:
+                        if not c.inner_loop:
+                            failed = f"{names[i]}: compute returned None but the controller has no inner loop"
+                            break
+                        continue
+                    if not isfinite(out[0] + out[1] + out[2] + out[3]):
+                        failed = f"{names[i]}: non-finite command {tuple(out)}"
+                        break
+                    row = state_log[k, i]
+                    tphi, ttheta, tpsi = body_torques(inertia[i], row[12], row[13], row[14], out[1], out[2], out[3])
+                    f1, f2, f3, f4, sat = mix[i](out[0], tpsi, ttheta, tphi)
+                    a = cadr[i]
+                    ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
+                    thr[k, i] = (f1, f2, f3, f4)
+                    if sat:
+                        sat_log[n : n + S, i] = True
+                if failed:
+                    status, message = ExitStatus.CONTROLLER_FAILED, f"t = {t:.3f} s: {failed}"
+                    break
+                # -- 5. physics steps; inner loops at the physics rate
+                n0 = n
+                for j in range(S):
+                    if inner_idx:
+                        ql = qpos_v.tolist()
+                        vl = qvel_v.tolist()
+                        for ii, i in enumerate(inner_idx):
+                            a0 = qadr[i]
+                            phi, theta, psi = quat_to_euler(ql[a0 + 3], ql[a0 + 4], ql[a0 + 5], ql[a0 + 6])
+                            b0 = vadr[i] + 3
+                            p_, q_, r_ = vl[b0], vl[b0 + 1], vl[b0 + 2]
+                            dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
+                            u, aphi, atheta, apsi = inner_fn[ii](phi, theta, psi, dphi, dtheta, dpsi)
+                            tphi, ttheta, tpsi = body_torques(inertia[i], p_, q_, r_, aphi, atheta, apsi)
+                            f1, f2, f3, f4, sat = mix[i](u, tpsi, ttheta, tphi)
+                            a = cadr[i]
+                            ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
+                            if sat:
+                                sat_log[n, i] = True
+                            if j == 0:
+                                thr[k, i] = (f1, f2, f3, f4)
+                        ctrl_log[n] = ctrl_v
+                    step(m, d)
+                    qpos_log[n] = qpos_v
+                    if d.ncon:
+                        self._contacts(d, geom_vehicle_l, active_pairs, contacts)
+                    elif active_pairs:
+                        active_pairs.clear()
+                    if after_step is not None:
+                        after_step(d, n)
+                    n += 1
+                if not inner_idx:
+                    ctrl_log[n0:n] = ctrl_v
+                if bar is not None and k % 50 == 0:
+                    bar.update(50 if k else 1)
+            else:
+                k = K
+                if n and not np.isfinite(qpos_log[n - 1]).all():
+                    status, message = ExitStatus.DIVERGED, f"t = {n * self.physics_dt_s:.3f} s: non-finite state"
+        except KeyboardInterrupt:
+            status, message = ExitStatus.INTERRUPTED, f"interrupted at t = {d.time:.3f} s"
+            n = k * S  # keep whole ticks only: the tick in progress is dropped
+        finally:
+            self.wall_time_s = perf() - t_wall0
+            mujoco.set_mju_user_warning(None)
+            if bar is not None:
+                bar.close()
+        # ticks recorded: all k ticks; a diverged tick's state is kept (it shows what went wrong)
+        kk = k + 1 if (status is ExitStatus.DIVERGED and k < K) else k
+        if status is ExitStatus.CONTROLLER_FAILED:
+            kk = k + 1  # the failing tick's state and reference are recorded too
+        del ctrl_now, held_idx
+        self.compute_time_s = compute_time[:kk]
+        thr = thr[:kk]
+        cmd = np.einsum("kvf,vcf->kvc", thr, np.array([mx.matrix for mx in self.mixers])) if V else thr
+        sl = state_log[:kk]
+        return Log(
+            vehicle_names=names,
+            physics_dt_s=self.physics_dt_s,
+            control_dt_s=self.control_dt_s,
+            t=t_arr[:kk],
+            pos=sl[:, :, 0:3].copy(),
+            vel=sl[:, :, 3:6].copy(),
+            euler=sl[:, :, 6:9].copy(),
+            euler_rates=sl[:, :, 9:12].copy(),
+            ref=ref[:kk],
+            command=cmd,
+            thrust=thr,
+            t_phys=self.physics_dt_s * np.arange(1, n + 1),
+            qpos=qpos_log[:n],
+            ctrl=ctrl_log[:n],
+            saturated=sat_log[:n],
+            contacts=contacts,
+            exit_status=status,
+            message=message,
+            qpos_initial=qpos_initial,
+        )
+
+    def _progress_bar(self, total: int):
+        if not self.progress:
+            return None
+        try:
+            from tqdm import tqdm
+        except ImportError:  # pragma: no cover
+            return None
+        return tqdm(total=total, unit="tick", desc="simulating", leave=False, file=sys.stderr)
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _warning_text(d, sink: _WarningSink) -> str:
+        nums = d.warning.number
+        kinds = [name for name, w in mujoco.mjtWarning.__members__.items() if w.value < len(nums) and nums[w.value] > 0]
+        detail = sink.messages[-1] if sink.messages else ""
+        return f"MuJoCo warning {', '.join(kinds)}" + (f" ({detail})" if detail else "")
+
+    def _contacts(self, d, geom_vehicle, active_pairs: set, out: list) -> None:
+        now = set()
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            if geom_vehicle[g1] < 0 and geom_vehicle[g2] < 0:
+                continue
+            key = (g1, g2) if g1 < g2 else (g2, g1)
+            now.add(key)
+            if key not in active_pairs:
+                for g, other in ((g1, g2), (g2, g1)):
+                    v = geom_vehicle[g]
+                    if v >= 0:
+                        oname = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, other) or f"geom{other}"
+                        out.append((float(d.time), v, oname))
+        active_pairs.clear()
+        active_pairs.update(now)
