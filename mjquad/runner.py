@@ -176,15 +176,18 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
         vm["controller"] = prep.controller_names[i]
         times = sim.compute_time_s[:, i] if len(sim.compute_time_s) else np.zeros(0)
         st = dict(prep.controllers[i].stats())
-        st.update({f"compute_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
+        # wall time of the controller's compute per control tick (time.perf_counter, monotonic)
+        st.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
         vm["solver"] = st
         all_times.append(times)
-        for k, val in st.items():
-            if isinstance(val, (int, float)) and not isinstance(val, bool) and not k.startswith(("compute_time", "solve_time")):
-                solver[k] = solver.get(k, 0) + val if k in solver else val
+        for k, val in st.items():  # counts add up over vehicles; timings are pooled below
+            if isinstance(val, (int, float)) and not isinstance(val, bool) and not k.startswith("solve_time"):
+                solver[k] = solver.get(k, 0) + val
+            elif not k.startswith("solve_time"):
+                solver.setdefault(k, val)
         out["vehicles"][v.name] = vm
     cat = np.concatenate(all_times) if all_times else np.zeros(0)
-    solver.update({f"compute_time_{k}": v_ for k, v_ in percentiles_us(cat).items()})
+    solver.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(cat).items()})
     out["solver"] = solver
     if s.formation is not None:
         from mjquad.metrics import formation_metrics

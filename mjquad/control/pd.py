@@ -143,4 +143,9 @@ class SaturatedPD(Controller):
         return Command(u, acc_phi, acc_theta, acc_psi)
 
     def stats(self) -> dict:
-        return {"max_commanded_tilt_deg": math.degrees(self.gains.max_tilt_rad)}
+        return {"control_ticks": self.ticks}
+
+    @property
+    def angle_limit_deg(self) -> float:
+        """Largest steady tilt per axis the saturation bounds allow [deg] (drawn on the angle plot)."""
+        return math.degrees(self.gains.max_tilt_rad)
