@@ -82,7 +82,10 @@ def _sigterm(signum, frame):  # turn SIGTERM into the same clean stop as Ctrl-C
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # usage errors (exit 2) and --help (exit 0)
+        return int(e.code or 0)
     signal.signal(signal.SIGTERM, _sigterm)
     try:
         if args.cmd == "list":

@@ -8,10 +8,12 @@ in body x-y; M1 and M3 react −c·f about body z, M2 and M4 +c·f. Then
     τθ = l·(f2 − f4)                [N m]  pitch, about body y
     τφ = l·(f3 − f1)                [N m]  roll, about body x
 
-Saturation. Each f_i must lie in [0, f_max]. When a command cannot be met, the mixer keeps, in
-this order: the total thrust u (clamped to [0, 4 f_max]); then the roll/pitch torque vector
-(scaled down as a whole, so its direction is kept); then the yaw torque (clamped to what is
-left). It reports every saturation; nothing is hidden. The per-step path uses plain floats.
+Saturation. Each f_i must lie in [0, f_max]. A command that can be met is met exactly. When
+it cannot, the mixer keeps, in this order: the total thrust u (clamped to [0, 4 f_max]); then
+the roll/pitch torque vector (scaled down as a whole, so its direction is kept, and only as far
+as no yaw torque at all would make it feasible); then the yaw torque (clamped to the interval
+that is left). It reports every saturation; nothing is hidden. The per-step path uses plain
+floats.
 """
 
 from __future__ import annotations
@@ -76,16 +78,27 @@ class Mixer:
             b, sat = fmax, True
         a = tau_phi * self._half_inv_l  # f3 - f1 = 2a
         p = tau_theta * self._half_inv_l  # f2 - f4 = 2p
-        y = tau_psi * self._quarter_inv_c
-        room = b if b < fmax - b else fmax - b  # how far each rotor may move from b
-        big = abs(a) if abs(a) > abs(p) else abs(p)
-        if big > room:
-            s = room / big
+        y = tau_psi * self._quarter_inv_c  # (f2 + f4) - (f1 + f3) = 4y
+        # f1, f3 = b - y -+ a and f2, f4 = b + y +- p all lie in [0, fmax] iff
+        # lo <= y <= hi with lo = max(b + |a| - fmax, |p| - b), hi = min(b - |a|, fmax - b - |p|).
+        # Such a y exists iff |a| <= fmax/2, |p| <= fmax/2 and |a| + |p| <= 2 min(b, fmax - b);
+        # otherwise roll/pitch are scaled down together by the largest s that makes it exist.
+        aa, pp = abs(a), abs(p)
+        s = 1.0
+        if aa > 0.5 * fmax:
+            s = 0.5 * fmax / aa
+        if pp > 0.5 * fmax and 0.5 * fmax / pp < s:
+            s = 0.5 * fmax / pp
+        both = aa + pp
+        room = 2.0 * (b if b < fmax - b else fmax - b)
+        if both > room and room / both < s:
+            s = room / both
+        if s < 1.0:
             a *= s
             p *= s
+            aa *= s
+            pp *= s
             sat = True
-        aa, pp = abs(a), abs(p)
-        # f1, f3 = b - y -+ a in [0, fmax]; f2, f4 = b + y +- p in [0, fmax]
         lo = b + aa - fmax
         t = pp - b
         if t > lo:

@@ -1,0 +1,47 @@
+"""Shared fixtures. MUJOCO_GL must be set before anything imports mujoco (FACTS.md A2.1)."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from mjquad.config import Obstacle, Scenario, VehicleSpec  # noqa: E402
+from mjquad.model.world import build_world  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _no_mujoco_log(tmp_path, monkeypatch):
+    """Run every test in its own directory so a stray MUJOCO_LOG.TXT never lands in the repo."""
+    monkeypatch.chdir(tmp_path)
+
+
+@pytest.fixture
+def one_world():
+    return build_world(["uav1"], [(0.0, 0.0, 1.0)])
+
+
+@pytest.fixture
+def three_world():
+    return build_world(["uav1", "uav2", "uav3"], [(0.0, 0.0, 1.0), (1.0, 0.0, 1.0), (0.0, 1.0, 1.0)], [Obstacle((3.0, 3.0), 0.15, 2.0)])
+
+
+def short_scenario(duration_s=2.0, **kw) -> Scenario:
+    """A one-vehicle hop of a few seconds, for tests that need a flight but not a long one."""
+    v = VehicleSpec("uav1", (0.0, 0.0, 1.0), ((0.5, 0.0, 1.0),), dwell_s=duration_s)
+    return Scenario(name="hop", duration_s=duration_s, vehicles=(v,), **kw)
+
+
+def logs_equal(a, b) -> bool:
+    """Bit-identical logs (every recorded array and event)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if x is None or y is None or x.shape != y.shape or x.dtype != y.dtype or x.tobytes() != y.tobytes():
+                return False
+        elif x != y:
+            return False
+    return True
