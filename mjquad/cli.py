@@ -66,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video-size", type=_size, default=(640, 480), help="WIDTHxHEIGHT [px] (default 640x480)")
     r.add_argument("--fps", type=_fps, default=30.0, help="video frame rate [1/s] (default 30)")
     r.add_argument("--full-look", action="store_true", help="shadows and reflections (slow on a CPU)")
+    r.add_argument("--disturb", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a [disturbances] key, e.g. wind_mps=[2,0,0] or mass_scale=1.1 (repeatable)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     sub.add_parser("list", help="list scenarios and controllers")
     rd = sub.add_parser("render", help="re-render the video of a saved run from its log")
@@ -75,6 +77,27 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--fps", type=_fps, default=30.0)
     rd.add_argument("--full-look", action="store_true")
     return p
+
+
+def apply_disturbance_overrides(s, items: list[str]):
+    """``--disturb KEY=VALUE`` (VALUE in TOML syntax) over the scenario's [disturbances]."""
+    import dataclasses
+    import tomllib
+
+    from mjquad.disturbances import disturbances_from_dict
+
+    if not items:
+        return s
+    table = s.disturbances.to_dict()
+    for item in items:
+        if "=" not in item:
+            raise ConfigError("--disturb", f"expected KEY=VALUE, got {item!r}")
+        key, value = (x.strip() for x in item.split("=", 1))
+        try:
+            table[key] = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ConfigError(f"--disturb {key}", f"expected a TOML value (a number or [x, y, z]), got {value!r}") from None
+    return dataclasses.replace(s, disturbances=disturbances_from_dict(table))
 
 
 def _sigterm(signum, frame):  # turn SIGTERM into the same clean stop as Ctrl-C
@@ -97,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "run":
             from mjquad import runner, scenarios
 
-            s = scenarios.get(args.scenario)
+            s = apply_disturbance_overrides(scenarios.get(args.scenario), args.disturb)
             res = runner.run(
                 s,
                 controller=args.controller,

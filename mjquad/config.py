@@ -10,7 +10,8 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
   ``controller`` (optional);
 - ``[[obstacles]]``: ``center`` [m], ``radius`` [m], ``height`` [m] (vertical cylinders on the floor);
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
-  table follower → vehicle whose measured state places its virtual point; default the leader).
+  table follower → vehicle whose measured state places its virtual point; default the leader);
+- ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.disturbances`.
 
 Structural checks (keys, types, lengths, signs, rates) happen here and need nothing but the
 file. Geometric checks that need the vehicle's size (a start inside an obstacle, two vehicles
@@ -27,6 +28,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
+from mjquad.disturbances import Disturbances, disturbances_from_dict
 from mjquad.errors import ConfigError
 
 #: Default physics step [s] (500 Hz, issue 2).
@@ -114,6 +116,7 @@ class Scenario:
     physics_dt_s: float = DEFAULT_PHYSICS_DT_S
     control_dt_s: float = DEFAULT_CONTROL_DT_S
     reach_tolerance_m: float = DEFAULT_REACH_TOLERANCE_M
+    disturbances: Disturbances = Disturbances()
 
     def __post_init__(self) -> None:
         validate(self)
@@ -163,6 +166,8 @@ class Scenario:
             }
             if f.targets:
                 out["formation"]["targets"] = dict(f.targets)
+        if self.disturbances.any_on:
+            out["disturbances"] = self.disturbances.to_dict()
         return out
 
 
@@ -298,7 +303,7 @@ def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: 
 
 # ----------------------------------------------------------------------------- TOML loading
 
-_TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation"}
+_TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances"}
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller"}
 _OBSTACLE_KEYS = {"center", "radius", "height"}
 _FORMATION_KEYS = {"leader", "followers", "spacing_m", "targets"}
@@ -388,6 +393,7 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         physics_dt_s=_number("physics_dt_s", d.get("physics_dt_s", DEFAULT_PHYSICS_DT_S)),
         control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),
         reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
+        disturbances=disturbances_from_dict(d.get("disturbances", {})),
     )
 
 

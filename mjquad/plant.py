@@ -147,3 +147,15 @@ def body_torques(
         iy * acc_theta + (ix - iz) * r * p,
         iz * acc_psi + (iy - ix) * p * q,
     )
+
+
+def noisy_state(s: VehicleState, noise: np.ndarray) -> VehicleState:
+    """``s`` with additive noise (12,) on (pos, vel, euler, euler_rates); ω and the quaternion
+    are recomputed from the noisy angles and rates so the state stays self-consistent."""
+    pos = s.pos + noise[0:3]
+    vel = s.vel + noise[3:6]
+    eta = s.euler + noise[6:9]
+    rates = s.euler_rates + noise[9:12]
+    omega = w_matrix(float(eta[0]), float(eta[1])) @ rates
+    quat = np.array(euler_to_quat(float(eta[0]), float(eta[1]), float(eta[2])))
+    return VehicleState(pos, vel, eta, rates, omega, quat)

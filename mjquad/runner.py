@@ -150,6 +150,8 @@ def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulat
         s.control_dt_s,
         rng=np.random.default_rng(prep.seed),
         progress=progress,
+        disturbances=s.disturbances,
+        seed=prep.seed,
     )
     return sim.run(), sim
 
@@ -238,10 +240,19 @@ def write_plots(prep: Prepared, log: Log, out: Path) -> dict[str, str]:
 
 
 def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(640, 480), fps: float = 30.0, full_look: bool = False) -> str:
-    """Render the video of a saved run; returns a description for metrics.json."""
+    """Render the video of a saved run into ``out``; returns a description for metrics.json.
+
+    When this process cannot render (MUJOCO_GL is read once, at ``import mujoco``) and
+    libOSMesa can be found, the run directory is re-rendered by ``mjquad render`` in a child
+    process with ``MUJOCO_GL=osmesa``, and the user is told. Otherwise, or when that fails too,
+    RenderUnavailable carries one line saying what to install.
+    """
     from mjquad import video
 
-    video.check_backend()
+    try:
+        video.check_backend()
+    except RenderUnavailable as e:
+        return _render_with_osmesa(out, e, gif, size, fps, full_look)
     s = prep.scenario
     wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]
     label = f"{s.name} | " + ", ".join(f"{v.name}: {c}" for v, c in zip(s.vehicles, prep.controller_names))
@@ -258,6 +269,27 @@ def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(64
     )
     n = video.write_video(frames, out / "video.mp4", fps=fps, gif_path=(out / "video.gif") if gif else None)
     return f"video.mp4 ({n} frames, {size[0]}x{size[1]} at {fps:g} fps)"
+
+
+def _render_with_osmesa(out: Path, err: RenderUnavailable, gif: bool, size, fps: float, full_look: bool) -> str:
+    """This process cannot render: re-render ``out`` with OSMesa in a child process (saying so),
+    or raise RenderUnavailable with one line saying what to install."""
+    from mjquad import video
+
+    backend = getattr(err, "backend", os.environ.get("MUJOCO_GL", ""))
+    cause = getattr(err, "cause", str(err))
+    if backend == "osmesa":  # this is the fallback (or the user's choice): nothing left to try
+        raise err
+    if not video.osmesa_available():
+        raise RenderUnavailable(video.unavailable_message(backend, cause, "cannot start: libOSMesa is not installed")) from None
+    print(f"mjquad: MUJOCO_GL={backend or '(unset)'} cannot render here ({cause}); rendering with OSMesa (software) in a child process", file=sys.stderr)
+    extra = ["--video-size", f"{size[0]}x{size[1]}", "--fps", f"{fps:g}"] + (["--gif"] if gif else []) + (["--full-look"] if full_look else [])
+    r = video.render_in_subprocess(out, "osmesa", extra)
+    if r.returncode != 0:
+        last = next((ln.strip() for ln in reversed(r.stderr.splitlines()) if ln.strip()), f"exit status {r.returncode}")
+        raise RenderUnavailable(video.unavailable_message(backend, cause, f"failed too ({last[:200]})")) from None
+    print("mjquad: rendered the video with OSMesa", file=sys.stderr)
+    return f"video.mp4 ({size[0]}x{size[1]} at {fps:g} fps, rendered with OSMesa)"
 
 
 def run(
@@ -296,15 +328,8 @@ def run(
 
 
 def _render_fallback(out: Path, reason: str, gif: bool) -> str:
-    """EGL failed in this process: try OSMesa in a child process, else record why."""
-    from mjquad import video
-
-    if os.environ.get("MUJOCO_GL", "") != "osmesa":
-        print(f"mjquad: EGL rendering failed; trying OSMesa ({reason.split(';')[0]})", file=sys.stderr)
-        r = video.render_in_subprocess(out, "osmesa", ["--gif"] if gif else [])
-        if r.returncode == 0:
-            print("mjquad: rendered the video with OSMesa (software)", file=sys.stderr)
-            return "video.mp4 (rendered with OSMesa)"
+    """No video could be made (write_video already tried OSMesa): say why in one line; the run
+    itself goes on."""
     print(f"mjquad: warning: video unavailable: {reason}", file=sys.stderr)
     return f"unavailable: {reason}"
 

@@ -29,10 +29,11 @@ import numpy as np
 
 from mjquad.config import ARENA_HALF_EXTENT_M
 from mjquad.control.base import Controller, ControllerContext
+from mjquad.disturbances import Disturbances, Realisation, realise
 from mjquad.errors import ExitStatus
 from mjquad.mixer import Mixer
 from mjquad.model.world import World
-from mjquad.plant import STATE_ROW_SIZE, body_torques, euler_rates, quat_to_euler, read_state_into
+from mjquad.plant import STATE_ROW_SIZE, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
 from mjquad.reference import Reference
 
 
@@ -83,6 +84,8 @@ class Log:
     exit_status: ExitStatus = ExitStatus.COMPLETED
     message: str = ""
     qpos_initial: np.ndarray | None = None
+    wind_mps: np.ndarray | None = None  # (K, 3) air velocity at each tick [m/s], when wind is on
+    sensor_noise: np.ndarray | None = None  # (K, V, 12) noise added to the measured state, when on
 
     def save(self, path) -> None:
         """Write the log as ``.npz`` (deterministic content: no wall-clock data)."""
@@ -108,6 +111,8 @@ class Log:
             exit_status=self.exit_status.label,
             message=self.message,
             qpos_initial=self.qpos_initial if self.qpos_initial is not None else np.zeros(0),
+            wind_mps=self.wind_mps if self.wind_mps is not None else np.zeros(0),
+            sensor_noise=self.sensor_noise if self.sensor_noise is not None else np.zeros(0),
         )
 
     @classmethod
@@ -134,6 +139,8 @@ class Log:
                 exit_status=status,
                 message=str(z["message"]),
                 qpos_initial=z["qpos_initial"] if z["qpos_initial"].size else None,
+                wind_mps=z["wind_mps"] if "wind_mps" in z.files and z["wind_mps"].size else None,
+                sensor_noise=z["sensor_noise"] if "sensor_noise" in z.files and z["sensor_noise"].size else None,
             )
 
 
@@ -154,6 +161,9 @@ def hover_state(world: World, data: mujoco.MjData, starts: Sequence[Sequence[flo
     data.qvel[:] = 0.0
     for h, p in zip(world.handles, world.vehicles):
         data.ctrl[list(h.ctrl_adr)] = p.hover_thrust_n / 4.0
+        for a in h.ctrl_adr:  # rotor lag: the filter state starts at the hover thrust too
+            if world.model.actuator_actadr[a] >= 0:
+                data.act[world.model.actuator_actadr[a]] = p.hover_thrust_n / 4.0
     mujoco.mj_forward(world.model, data)
 
 
@@ -172,6 +182,10 @@ class Simulator:
         rng: the run's seeded generator (handed to the controllers).
         limits: arena limits.
         progress: show a progress bar (default: when stderr is a terminal).
+        disturbances: wind, sensor noise (mismatch and rotor lag are in the compiled model).
+        realisation: the run's wind and noise sequences (:func:`mjquad.disturbances.realise`);
+            drawn from ``seed`` when not given.
+        seed: the run's seed (for the realisation).
     """
 
     def __init__(
@@ -185,6 +199,9 @@ class Simulator:
         rng: np.random.Generator | None = None,
         limits: ArenaLimits = ArenaLimits(),
         progress: bool | None = None,
+        disturbances: Disturbances | None = None,
+        realisation: Realisation | None = None,
+        seed: int = 0,
     ):
         from mjquad.config import control_substeps
 
@@ -204,6 +221,8 @@ class Simulator:
         self.limits = limits
         self.progress = sys.stderr.isatty() if progress is None else progress
         self.mixers = [Mixer(p) for p in world.vehicles]
+        self.disturbances = disturbances or Disturbances()
+        self.realisation = realisation or realise(self.disturbances, seed, self.n_ticks, len(world.vehicles), self.control_dt_s)
         #: wall time of each controller's compute per tick [s] (K, V); not part of the Log
         self.compute_time_s = np.zeros((self.n_ticks, len(world.vehicles)))
         #: optional hook called after every physics step with (data, step index); for tests
@@ -259,6 +278,13 @@ class Simulator:
         qpos_v, qvel_v, ctrl_v = d.qpos, d.qvel, d.ctrl  # persistent views into MjData
         ctrl_now = ctrl_v.tolist()
         after_step = self.after_step
+        noise_on = self.disturbances.noise_on
+        noise = self.realisation.noise
+        wind_on = self.disturbances.wind_on
+        wind = self.realisation.wind_mps
+        drag = self.disturbances.drag_coefficient_nspm
+        xfrc_v = d.xfrc_applied
+        frame_ids = [h.core_body_id for h in handles]  # the body carrying the mass (its COM)
         lim = self.limits
         hx, zlo, zhi = lim.half_extent_m, lim.z_min_m, lim.z_max_m
         status, message = ExitStatus.COMPLETED, ""
@@ -301,13 +327,14 @@ class Simulator:
                     upd(t, states)
                 for i in range(V):
                     ref[k, i] = references[i].position(t)
-                # -- 4. controllers
+                # -- 4. controllers (they see the measured state: true state + sensor noise)
                 failed = ""
                 for i in range(V):
                     c = controllers[i]
+                    meas = states[names[i]] if not noise_on else noisy_state(states[names[i]], noise[k, i])
                     tc = perf()
                     try:
-                        out = c.compute(t, states[names[i]], references[i])
+                        out = c.compute(t, meas, references[i])
                     except Exception as e:  # a controller bug must not lose the flight's log
                         failed = f"{names[i]}: {type(e).__name__}: {e}"
                         break
@@ -353,6 +380,11 @@ class Simulator:
                             if j == 0:
                                 thr[k, i] = (f1, f2, f3, f4)
                         ctrl_log[n] = ctrl_v
+                    if wind_on:  # linear drag on the air-relative velocity, at every physics step
+                        wk = wind[k]
+                        for i in range(V):
+                            b0 = vadr[i]
+                            xfrc_v[frame_ids[i], 0:3] = -drag * (qvel_v[b0 : b0 + 3] - wk)
                     step(m, d)
                     qpos_log[n] = qpos_v
                     if d.ncon:
@@ -407,6 +439,8 @@ class Simulator:
             exit_status=status,
             message=message,
             qpos_initial=qpos_initial,
+            wind_mps=wind[:kk].copy() if wind_on else None,
+            sensor_noise=noise[:kk].copy() if noise_on else None,
         )
 
     def _progress_bar(self, total: int):

@@ -125,6 +125,9 @@ def build_world(
     obstacles: Sequence[Obstacle] = (),
     physics_dt_s: float = 0.002,
     render_size: tuple[int, int] = (640, 480),
+    rotor_time_constant_s: float = 0.0,
+    mass_scale: float = 1.0,
+    inertia_scale: float = 1.0,
 ) -> World:
     """Compose and compile the arena with the given vehicles and obstacles.
 
@@ -135,6 +138,11 @@ def build_world(
         physics_dt_s: MuJoCo timestep [s] (overrides the arena's).
         render_size: (width, height) [px] of the largest off-screen render; the off-screen
             framebuffer is enlarged to it.
+        rotor_time_constant_s: > 0 makes each motor a first-order lag of this time constant
+            [s] (MuJoCo ``dyntype="filter"``); 0 keeps thrust instantaneous (SPEC §2).
+        mass_scale, inertia_scale: plant/model mismatch: the compiled model's mass and inertia
+            are scaled *after* the parameters are read back, so the returned VehicleParams
+            (what controllers use) stay nominal.
     """
     if len(set(vehicle_names)) != len(vehicle_names):
         raise ValueError(f"vehicle names must be unique, got {list(vehicle_names)}")
@@ -146,6 +154,8 @@ def build_world(
     frames = []
     for name, start in zip(vehicle_names, starts):
         v = make_vehicle(name)
+        if rotor_time_constant_s > 0.0:
+            _add_rotor_lag(v, rotor_time_constant_s)
         frame = arena.attach(v)
         frame.pos = [float(c) for c in start]
         frame.add("freejoint")  # MuJoCo names it "<vehicle>/"
@@ -170,18 +180,55 @@ def build_world(
         p, h = _read_back(model, name)
         params.append(p)
         handles.append(h)
+    if mass_scale != 1.0 or inertia_scale != 1.0:
+        for h in handles:
+            model.body_mass[h.core_body_id] *= mass_scale
+            model.body_inertia[h.core_body_id] *= inertia_scale
+        mujoco.mj_setConst(model, mujoco.MjData(model))
     obst_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle{i}") for i in range(len(obstacles)))
     return World(arena, model, tuple(params), tuple(handles), tuple(obstacles), obst_ids)
 
 
+def _add_rotor_lag(v: mjcf.RootElement, tau_s: float) -> None:
+    """Replace each rotor ``motor`` by the same actuator with first-order dynamics.
+
+    A MuJoCo motor is a ``general`` actuator with unit gain and no bias; ``dyntype="filter"``
+    adds act' = (ctrl - act)/tau and the force becomes gain * act. Order, names, sites, gears
+    and ranges are kept, so the read-back and the mixer see the same vehicle.
+    """
+    default_range = v.find("default", "rotor").motor.ctrlrange
+    motors = list(v.find_all("actuator"))
+    specs = []
+    for a in motors:
+        specs.append(dict(name=a.name, site=a.site, gear=list(a.gear), ctrlrange=list(a.ctrlrange if a.ctrlrange is not None else default_range)))
+        a.remove()
+    for sp in specs:
+        v.actuator.add(
+            "general",
+            name=sp["name"],
+            site=sp["site"],
+            gear=sp["gear"],
+            ctrlrange=sp["ctrlrange"],
+            ctrllimited="true",
+            dyntype="filter",
+            dynprm=[tau_s],
+            gainprm=[1.0],
+            biasprm=[0.0, 0.0, 0.0],
+        )
+
+
 def build_scenario_world(s: Scenario, render_size: tuple[int, int] = (640, 480)) -> World:
     """:func:`build_world` for a scenario's vehicles, starts and obstacles."""
+    d = s.disturbances
     return build_world(
         [v.name for v in s.vehicles],
         [v.start for v in s.vehicles],
         s.obstacles,
         physics_dt_s=s.physics_dt_s,
         render_size=render_size,
+        rotor_time_constant_s=d.rotor_time_constant_s,
+        mass_scale=d.mass_scale,
+        inertia_scale=d.inertia_scale,
     )
 
 

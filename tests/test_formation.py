@@ -1,0 +1,106 @@
+"""Leader–follower formation (SPEC §7, §8.4)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mjquad import runner, scenarios
+from mjquad.errors import ExitStatus
+from mjquad.formation import VirtualPointReference, virtual_point
+
+LD = 1.3
+
+
+@pytest.mark.parametrize(
+    "x1, y1, x2, y2, x3, y3",
+    [
+        # the seed's own numbers (SPEC §7), yaw 0, l_d = 1.3 m
+        (2, 0, 0.87, 0.65, 0.87, -0.65),
+        (3, -2, 1.87, -1.35, 1.87, -2.65),
+        (2, 2, 0.87, 2.65, 0.87, 1.35),
+        (1, 0, -0.13, 0.65, -0.13, -0.65),
+        (0, 0, -1.13, 0.65, -1.13, -0.65),
+    ],
+)
+def test_virtual_points_match_the_seed(x1, y1, x2, y2, x3, y3):
+    assert virtual_point(x1, y1, 0.0, LD, +1) == pytest.approx((x2, y2), abs=0.01)
+    assert virtual_point(x1, y1, 0.0, LD, -1) == pytest.approx((x3, y3), abs=0.01)
+
+
+def test_virtual_points_rotate_with_the_leader_yaw():
+    back = LD * math.sqrt(3) / 2
+    # yaw 90 deg: the leader faces +y, so "behind" is -y and its left is -x
+    assert virtual_point(0, 0, math.pi / 2, LD, +1) == pytest.approx((-0.65, -back), abs=1e-12)
+    assert virtual_point(0, 0, math.pi / 2, LD, -1) == pytest.approx((0.65, -back), abs=1e-12)
+    # yaw 180 deg: behind is +x
+    assert virtual_point(0, 0, math.pi, LD, +1) == pytest.approx((back, -0.65), abs=1e-12)
+    assert virtual_point(0, 0, math.pi, LD, -1) == pytest.approx((back, 0.65), abs=1e-12)
+    # always an equilateral triangle of side l_d
+    for yaw in np.linspace(-3, 3, 13):
+        a = np.array(virtual_point(1.0, -2.0, yaw, LD, +1))
+        b = np.array(virtual_point(1.0, -2.0, yaw, LD, -1))
+        leader = np.array([1.0, -2.0])
+        assert np.linalg.norm(a - b) == pytest.approx(LD)
+        assert np.linalg.norm(a - leader) == pytest.approx(LD)
+        assert np.linalg.norm(b - leader) == pytest.approx(LD)
+
+
+def test_virtual_point_velocity_is_its_time_derivative():
+    """The feed-forward v' = v1 + ψ̇ ẑ × offset equals the derivative of the point along a motion."""
+    vel1 = np.array([0.4, -0.3, 0.0])
+    yaw0, yaw_rate = 0.3, 0.5
+    h = 1e-6
+    p0 = np.array(virtual_point(*(np.array([1.0, 2.0]) - h * vel1[:2]), yaw0 - h * yaw_rate, LD, +1))
+    p1 = np.array(virtual_point(*(np.array([1.0, 2.0]) + h * vel1[:2]), yaw0 + h * yaw_rate, LD, +1))
+
+    class S:  # a measured state with the fields the reference reads
+        pos = np.array([1.0, 2.0, 1.0])
+        vel = vel1
+        euler = np.array([0.0, 0.0, yaw0])
+        euler_rates = np.array([0.0, 0.0, yaw_rate])
+
+    ref = VirtualPointReference("lead", LD, +1, (0, 0, 1))
+    ref.update(0.0, {"lead": S})
+    np.testing.assert_allclose(ref.velocity(0.0)[:2], (p1 - p0) / (2 * h), atol=1e-7)
+    # the preview extrapolates along that velocity
+    prev = ref.preview(0.0, 0.1, 3)
+    np.testing.assert_allclose(prev[2], ref.position(0.0) + 0.3 * ref.velocity(0.0))
+
+
+@pytest.fixture(scope="module")
+def formation_pd():
+    s = scenarios.get("formation")
+    prep = runner.prepare(s, "pd")
+    log, sim = runner.simulate(prep, progress=False)
+    return prep, log, runner.compute_metrics(prep, log, sim)
+
+
+@pytest.mark.slow
+def test_formation_flight_keeps_the_triangle_without_contact(formation_pd):
+    prep, log, m = formation_pd
+    assert log.exit_status is ExitStatus.COMPLETED
+    assert m["vehicles"]["uav1"]["waypoints_reached"] == 5
+    assert not log.contacts  # no vehicle touches anything
+    r = prep.world.vehicles[0].radius_m
+    f = m["formation"]
+    # Error bound from the geometry: with every follower within e of its point, two vehicles
+    # are at least l_d - 2e apart (centres); their hulls stay clear while l_d - 2e > 2r,
+    # i.e. e < (l_d - 2r)/2 = 0.39 m. A follower that tracks its point must do better.
+    bound = (LD - 2 * r) / 2
+    for name, fm in f["followers"].items():
+        assert fm["max_error_m"] < bound, name
+        assert fm["rms_error_m"] < bound / 2, name
+    assert f["min_separation_m"] > 2 * r
+
+
+@pytest.mark.slow
+def test_follower_reference_is_computed_from_the_measured_leader(formation_pd):
+    """At every tick, each follower's reference is the virtual point of the leader's recorded state."""
+    prep, log, _ = formation_pd
+    for k in range(0, len(log.t), 97):
+        x, y = log.pos[k, 0, :2]
+        yaw = log.euler[k, 0, 2]
+        assert log.ref[k, 1, :2] == pytest.approx(virtual_point(x, y, yaw, LD, +1), abs=1e-12)
+        assert log.ref[k, 2, :2] == pytest.approx(virtual_point(x, y, yaw, LD, -1), abs=1e-12)
+        assert log.ref[k, 1, 2] == pytest.approx(log.pos[k, 0, 2], abs=1e-12)
