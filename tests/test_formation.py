@@ -104,3 +104,38 @@ def test_follower_reference_is_computed_from_the_measured_leader(formation_pd):
         assert log.ref[k, 1, :2] == pytest.approx(virtual_point(x, y, yaw, LD, +1), abs=1e-12)
         assert log.ref[k, 2, :2] == pytest.approx(virtual_point(x, y, yaw, LD, -1), abs=1e-12)
         assert log.ref[k, 1, 2] == pytest.approx(log.pos[k, 0, 2], abs=1e-12)
+
+
+def test_target_vehicle_is_a_scenario_field():
+    """A chain: uav3 places its virtual point from uav2's measured state, not the leader's."""
+    from mjquad.config import scenario_from_dict
+
+    d = {
+        "duration_s": 1.0,
+        "vehicles": [
+            {"name": "uav1", "start": [2.0, 0.0, 1.0], "waypoints": [[2.0, 0.5, 1.0]], "dwell_s": 1.0},
+            {"name": "uav2", "start": [0.874, 0.65, 1.0]},
+            {"name": "uav3", "start": [-0.252, 1.3, 1.0]},
+        ],
+        "formation": {"leader": "uav1", "followers": ["uav2", "uav3"], "spacing_m": 1.3, "targets": {"uav3": "uav2"}},
+    }
+    s = scenario_from_dict(d)
+    assert s.formation.target_of("uav3") == "uav2" and s.formation.target_of("uav2") == "uav1"
+    prep = runner.prepare(s, "pd")
+    log, _ = runner.simulate(prep, progress=False)
+    for k in (0, 10, 49):
+        x, y = log.pos[k, 1, :2]
+        assert log.ref[k, 2, :2] == pytest.approx(virtual_point(x, y, log.euler[k, 1, 2], LD, -1), abs=1e-12)
+
+
+def test_formation_with_unknown_target_rejected():
+    from mjquad.config import scenario_from_dict
+    from mjquad.errors import ConfigError
+
+    d = {
+        "duration_s": 1.0,
+        "vehicles": [{"name": "a", "start": [0, 0, 1], "waypoints": [[0, 0, 1]]}, {"name": "b", "start": [-1.2, 0.6, 1]}],
+        "formation": {"leader": "a", "followers": ["b"], "targets": {"b": "zz"}},
+    }
+    with pytest.raises(ConfigError, match="formation.targets.b"):
+        scenario_from_dict(d)
