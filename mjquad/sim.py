@@ -87,32 +87,24 @@ class Log:
     wind_mps: np.ndarray | None = None  # (K, 3) air velocity at each tick [m/s], when wind is on
     sensor_noise: np.ndarray | None = None  # (K, V, 12) noise added to the measured state, when on
 
+    #: arrays always present, and optional arrays (saved as empty when None)
+    _ARRAYS = ("t", "pos", "vel", "euler", "euler_rates", "ref", "command", "thrust", "t_phys", "qpos", "ctrl", "saturated")
+    _OPTIONAL = ("qpos_initial", "wind_mps", "sensor_noise")
+
     def save(self, path) -> None:
         """Write the log as ``.npz`` (deterministic content: no wall-clock data)."""
         c = np.array([(t, v, g) for t, v, g in self.contacts], dtype=[("t", "f8"), ("vehicle", "i4"), ("other", "U64")])
+        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays.update({k: (getattr(self, k) if getattr(self, k) is not None else np.zeros(0)) for k in self._OPTIONAL})
         np.savez(
             path,
             vehicle_names=np.array(self.vehicle_names),
             physics_dt_s=self.physics_dt_s,
             control_dt_s=self.control_dt_s,
-            t=self.t,
-            pos=self.pos,
-            vel=self.vel,
-            euler=self.euler,
-            euler_rates=self.euler_rates,
-            ref=self.ref,
-            command=self.command,
-            thrust=self.thrust,
-            t_phys=self.t_phys,
-            qpos=self.qpos,
-            ctrl=self.ctrl,
-            saturated=self.saturated,
             contacts=c,
             exit_status=self.exit_status.label,
             message=self.message,
-            qpos_initial=self.qpos_initial if self.qpos_initial is not None else np.zeros(0),
-            wind_mps=self.wind_mps if self.wind_mps is not None else np.zeros(0),
-            sensor_noise=self.sensor_noise if self.sensor_noise is not None else np.zeros(0),
+            **arrays,
         )
 
     @classmethod
@@ -123,24 +115,11 @@ class Log:
                 vehicle_names=tuple(str(n) for n in z["vehicle_names"]),
                 physics_dt_s=float(z["physics_dt_s"]),
                 control_dt_s=float(z["control_dt_s"]),
-                t=z["t"],
-                pos=z["pos"],
-                vel=z["vel"],
-                euler=z["euler"],
-                euler_rates=z["euler_rates"],
-                ref=z["ref"],
-                command=z["command"],
-                thrust=z["thrust"],
-                t_phys=z["t_phys"],
-                qpos=z["qpos"],
-                ctrl=z["ctrl"],
-                saturated=z["saturated"],
                 contacts=[(float(r["t"]), int(r["vehicle"]), str(r["other"])) for r in z["contacts"]],
                 exit_status=status,
                 message=str(z["message"]),
-                qpos_initial=z["qpos_initial"] if z["qpos_initial"].size else None,
-                wind_mps=z["wind_mps"] if "wind_mps" in z.files and z["wind_mps"].size else None,
-                sensor_noise=z["sensor_noise"] if "sensor_noise" in z.files and z["sensor_noise"].size else None,
+                **{k: z[k] for k in cls._ARRAYS},
+                **{k: (z[k] if k in z.files and z[k].size else None) for k in cls._OPTIONAL},
             )
 
 

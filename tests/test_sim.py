@@ -184,3 +184,16 @@ def test_same_run_twice_gives_bit_identical_logs():
     a = make_sim(s).run()
     b = make_sim(s).run()
     assert logs_equal(a, b)
+
+
+def test_log_round_trips_through_npz(tmp_path):
+    from mjquad.disturbances import Disturbances
+    from mjquad.sim import Log
+
+    s = short_scenario(0.5, disturbances=Disturbances(wind_mps=(1.0, 0.0, 0.0), noise_pos_m=0.01))
+    w = build_scenario_world(s)
+    sim = Simulator(w, [control.make("pd")], runner.make_references(s), [v.start for v in s.vehicles], s.duration_s,
+                    s.control_dt_s, progress=False, disturbances=s.disturbances)
+    log = sim.run()
+    log.save(tmp_path / "log.npz")
+    assert logs_equal(log, Log.load(tmp_path / "log.npz"))
