@@ -37,12 +37,13 @@ def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle], 
     """Distance from the vehicle's collision hull to the nearest obstacle surface [m], (N,).
 
     Both are vertical cylinders when the vehicle is level. A hull of radius r and half-height h
-    tilted by α reaches at most r·cos α + h·sin α ≤ r + h·sin α from its axis horizontally;
+    tilted by α reaches at most r + h·sin α from its centre horizontally (its rims project to
+    ellipses of semi-axes r and r·cos α, shifted by h·sin α);
     that bound is used, so the clearance is never overstated. Above an obstacle's top the
     vertical gap counts instead (the larger of the two separations).
     """
     out = np.full(len(pos), np.inf)
-    reach = p.radius_m * np.cos(tilt) + p.half_height_m * np.sin(tilt)
+    reach = p.radius_m + p.half_height_m * np.sin(tilt)
     bottom = pos[:, 2] - (p.half_height_m * np.cos(tilt) + p.radius_m * np.sin(tilt))
     for o in obstacles:
         horiz = np.hypot(pos[:, 0] - o.center[0], pos[:, 1] - o.center[1]) - o.radius - reach
