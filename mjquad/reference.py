@@ -48,6 +48,7 @@ class WaypointSchedule(Reference):
             raise ValueError("a waypoint schedule needs at least one waypoint")
         self.dwell_s = float(dwell_s)
         self._yaw = float(yaw_rad)
+        self._steps = np.zeros(0)  # 1, 2, ..., n: cached for preview()
 
     def index(self, t: float) -> int:
         """Index of the waypoint active at time t [s]."""
@@ -61,8 +62,10 @@ class WaypointSchedule(Reference):
         return self._yaw
 
     def preview(self, t: float, dt: float, n: int) -> np.ndarray:
-        times = t + dt * np.arange(1, n + 1)
-        idx = np.clip(np.floor(times / self.dwell_s + 1e-9).astype(int), 0, len(self.waypoints) - 1)
+        if len(self._steps) < n:
+            self._steps = np.arange(1, n + 1, dtype=float)
+        idx = ((t + dt * self._steps[:n]) / self.dwell_s + 1e-9).astype(np.intp)
+        np.minimum(idx, len(self.waypoints) - 1, out=idx)  # times are >= 0: no lower clip
         return self.waypoints[idx]
 
     def indices(self, times: np.ndarray) -> np.ndarray:

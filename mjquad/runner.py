@@ -182,10 +182,15 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
         st.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
         vm["solver"] = st
         all_times.append(times)
-        for k, val in st.items():  # counts add up over vehicles; timings are pooled below
-            if isinstance(val, (int, float)) and not isinstance(val, bool) and not k.startswith("solve_time"):
-                solver[k] = solver.get(k, 0) + val
-            elif not k.startswith("solve_time"):
+        for k, val in st.items():  # counts add up over vehicles, maxima take the max; timings are pooled below
+            if k.startswith("solve_time"):
+                continue
+            if isinstance(val, (int, float)) and not isinstance(val, bool):
+                if k.endswith("_max") or k.startswith("max_"):
+                    solver[k] = max(solver.get(k, val), val)
+                else:
+                    solver[k] = solver.get(k, 0) + val
+            else:
                 solver.setdefault(k, val)
         out["vehicles"][v.name] = vm
     cat = np.concatenate(all_times) if all_times else np.zeros(0)

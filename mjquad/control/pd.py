@@ -79,6 +79,22 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def attitude_terms(
+    g: PDGains, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float,
+    phi_d: float, theta_d: float, psi_d: float,
+) -> tuple[float, float, float]:
+    """The attitude terms of SPEC §4, (τ̃φ, τ̃θ, τ̃ψ) [rad/s²] tracking (φ_d, θ_d, ψ_d):
+
+    −σ(k_d·η̇) − σ(k_p·(η − η_d)) per axis, the yaw error wrapped to [−π, π).
+    Shared by ``pd`` (with φ_d = θ_d = 0 and its position terms added) and the MPCs' inner loop.
+    """
+    return (
+        -sat(g.kd_att * dphi, g.b_d_att) - sat(g.kp_att * (phi - phi_d), g.b_p_att),
+        -sat(g.kd_att * dtheta, g.b_d_att) - sat(g.kp_att * (theta - theta_d), g.b_p_att),
+        -sat(g.kd_yaw * dpsi, g.b_d_yaw) - sat(g.kp_yaw * wrap_angle(psi - psi_d), g.b_p_yaw),
+    )
+
+
 @register("pd")
 class SaturatedPD(Controller):
     """The saturated PD of SPEC §4 (see the module docstring).
@@ -135,12 +151,9 @@ class SaturatedPD(Controller):
         return self.inner(float(e[0]), float(e[1]), float(e[2]), float(r[0]), float(r[1]), float(r[2]))
 
     def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
-        g = self.gains
-        acc_theta = -sat(g.kd_att * dtheta, g.b_d_att) - sat(g.kp_att * theta, g.b_p_att) - self.u_pitch
-        acc_phi = -sat(g.kd_att * dphi, g.b_d_att) - sat(g.kp_att * phi, g.b_p_att) + self.u_roll
-        acc_psi = -sat(g.kd_yaw * dpsi, g.b_d_yaw) - sat(g.kp_yaw * wrap_angle(psi - self.psi_d), g.b_p_yaw)
+        a_phi, a_theta, a_psi = attitude_terms(self.gains, phi, theta, psi, dphi, dtheta, dpsi, 0.0, 0.0, self.psi_d)
         u = (self.weight_n + self.u_z) / (math.cos(phi) * math.cos(theta))
-        return Command(u, acc_phi, acc_theta, acc_psi)
+        return Command(u, a_phi + self.u_roll, a_theta - self.u_pitch, a_psi)
 
     def stats(self) -> dict:
         return {"control_ticks": self.ticks}

@@ -15,9 +15,32 @@ import math
 from pathlib import Path
 from typing import Sequence
 
+import os
+
 import mujoco
 import numpy as np
-from dm_control import mjcf
+
+
+def _import_mjcf():
+    """Import dm_control.mjcf without letting dm_control start a GL backend of its own.
+
+    dm_control reads MUJOCO_GL at import and initialises its renderer (GLFW warns without a
+    display; an unusable EGL raises). mjquad renders with mujoco.Renderer only, so dm_control's
+    renderer is disabled while it is imported; the user's MUJOCO_GL is restored for mujoco.
+    """
+    old = os.environ.get("MUJOCO_GL")
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        from dm_control import mjcf as _mjcf
+    finally:
+        if old is None:
+            os.environ.pop("MUJOCO_GL", None)
+        else:
+            os.environ["MUJOCO_GL"] = old
+    return _mjcf
+
+
+mjcf = _import_mjcf()
 
 from mjquad.config import Obstacle, Scenario
 

@@ -1,0 +1,195 @@
+"""Video rendering speed at 640×480 (issue 5 item 7): frames per second, and where the time goes.
+
+The log replayed is the three-vehicle ``formation`` scenario flown with ``pd`` (the controller
+does not change the rendering cost; three vehicles in two views are the heaviest scene).
+Frames are those of the real video (30 fps), the first N of them. "End to end" is
+:func:`mjquad.video.render_frames` streamed through :func:`mjquad.video.write_video` into an
+mp4 (ffmpeg runs in parallel in its own process and shares the CPU). Per-stage costs are wall
+milliseconds per frame in this process (llvmpipe rasterises lazily, so most drawing time shows
+up in the read-back) and the ffmpeg process's CPU time. The first version of the renderer
+(two ``mujoco.Renderer``, ``mj_forward``, PIL text, 4× MSAA, x264 default preset) is rebuilt
+here as a baseline so that before and after come from the same machine and moment.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import mjquad  # noqa: F401  (MUJOCO_GL=egl before mujoco is imported)
+
+import mujoco
+import numpy as np
+
+from mjquad import runner, scenarios, video
+
+SIZE = (640, 480)
+FPS = 30.0
+N_FRAMES = 300  # 10 s of video per end-to-end repeat
+N_SMALL = 90  # the variants
+N_FULL = 30  # the full look (a few frames per second on llvmpipe)
+REPEATS = 3
+TARGET_FPS = 30.0
+
+
+def _setup():
+    prep = runner.prepare(scenarios.get("formation"), "pd")
+    log, _ = runner.simulate(prep, progress=False)
+    s = prep.scenario
+    wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]
+    label = f"{s.name} | " + ", ".join(f"{v.name}: pd" for v in s.vehicles)
+    args = (prep.world.model, log, wps, [h.qpos_adr for h in prep.world.handles], label)
+    return prep, log, args
+
+
+def _frames(args, n, **kw):
+    return video.render_frames(*args, size=SIZE, fps=FPS, chase="uav1/chase", max_frames=n, **kw)
+
+
+def _end_to_end(args, n, tmp: Path, **kw) -> tuple[float, dict]:
+    t: dict = {}
+    t0 = time.perf_counter()
+    count = video.write_video(_frames(args, n, timings=t, **kw), tmp / "b.mp4", fps=FPS, timings=t)
+    t["wall"] = time.perf_counter() - t0
+    return count / t["wall"], t
+
+
+def _render_only(args, n, **kw) -> float:
+    t0 = time.perf_counter()
+    count = sum(1 for _ in _frames(args, n, **kw))
+    return count / (time.perf_counter() - t0)
+
+
+def _variant(args, n, edit=None, chase: str | None = "uav1/chase") -> float:
+    """Frames-only rate of the default look changed by ``edit(model)`` (the same loop as
+    :func:`mjquad.video.render_frames`)."""
+    model, log, wps, adr, label = args
+    m = video.look_model(model, SIZE)
+    if edit is not None:
+        edit(m)
+    d = mujoco.MjData(m)
+    ov = video.Overlay(log, wps, adr)
+    idx = video.frame_indices(log, FPS)[:n]
+    per_tick = int(round(log.control_dt_s / log.physics_dt_s))
+    t0 = time.perf_counter()
+    with video.FrameRenderer(m, SIZE, video.DEFAULT_CAMERA, chase) as fr:
+        for i in idx:
+            video.replay_state(m, d, log.qpos_initial if i < 0 else log.qpos[i])
+            k = max(i, 0) // per_tick
+            fr.render(d, lambda scn: ov.draw(scn, i, k), f"t = {(i + 1) * log.physics_dt_s:5.2f} s\n" + label.replace(" | ", "\n"))
+    return len(idx) / (time.perf_counter() - t0)
+
+
+def _first_version(args, n, tmp: Path) -> float:
+    """The renderer before this speed work, end to end (see the module docstring)."""
+    import mediapy
+    from PIL import Image, ImageDraw
+
+    model, log, wps, adr, label = args
+    m = model.__copy__()
+    m.vis.quality.offsamples = 4
+    d = mujoco.MjData(m)
+    ov = video.Overlay(log, wps, adr)
+    idx = video.frame_indices(log, FPS)[:n]
+    w, h = SIZE
+    iw, ih = (int(w / 3) // 2) * 2, (int(h / 3) // 2) * 2
+    video.ensure_ffmpeg()
+    t0 = time.perf_counter()
+    with mujoco.Renderer(m, h, w) as main, mujoco.Renderer(m, ih, iw) as inset, mediapy.VideoWriter(tmp / "old.mp4", shape=(h, w), fps=FPS) as wr:
+        for n_ in idx:
+            d.qpos[:] = log.qpos[max(n_, 0)]
+            mujoco.mj_forward(m, d)
+            main.update_scene(d, camera="overview")
+            ov.draw(main.scene, n_, 0)
+            frame = main.render().copy()
+            inset.update_scene(d, camera="uav1/chase")
+            ov.draw(inset.scene, n_, 0)
+            frame[h - ih - 6 : h - 6, w - iw - 6 : w - 6] = inset.render()
+            img = Image.fromarray(frame)
+            dr = ImageDraw.Draw(img)
+            for j, line in enumerate([f"t = {n_ * 0.002:5.2f} s", label]):
+                dr.rectangle((4, 4 + 16 * j, 10 + 7 * len(line), 18 + 16 * j), fill=(0, 0, 0))
+                dr.text((8, 6 + 16 * j), line, fill=(255, 255, 255))
+            wr.add_image(np.asarray(img))
+    return len(idx) / (time.perf_counter() - t0)
+
+
+def run() -> str:
+    load0 = os.getloadavg()[0]
+    prep, log, args = _setup()
+    n_video = len(video.frame_indices(log, FPS))
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        video.check_backend()
+        e2e = [_end_to_end(args, N_FRAMES, tmp) for _ in range(REPEATS)]
+        fps_default = statistics.median(f for f, _ in e2e)
+        stages = sorted(e2e, key=lambda x: x[0])[len(e2e) // 2][1]
+        fps_render = _render_only(args, N_FRAMES)
+        fps_full, _ = _end_to_end(args, N_FULL, tmp, full_look=True)
+        fps_same = _variant(args, N_SMALL)
+        fps_msaa = _variant(args, N_SMALL, lambda m: setattr(m.vis.quality, "offsamples", 4))
+        fps_fine = _variant(args, N_SMALL, lambda m: (setattr(m.vis.quality, "numslices", 28), setattr(m.vis.quality, "numstacks", 16)))
+        fps_noinset = _variant(args, N_SMALL, chase=None)
+        fps_old = _first_version(args, N_SMALL, tmp)
+    load1 = os.getloadavg()[0]
+    n = stages["frames"]
+    ms = {k: 1000.0 * v / n for k, v in stages.items() if k not in ("frames",)}
+    accounted = sum(ms[k] for k in (*video.STAGES, "encode"))
+    rows = [
+        ("**default look, end to end** (render + H.264 mp4)", fps_default, f"{N_FRAMES} frames, median of {REPEATS}"),
+        ("default look, frames only (no encoding)", fps_render, f"{N_FRAMES} frames"),
+        ("full look (`--full-look`: 4× MSAA, shadows, reflection), end to end", fps_full, f"{N_FULL} frames"),
+        ("default look, frames only (reference for the three variants below)", fps_same, f"{N_SMALL} frames"),
+        ("default look but 4× MSAA, frames only", fps_msaa, f"{N_SMALL} frames"),
+        ("default look but MuJoCo's 28×16 tessellation, frames only", fps_fine, f"{N_SMALL} frames"),
+        ("default look without the chase inset, frames only", fps_noinset, f"{N_SMALL} frames"),
+        ("first version (2 Renderers, mj_forward, PIL text, 4× MSAA, x264 medium), end to end", fps_old, f"{N_SMALL} frames"),
+    ]
+    stage_names = {
+        "replay": "replay: qpos, mj_kinematics + mj_comPos + mj_camlight",
+        "scene": "mjv_updateScene ×2 (overview, chase)",
+        "overlay": "overlay geoms ×2 (trails, path, waypoints, virtual points)",
+        "render_main": "mjr_render overview (vertex work, command submission)",
+        "render_inset": "mjr_render chase inset into a sub-viewport",
+        "text": "mjr_overlay text",
+        "readback": "mjr_readPixels (waits for llvmpipe to rasterise both views)",
+        "flip": "vertical flip / copy",
+        "encode": "handing frames to ffmpeg (pipe writes, final flush)",
+    }
+    lines = [
+        "## Video rendering (640×480, 30 fps, Mesa llvmpipe EGL)",
+        "",
+        f"Log: `formation` (3 vehicles) flown with `pd`; overview camera, chase inset, trails, "
+        f"reference path, virtual points, text. Load average {load0:.2f} before, {load1:.2f} after "
+        "(the machine may be shared: frames per second are wall-clock).",
+        "",
+        "| configuration | frames/s | measured on |",
+        "|---|---:|---|",
+        *[f"| {name} | {fps:.1f} | {what} |" for name, fps, what in rows],
+        "",
+        f"Target: at least {TARGET_FPS:.0f} frames/s by default: "
+        f"{'met' if fps_default >= TARGET_FPS else '**not met**'}. "
+        f"At the measured default rate the 50 s formation video ({n_video} frames) takes "
+        f"about {n_video / fps_default:.0f} s; the first version needed about {n_video / fps_old:.0f} s.",
+        "",
+        "Per-stage cost of the default look, end to end (ms per frame, wall time in this process):",
+        "",
+        "| stage | ms/frame |",
+        "|---|---:|",
+        *[f"| {stage_names[k]} | {ms[k]:.2f} |" for k in (*video.STAGES, "encode")],
+        f"| rest (generator, Python loop) | {max(0.0, ms['wall'] - accounted):.2f} |",
+        f"| **total** | **{ms['wall']:.2f}** |",
+        "",
+        f"ffmpeg (libx264 `-preset {video.X264_PRESET} -crf {video.X264_CRF}`) used "
+        f"{ms['encode_cpu']:.2f} ms of CPU per frame in its own process, in parallel.",
+        "",
+        "Regenerate: `.venv/bin/python bench/run_all.py bench_render` (or `make bench`).",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(run())

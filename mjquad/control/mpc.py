@@ -1,0 +1,430 @@
+"""``mpc``: position MPC (SPEC §5) with an inner attitude loop at the physics rate.
+
+**Outer loop**, at the control period T (the scenario's ``control_dt_s``, 50 Hz by default):
+the linear MPC of :mod:`mjquad.control.mpc_core` on the position model (A_T, B_T) of SPEC §3,
+discretised by zero-order hold at T. Outputs (x, y, z); input u_T = (φ_d, θ_d, δf); the
+reference is the schedule's preview r(k+i|k), i = Hw…Hp, so the controller sees each waypoint
+switch coming and starts moving before it. The tilt is limited by a **range constraint**
+|φ_d|, |θ_d| ≤ ``angle_limit_deg`` and the thrust change by |δf| ≤ ``thrust_delta_fraction``·m·g;
+optional slew constraints limit how fast they may change.
+
+**Yaw** (SPEC §3: "for ψ ≠ 0, rotate the commanded horizontal acceleration by −ψ before mapping
+it to (φ, θ)"). The horizontal model ẍ = g·θ, ÿ = −g·φ is isotropic, so at each tick the MPC
+works in the yaw-aligned frame of the measured ψ: positions, velocities and the reference
+preview are rotated by −ψ, and its inputs are then directly the body-frame angles — the world
+acceleration rotated by −ψ, mapped to (φ, θ). The tilt constraint therefore limits the angles
+the vehicle actually flies. The previous input u(k−1) is carried over as the world acceleration
+it commanded, rotated into the new frame. With ψ = 0 every rotation is the identity.
+
+**Inner loop**, at every physics step (``inner_loop = True``): the attitude terms of SPEC §4
+(:func:`mjquad.control.pd.attitude_terms`, gains in a
+:class:`~mjquad.control.pd.PDGains`) track (φ_d, θ_d, ψ_d):
+
+    τ̃φ = −σ(k_dφ·φ̇) − σ(k_pφ·(φ − φ_d)),   τ̃θ = −σ(k_dθ·θ̇) − σ(k_pθ·(θ − θ_d)),
+    τ̃ψ = −σ(k_dψ·ψ̇) − σ(k_pψ·(ψ − ψ_d)),    u = (m·g + δf)/(cos φ·cos θ),
+
+so the vertical thrust is m·g + δf as the model assumes.
+
+**Fallbacks.** The core falls back to the shifted previous plan when OSQP fails; when even that
+is exhausted it reports the safe input, which this controller turns into a *braking hover*:
+level attitude plus a velocity damping a = −v/``safe_brake_time_s`` (clipped to the same range
+limits), i.e. "stop where you are" rather than coasting on with zero tilt.
+
+``mpc-att`` (:class:`AttitudeMPCController`) is the same position MPC with the inner loop
+replaced by a linear MPC on the attitude model (A_R, B_R) at the physics rate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from mjquad.control import register
+from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.control.linear_model import attitude_model, position_model
+from mjquad.control.mpc_core import SOURCE_SAFE, LinearMPC, Solution, SolverSettings
+from mjquad.control.pd import PDGains, attitude_terms, wrap_angle
+from mjquad.errors import ConfigError
+from mjquad.plant import VehicleState
+from mjquad.reference import Reference
+
+#: Inner attitude loop of the MPC: ω_a = √400 = 20 rad/s, ζ = 28/(2·20) = 0.7. The position
+#: model (A_T, B_T) treats the tilt command as the tilt; the residual lag of the attitude loop
+#: (≈ 2ζ/ω_a = 0.07 s) must be small against the position loop. With the PD's own attitude gains
+#: (ω_a = 8 rad/s, lag 0.17 s) a linear analysis of the MPC's closed loop gives 35% instead of
+#: 9% overshoot on a step. The bounds keep b_p + b_d = 70 rad/s² inside the roll/pitch
+#: authority at hover, 2·(f_max − m·g/4)·l/I_xx ≈ 78 rad/s² for the AR.Drone-like vehicle.
+MPC_ATTITUDE_GAINS = PDGains(kp_att=400.0, kd_att=28.0, b_p_att=40.0, b_d_att=30.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class MPCParams:
+    """Parameters of the position MPC (units in brackets).
+
+    Horizons count control periods T (0.02 s at the default 50 Hz).
+
+    Attributes:
+        hp: prediction horizon Hp [periods]. 100 = 2 s. The horizon must cover the braking
+            from the speeds the tilt limit allows: a 4 m leg at a = g·tan 10° = 1.7 m/s²
+            reaches about 2.6 m/s, which takes 1.5 s to brake. With a 1 s preview (Hp = 50)
+            the MPC sees the need to brake too late and overshoots the square's corners by
+            about 1 m; with 2 s by about 0.2 m. Hp costs little: the QP's size is set by Hu.
+        hu: control horizon Hu [periods] (Δu(k+i|k) = 0 for i ≥ Hu). 5 = 0.1 s: the first move
+            hardly changes with more moves, and the QP has 3·Hu variables.
+        hw: first costed prediction step Hw [periods].
+        q_xy: tracking weight on x and y [1/m²] per costed step.
+        q_z: tracking weight on z [1/m²] per costed step.
+        r_tilt: move weight on Δφ_d and Δθ_d [1/rad²] per step. It sets how gently the tilt
+            changes: 1600 makes the square's legs smooth (0.2 m overshoot) while the tilt still
+            reaches its limit at the start of each leg; 100 overshoots by 0.5 m.
+        r_thrust: move weight on Δδf [1/N²] per step.
+        angle_limit_deg: range limit on φ_d and θ_d [deg], 10° as the seed's angles on the
+            square (about ±10°); the obstacle flight uses 6°.
+        thrust_delta_fraction: range limit |δf| ≤ this × m·g [-]; 0.5 keeps the total thrust
+            within the rotors' 4·f_max ≈ 1.9·m·g with room for the attitude torques.
+        tilt_slew_deg_s: slew limit on φ_d and θ_d [deg/s]; None: no slew constraint.
+        thrust_slew_n_s: slew limit on δf [N/s]; None: no slew constraint.
+        safe_brake_time_s: time constant [s] of the braking hover used as the last fallback.
+        attitude: gains of the inner attitude loop (only the attitude and yaw terms of the
+            :class:`PDGains` are used); default :data:`MPC_ATTITUDE_GAINS`.
+        solver: OSQP settings and the acceptance test (:class:`SolverSettings`).
+    """
+
+    hp: int = 100
+    hu: int = 5
+    hw: int = 1
+    q_xy: float = 1.0
+    q_z: float = 4.0
+    r_tilt: float = 1600.0
+    r_thrust: float = 0.5
+    angle_limit_deg: float = 10.0
+    thrust_delta_fraction: float = 0.5
+    tilt_slew_deg_s: float | None = None
+    thrust_slew_n_s: float | None = None
+    safe_brake_time_s: float = 1.0
+    attitude: PDGains = MPC_ATTITUDE_GAINS
+    solver: SolverSettings = dataclasses.field(default_factory=SolverSettings)
+
+    def __post_init__(self) -> None:
+        for name in ("hp", "hu", "hw"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"mpc.{name}", f"expected a positive integer number of control periods, got {v!r}")
+        if self.hu > self.hp:
+            raise ConfigError("mpc.hu", f"the control horizon Hu = {self.hu} must not exceed Hp = {self.hp}")
+        if self.hw > self.hp:
+            raise ConfigError("mpc.hw", f"Hw = {self.hw} must not exceed Hp = {self.hp}")
+        for name in ("q_xy", "q_z", "angle_limit_deg", "thrust_delta_fraction", "safe_brake_time_s"):
+            _check(name, getattr(self, name), strict=True)
+        for name in ("r_tilt", "r_thrust"):
+            _check(name, getattr(self, name), strict=False)
+        if self.angle_limit_deg >= 45.0:
+            raise ConfigError("mpc.angle_limit_deg", f"expected less than 45 deg (the model is linearised about hover), got {self.angle_limit_deg}")
+        if self.thrust_delta_fraction >= 1.0:
+            raise ConfigError("mpc.thrust_delta_fraction", f"expected less than 1 (the thrust must stay positive), got {self.thrust_delta_fraction}")
+        for name in ("tilt_slew_deg_s", "thrust_slew_n_s"):
+            if getattr(self, name) is not None:
+                _check(name, getattr(self, name), strict=True)
+        if not isinstance(self.attitude, PDGains):
+            raise ConfigError("mpc.attitude", f"expected PDGains, got {type(self.attitude).__name__}")
+        if not isinstance(self.solver, SolverSettings):
+            raise ConfigError("mpc.solver", f"expected SolverSettings, got {type(self.solver).__name__}")
+
+    @property
+    def angle_limit_rad(self) -> float:
+        return math.radians(self.angle_limit_deg)
+
+
+def _check(name: str, v: Any, strict: bool) -> None:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (v > 0 if strict else v >= 0)
+    if not ok:
+        raise ConfigError(f"mpc.{name}", f"expected a {'positive' if strict else 'non-negative'} finite number, got {v!r}")
+
+
+def _merge(cls: type, params: Any, overrides: dict[str, Any]) -> Any:
+    """``params`` (or the defaults) with fields replaced by ``overrides``."""
+    p = params if params is not None else cls()
+    if not isinstance(p, cls):
+        raise ConfigError("mpc", f"expected {cls.__name__}, got {type(p).__name__}")
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise ConfigError("mpc", f"unknown option(s) {sorted(unknown)}; expected fields of {cls.__name__}")
+    return dataclasses.replace(p, **overrides) if overrides else p
+
+
+@register("mpc")
+class MPCController(Controller):
+    """Position MPC + inner attitude loop (see the module docstring).
+
+    Args:
+        params: the parameters (:class:`MPCParams`); the defaults if None.
+        **overrides: fields of :class:`MPCParams` to replace, e.g. ``hp=50``.
+
+    Attributes (after ``reset``):
+        core: the :class:`~mjquad.control.mpc_core.LinearMPC` on (A_T, B_T).
+        last: the last step's :class:`~mjquad.control.mpc_core.Solution`.
+        applied: (K, 3) every applied u_T = (φ_d [rad], θ_d [rad], δf [N]), one row per tick,
+            in the yaw-aligned frame (what the inner loop tracked).
+        previous_inputs: (K, 3) the u(k−1) each tick's MPC started from, so that
+            applied − previous_inputs is the applied move Δu(k).
+
+    Extending (the obstacle MPC): override :meth:`build_core` to pass an
+    :class:`~mjquad.control.mpc_core.ExtraSpec` to the core, and :meth:`extra_step` to supply
+    each tick's :class:`~mjquad.control.mpc_core.ExtraStep` (linear cost, row values and bounds,
+    typically linearised about ``core.shifted_plan()`` predicted by ``core.predict``).
+    """
+
+    inner_loop = True
+
+    def __init__(self, params: MPCParams | None = None, **overrides: Any):
+        self.params = _merge(MPCParams, params, overrides)
+
+    # ------------------------------------------------------------------ set-up
+    def build_core(self, ctx: ControllerContext, **core_kwargs: Any) -> LinearMPC:
+        """The LinearMPC of this controller for a vehicle; ``core_kwargs`` go to LinearMPC."""
+        p = self.params
+        vp = ctx.params
+        model = position_model(vp).discretise(ctx.control_dt_s)
+        a = p.angle_limit_rad
+        u_lim = np.array([a, a, p.thrust_delta_fraction * vp.mass_kg * vp.gravity_mps2])
+        du_lim = np.full(3, np.inf)
+        if p.tilt_slew_deg_s is not None:
+            du_lim[:2] = math.radians(p.tilt_slew_deg_s) * ctx.control_dt_s
+        if p.thrust_slew_n_s is not None:
+            du_lim[2] = p.thrust_slew_n_s * ctx.control_dt_s
+        return LinearMPC(
+            model,
+            p.hp,
+            p.hu,
+            p.hw,
+            Q=np.array([p.q_xy, p.q_xy, p.q_z]),
+            R=np.array([p.r_tilt, p.r_tilt, p.r_thrust]),
+            u_min=-u_lim,
+            u_max=u_lim,
+            du_min=-du_lim,
+            du_max=du_lim,
+            u_safe=np.zeros(3),
+            settings=p.solver,
+            **core_kwargs,
+        )
+
+    def reset(self, ctx: ControllerContext) -> None:
+        self.ctx = ctx
+        vp = ctx.params
+        self.weight_n = vp.mass_kg * vp.gravity_mps2
+        self.mass_kg = vp.mass_kg
+        self.g = vp.gravity_mps2
+        self.dt = ctx.control_dt_s
+        self.core = self.build_core(ctx)
+        lim = self.core.u_max[0]
+        self._u_lim = lim.copy()
+        self.phi_d = 0.0  # [rad]
+        self.theta_d = 0.0  # [rad]
+        self.delta_f = 0.0  # [N]
+        self.psi_d = 0.0  # [rad]
+        self._psi_cmd = 0.0  # yaw [rad] of the frame the held command was computed in
+        self.last: Solution | None = None
+        self._applied: list[tuple[float, float, float]] = []
+        self._prev: list[tuple[float, float, float]] = []
+        self._sources: dict[str, int] = {}
+        self._ref_idx = slice(self.params.hw - 1, None)
+
+    # ------------------------------------------------------------------ outer loop
+    def mpc_inputs(self, t: float, state: VehicleState, ref: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x(k), u(k−1) and the reference stack r(k+i|k), i = Hw…Hp, in the yaw-aligned frame."""
+        psi = float(state.euler[2])
+        px, py, pz = state.pos.tolist()
+        vx, vy, vz = state.vel.tolist()
+        r = ref.preview(t, self.dt, self.params.hp)[self._ref_idx]
+        if psi == 0.0:
+            x = np.array([px, py, pz, vx, vy, vz])
+            T = r
+        else:
+            c, s = math.cos(psi), math.sin(psi)
+            x = np.array([c * px + s * py, -s * px + c * py, pz, c * vx + s * vy, -s * vx + c * vy, vz])
+            T = np.empty_like(r)
+            T[:, 0] = c * r[:, 0] + s * r[:, 1]
+            T[:, 1] = -s * r[:, 0] + c * r[:, 1]
+            T[:, 2] = r[:, 2]
+        # u(k−1): the held tilt commanded the horizontal acceleration g·(θ, −φ) in the frame of
+        # yaw _psi_cmd; the same acceleration in the frame of ψ
+        d = self._psi_cmd - psi
+        if d == 0.0:
+            u_prev = np.array([self.phi_d, self.theta_d, self.delta_f])
+        else:
+            cd, sd = math.cos(d), math.sin(d)
+            ax, ay = self.theta_d, -self.phi_d
+            u_prev = np.array([-(sd * ax + cd * ay), cd * ax - sd * ay, self.delta_f])
+        return x, u_prev, T
+
+    def extra_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState):
+        """This tick's :class:`~mjquad.control.mpc_core.ExtraStep` (None here; composers override)."""
+        return None
+
+    def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
+        """One MPC step: the core's solve with this tick's extra values (override to swap solvers)."""
+        return self.core.solve(x, u_prev, T, self.extra_step(t, x, u_prev, T, state), t=t)
+
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
+        x, u_prev, T = self.mpc_inputs(t, state, ref)
+        sol = self.solve_step(t, x, u_prev, T, state)
+        u = sol.u
+        if sol.source == SOURCE_SAFE:
+            u = self.braking_hover(x)
+        self._prev.append((float(u_prev[0]), float(u_prev[1]), float(u_prev[2])))
+        self.hold(u, float(state.euler[2]), ref.yaw(t))
+        self.last = sol
+        self._sources[sol.source] = self._sources.get(sol.source, 0) + 1
+        return None
+
+    def braking_hover(self, x: np.ndarray) -> np.ndarray:
+        """Level hover that damps the velocity, a = −v/τ, within the range limits (u_T)."""
+        tau = self.params.safe_brake_time_s
+        ax, ay, az = -x[3] / tau, -x[4] / tau, -x[5] / tau
+        u = np.array([-ay / self.g, ax / self.g, self.mass_kg * az])  # ÿ = −gφ, ẍ = gθ, z̈ = δf/m
+        return np.clip(u, -self._u_lim, self._u_lim)
+
+    def hold(self, u: np.ndarray, psi: float, psi_d: float) -> None:
+        """Hold u_T = (φ_d, θ_d, δf) for the inner loop (computed in the frame of yaw ψ)."""
+        self.phi_d, self.theta_d, self.delta_f = float(u[0]), float(u[1]), float(u[2])
+        self._psi_cmd = psi
+        self.psi_d = psi_d
+        self._applied.append((self.phi_d, self.theta_d, self.delta_f))
+
+    # ------------------------------------------------------------------ inner loop
+    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
+        acc_phi, acc_theta, acc_psi = attitude_terms(
+            self.params.attitude, phi, theta, psi, dphi, dtheta, dpsi, self.phi_d, self.theta_d, self.psi_d
+        )
+        return Command((self.weight_n + self.delta_f) / (math.cos(phi) * math.cos(theta)), acc_phi, acc_theta, acc_psi)
+
+    # ------------------------------------------------------------------ reporting
+    @property
+    def applied(self) -> np.ndarray:
+        """(K, 3) u_T = (φ_d [rad], θ_d [rad], δf [N]) applied at each tick."""
+        return np.array(self._applied, dtype=float).reshape(-1, 3)
+
+    @property
+    def previous_inputs(self) -> np.ndarray:
+        """(K, 3) u(k−1) as each tick's MPC saw it (the previous command in this tick's frame)."""
+        return np.array(self._prev, dtype=float).reshape(-1, 3)
+
+    @property
+    def angle_limit_deg(self) -> float:
+        """The range constraint on φ_d and θ_d [deg] (drawn on the angle plot)."""
+        return self.params.angle_limit_deg
+
+    def stats(self) -> dict[str, Any]:
+        p = self.params
+        out: dict[str, Any] = self.core.stats() if hasattr(self, "core") else {}
+        out["control_ticks"] = len(getattr(self, "_applied", ()))
+        out["input_sources"] = dict(sorted(getattr(self, "_sources", {}).items()))
+        out["horizons"] = {"hp": p.hp, "hu": p.hu, "hw": p.hw, "control_dt_s": getattr(self, "dt", None)}
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
+class AttitudeMPCParams:
+    """Parameters of the attitude MPC of ``mpc-att`` (horizons in physics steps).
+
+    Attributes:
+        hp: prediction horizon [physics steps]; 50 = 0.1 s at 500 Hz, about twice the 90% rise
+            time it gives on a tilt step (0.08 s).
+        hu: control horizon [physics steps].
+        q_tilt: weight on φ − φ_d and θ − θ_d [1/rad²] per step.
+        q_yaw: weight on ψ − ψ_d [1/rad²] per step.
+        r_acc: move weight on Δτ̃ [1/(rad/s²)²] per step; 1e-5 gives about 8% overshoot on a
+            tilt step (smaller values saturate the torque limit on every step change).
+        acc_limit_tilt: range limit on τ̃φ and τ̃θ [rad/s²], within the roll/pitch authority at
+            hover (≈ 78 rad/s², see :data:`MPC_ATTITUDE_GAINS`).
+        acc_limit_yaw: range limit on τ̃ψ [rad/s²] (the rotors' yaw authority is small:
+            c·4·(f_max − m g/4)/I_zz ≈ 7.8 rad/s²).
+    """
+
+    hp: int = 50
+    hu: int = 5
+    q_tilt: float = 1.0
+    q_yaw: float = 0.25
+    r_acc: float = 1e-5
+    acc_limit_tilt: float = 70.0
+    acc_limit_yaw: float = 6.0
+
+    def __post_init__(self) -> None:
+        for name in ("hp", "hu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"mpc-att.{name}", f"expected a positive integer number of physics steps, got {v!r}")
+        if self.hu > self.hp:
+            raise ConfigError("mpc-att.hu", f"the control horizon Hu = {self.hu} must not exceed Hp = {self.hp}")
+        for name in ("q_tilt", "q_yaw", "r_acc", "acc_limit_tilt", "acc_limit_yaw"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"mpc-att.{name}", f"expected a positive finite number, got {v!r}")
+
+
+@register("mpc-att")
+class AttitudeMPCController(MPCController):
+    """``mpc`` with its inner loop replaced by a linear MPC on (A_R, B_R) at the physics rate.
+
+    The attitude model of SPEC §3 is discretised by ZOH at the physics step; outputs (φ, θ, ψ),
+    input τ̃ (range-limited), reference (φ_d, θ_d, ψ_d) held over the horizon. The yaw error is
+    wrapped to [−π, π) before it enters the model (state ψ − ψ_d, reference 0). If the attitude
+    MPC ever reaches its safe fallback, that physics step uses the SPEC §4 attitude terms of
+    :class:`MPCController` instead.
+
+    Args:
+        params: the position MPC's :class:`MPCParams`.
+        attitude_mpc: the attitude MPC's :class:`AttitudeMPCParams`.
+        **overrides: fields of :class:`MPCParams` to replace.
+    """
+
+    def __init__(self, params: MPCParams | None = None, attitude_mpc: AttitudeMPCParams | None = None, **overrides: Any):
+        super().__init__(params, **overrides)
+        self.attitude_mpc = _merge(AttitudeMPCParams, attitude_mpc, {})
+
+    def reset(self, ctx: ControllerContext) -> None:
+        super().reset(ctx)
+        a = self.attitude_mpc
+        lim = np.array([a.acc_limit_tilt, a.acc_limit_tilt, a.acc_limit_yaw])
+        self.att_core = LinearMPC(
+            attitude_model(ctx.params).discretise(ctx.physics_dt_s),
+            a.hp,
+            a.hu,
+            1,
+            Q=np.array([a.q_tilt, a.q_tilt, a.q_yaw]),
+            R=a.r_acc,
+            u_min=-lim,
+            u_max=lim,
+            u_safe=np.zeros(3),
+            settings=self.params.solver,
+        )
+        self._att_ref = np.zeros((a.hp, 3))
+        self._tau = np.zeros(3)
+        self._x_att = np.zeros(6)
+
+    def hold(self, u: np.ndarray, psi: float, psi_d: float) -> None:
+        super().hold(u, psi, psi_d)
+        self._att_ref[:, 0] = self.phi_d
+        self._att_ref[:, 1] = self.theta_d
+
+    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
+        x = self._x_att
+        x[0], x[1], x[2] = phi, theta, wrap_angle(psi - self.psi_d)
+        x[3], x[4], x[5] = dphi, dtheta, dpsi
+        sol = self.att_core.solve(x, self._tau, self._att_ref)
+        if sol.source == SOURCE_SAFE:
+            cmd = super().inner(phi, theta, psi, dphi, dtheta, dpsi)
+            self._tau = np.array([cmd.acc_phi, cmd.acc_theta, cmd.acc_psi])
+            return cmd
+        self._tau = tau = sol.u
+        u = (self.weight_n + self.delta_f) / (math.cos(phi) * math.cos(theta))
+        return Command(u, float(tau[0]), float(tau[1]), float(tau[2]))
+
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        if hasattr(self, "att_core"):
+            out["attitude_mpc"] = self.att_core.stats()
+        return out

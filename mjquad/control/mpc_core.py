@@ -1,0 +1,958 @@
+"""The generic linear MPC of SPEC §5 (seed §4–§6): prediction, cost, constraints, two solvers.
+
+Model x(k+1) = A·x(k) + B·u(k), y = C·x, with n states, m inputs, p outputs. The decision
+variable is ΔU(k) = (Δu(k|k), …, Δu(k+Hu−1|k)) (Δu(k+i|k) = 0 for i ≥ Hu).
+
+**Prediction** (seed §5.6). With S_i = Σ_{l<i} A^l·B (S_0 = 0, S_{i+1} = A·S_i + B, no powers
+and no inverses), the predicted states over i = 1…Hp are
+
+    X = Ψ·x(k) + Υ·u(k−1) + Θ·ΔU(k),   Ψ_i = A^i,  Υ_i = S_i,  Θ_{i,j} = S_{i−j} (j < min(i, Hu)),
+
+so Θ is block lower-triangular. The cost outputs are Y = blockdiag(C)·X over i = Hw…Hp.
+
+**Cost** (seed §4.4). V(k) = Σ_{i=Hw}^{Hp} ‖ŷ(k+i|k) − r(k+i|k)‖²_{Q(i)} + Σ_{i=0}^{Hu−1} ‖Δû(k+i|k)‖²_{R(i)}.
+With ε = T − Ψ_y·x − Υ_y·u(k−1) and S_Qᵀ S_Q = Q, S_Rᵀ S_R = R (square roots from an
+eigendecomposition, so Q, R ≥ 0 suffice) it is V = ‖M·ΔU − b‖², M = [S_Q·Θ_y; S_R],
+b = [S_Q·ε; 0] (seed §6.1).
+
+**Constraints** (seed §4.5–4.7), any of them optional, per step or constant, all turned into
+rows on ΔU:
+
+- slew  Δu_min(i) ≤ Δu(k+i|k) ≤ Δu_max(i), i = 0…Hu−1: identity rows;
+- range u_min(i) ≤ u(k−1) + Σ_{j≤i} Δu(k+j|k) ≤ u_max(i), i = 0…Hu−1 (u is constant after
+  Hu, so this covers the whole horizon): block lower-triangular rows of identities;
+- output y_min(i) ≤ C_c·x̂(k+i|k) ≤ y_max(i), i = 1…Hp: rows of C_c·Θ, bounds shifted by the
+  free response C_c·(Ψ·x + Υ·u(k−1)).
+
+Only components with a finite bound get a row.
+
+**Two solution paths.**
+
+- Unconstrained: min ‖M·ΔU − b‖² by QR. M = Q₁·R₁ is factored once at construction;
+  each step computes c = Q₁ᵀ·b (b is zero below S_Q·ε, so only Q₁'s top block is used) and
+  solves R₁·ΔU = c by back substitution. H = MᵀM is never inverted (its condition number is
+  the square of M's).
+- Constrained: the same cost as the QP ½zᵀPz + qᵀz, P = 2·MᵀM, q = −2·Mᵀb, solved by OSQP,
+  set up once (P upper-triangular CSC, A CSC) and updated with the new q, l, u each step,
+  warm-started. If the unconstrained solution satisfies every constraint it *is* the QP's
+  solution (it minimises a relaxation and is feasible), so OSQP is skipped: the common case
+  costs two small matrix-vector products and a triangular solve.
+
+**Failures never raise mid-flight.** OSQP's answer is accepted when its status is solved, or
+solved-inaccurate / max-iterations / time-limit with a finite x that satisfies every constraint
+within ``SolverSettings.violation_tol``; a solved status with a non-finite or infeasible x is
+rejected too (FACTS A4: an infeasible problem's x is finite garbage). Otherwise the controller
+falls back to the shifted previous plan (the input the last good plan scheduled for this tick)
+for up to Hu − 1 ticks, then to the safe input ``u_safe`` (hover). Every fallback is counted
+(:meth:`LinearMPC.stats`) and logged (logger ``mjquad.mpc``: the first
+:data:`FALLBACK_WARNINGS` of a flight at WARNING level, the rest at DEBUG, so that a flight
+that fails at every tick does not flood the terminal). An OSQP SIGINT becomes a
+KeyboardInterrupt, so the simulator ends the run as interrupted.
+
+**Extensions** (:class:`ExtraSpec`, used by the obstacle MPC). A composer may add, without
+changing the QP's sparsity:
+
+- extra decision variables s (slacks) with a fixed diagonal quadratic weight and box bounds;
+- a linear cost term on ΔU and on s, given each step;
+- a fixed number of extra constraint rows lo ≤ E_Δ·ΔU + E_s·s ≤ hi whose non-zero *pattern* is
+  declared once and whose values and bounds are given each step.
+
+The unconstrained shortcut stays exact with them: the cost is separable between ΔU and s, so
+the relaxation's minimiser is the least-squares ΔU (with the linear term folded in by two
+triangular solves) and each s at the minimiser of its own weight over its box. New row values
+reach OSQP (one KKT refactorisation) only on the steps that actually call it.
+
+How a composer uses it (e.g. softened half-planes n_jᵀ·p̂(k+j|k) ≥ d_j − s_j for an obstacle):
+
+1. build ``LinearMPC(..., extra=ExtraSpec(n_vars, weight, lower, upper, pattern_du, pattern_s))``
+   once, with the pattern of every row it will ever use (e.g. the x, y columns of Θ for row j);
+2. each step, linearise about ``predict(x, u_prev, shifted_plan())`` (the last plan continued),
+   and pass ``solve(x, u_prev, ref, ExtraStep(q_du=…, rows_du=…, rows_s=…, lower=…, upper=…))``;
+   the rows in ΔU of a predicted position are rows of ``Theta`` (see ``Psi``/``Upsilon`` for
+   its free response), so a half-plane on p̂(k+j|k) is ``n_jᵀ·Θ_pos,j`` with bound
+   ``d_j − n_jᵀ·(Ψ x + Υ u)_pos,j``;
+3. ``Solution.s`` holds the slacks; ``stats()`` counts steps per path.
+
+Stacked predictions mind the seed's warning about large powers of A: Ψ, Υ, Θ are built by the
+recursions above (never A^i by exponentiation, never an inverse), and the least-squares problem
+is solved from M's QR factor, whose accuracy depends on cond(M), not on cond(H) = cond(M)².
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from mjquad.control.linear_model import LinearModel
+from mjquad.errors import ConfigError
+
+log = logging.getLogger("mjquad.mpc")
+
+#: Where a step's applied input came from.
+SOURCE_UNCONSTRAINED = "unconstrained"  # least squares; every constraint inactive
+SOURCE_QP = "qp"  # OSQP's accepted solution
+SOURCE_SHIFTED = "shifted"  # fallback: the last good plan, shifted
+SOURCE_SAFE = "safe"  # fallback: the safe (hover) input
+
+#: OSQP statuses whose x may be used after checking it (finite, constraints hold).
+_USABLE = {
+    osqp.SolverStatus.OSQP_SOLVED,
+    osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
+    osqp.SolverStatus.OSQP_MAX_ITER_REACHED,
+    osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED,
+}
+_STATUS_NAMES = {int(s): s.name.removeprefix("OSQP_").lower() for s in osqp.SolverStatus}
+#: Fallbacks logged at WARNING level per flight; the rest at DEBUG (all are counted).
+FALLBACK_WARNINGS = 10
+#: OSQP's "infinite" bound (OSQP_INFTY in osqp 1.x).
+OSQP_INFTY = 1e30
+#: Relative tolerance of the rank check on the least-squares factor R₁.
+RANK_RTOL = 1e-12
+#: Tolerance of the symmetry and positive-semidefiniteness checks on Q and R (relative).
+PSD_RTOL = 1e-10
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSettings:
+    """OSQP settings and the acceptance test of its answers.
+
+    Attributes:
+        eps_abs: OSQP absolute tolerance (in the units of the constraint rows: rad, N, m).
+        eps_rel: OSQP relative tolerance [-].
+        max_iter: OSQP iteration limit per solve.
+        time_limit_s: OSQP time limit per solve [s]; None for none.
+        check_termination: OSQP checks convergence every this many iterations (OSQP's own
+            default is 25, which makes every solve take at least 25 iterations; a warm-started
+            MPC step usually needs fewer).
+        polishing: let OSQP polish its solution (an extra linear solve on the active set).
+        violation_tol: largest constraint violation [units of the row] an accepted OSQP
+            solution may have (1e-4 rad = 0.006°; with eps = 1e-6 a solved answer is far
+            inside it). The unconstrained shortcut is checked exactly (no tolerance).
+        max_shift: how many consecutive failed ticks the shifted previous plan may cover before
+            the safe input is used; None means Hu − 1 (the plan's own moves).
+        warm_start: ``previous``: start OSQP from its own last iterate (its built-in warm
+            start); ``shifted``: from the last plan shifted by one step (primal and dual).
+            On the square the former needed fewer iterations (22 against 28 per solve).
+        shortcut: skip OSQP when the unconstrained solution satisfies every constraint (it is
+            then the QP's solution); False sends every constrained step to OSQP (for tests and
+            benchmarks).
+        fast_path: call the OSQP extension object's ``update_data_vec``/``solve`` directly
+            each step instead of the ``osqp.OSQP`` wrapper methods, whose per-call Python work
+            (bound clamping, derivative cache, building a namespace of ~20 info fields) costs
+            tens of µs, as much as the solve itself on this problem size. The wrapper is still
+            used for setup and matrix updates; without the extension attributes (another osqp
+            version) the wrapper is used throughout.
+    """
+
+    eps_abs: float = 1e-6
+    eps_rel: float = 1e-6
+    max_iter: int = 4000
+    time_limit_s: float | None = None
+    check_termination: int = 5
+    polishing: bool = False
+    violation_tol: float = 1e-4
+    max_shift: int | None = None
+    warm_start: str = "previous"
+    fast_path: bool = True
+    shortcut: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("eps_abs", "eps_rel", "violation_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ConfigError(f"SolverSettings.{name}", f"expected a positive number, got {v!r}")
+        for name in ("max_iter", "check_termination"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"SolverSettings.{name}", f"expected a positive integer, got {v!r}")
+        if self.time_limit_s is not None and not (np.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise ConfigError("SolverSettings.time_limit_s", f"expected a positive number of seconds or None, got {self.time_limit_s!r}")
+        if self.warm_start not in ("shifted", "previous"):
+            raise ConfigError("SolverSettings.warm_start", f"expected 'shifted' or 'previous', got {self.warm_start!r}")
+        if self.max_shift is not None and (isinstance(self.max_shift, bool) or not isinstance(self.max_shift, int) or self.max_shift < 0):
+            raise ConfigError("SolverSettings.max_shift", f"expected a non-negative integer or None, got {self.max_shift!r}")
+
+    def osqp_kwargs(self) -> dict[str, Any]:
+        kw: dict[str, Any] = dict(
+            verbose=False,
+            eps_abs=float(self.eps_abs),
+            eps_rel=float(self.eps_rel),
+            max_iter=int(self.max_iter),
+            check_termination=int(self.check_termination),
+            polishing=bool(self.polishing),
+            warm_starting=True,
+        )
+        if self.time_limit_s is not None:
+            kw["time_limit"] = float(self.time_limit_s)
+        return kw
+
+
+@dataclasses.dataclass(frozen=True)
+class ExtraSpec:
+    """Extra decision variables and constraint rows a composer adds (fixed structure).
+
+    Attributes:
+        n_vars: number of extra variables s (e.g. slacks), ≥ 0.
+        weight: (n_vars,) diagonal quadratic weight w ≥ 0: the cost gains Σ w_j·s_j².
+        lower, upper: (n_vars,) box on s (±inf allowed; a finite side becomes a row).
+        pattern_du: (n_rows, Hu·m) bool, where the extra rows may have non-zeros in ΔU.
+        pattern_s: (n_rows, n_vars) bool, where they may have non-zeros in s.
+    """
+
+    n_vars: int
+    weight: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    pattern_du: np.ndarray
+    pattern_s: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return int(np.asarray(self.pattern_du).shape[0])
+
+
+@dataclasses.dataclass
+class ExtraStep:
+    """One step's values for an :class:`ExtraSpec`.
+
+    Linear costs and bounds hold for this step only (None: zero cost, no bound, so a row
+    without bounds is inactive); the row values persist until given again (None keeps the
+    previous values, initially zero), because changing them makes OSQP refactor its KKT matrix.
+    A step without an ExtraStep is the same as ``ExtraStep()``.
+
+    Attributes:
+        q_du: (Hu·m,) linear cost on ΔU (added to V), in cost units per input unit.
+        q_s: (n_vars,) linear cost on s.
+        rows_du: (n_rows, Hu·m) values of the extra rows in ΔU (a non-zero outside the
+            declared pattern is an error).
+        rows_s: (n_rows, n_vars) values in s (same rule).
+        lower, upper: (n_rows,) bounds of the extra rows (±inf allowed).
+    """
+
+    q_du: np.ndarray | None = None
+    q_s: np.ndarray | None = None
+    rows_du: np.ndarray | None = None
+    rows_s: np.ndarray | None = None
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+
+
+@dataclasses.dataclass
+class Solution:
+    """The outcome of one :meth:`LinearMPC.solve`.
+
+    Attributes:
+        u: (m,) input to apply at this tick, u(k) = u(k−1) + Δu(k|k) with the first move
+            clipped into its slew and range boxes (OSQP meets them only to its tolerance), or
+            the fallback's input.
+        du: (Hu, m) the planned moves as solved (for a fallback: the applied move, then zeros).
+        s: (n_vars,) the extra variables (empty without :class:`ExtraSpec`).
+        source: one of ``unconstrained``, ``qp``, ``shifted``, ``safe``.
+        status: OSQP's status name (``solved``, ``max_iter_reached``, …) or ``shortcut``.
+        iterations: OSQP iterations (0 on the shortcut).
+    """
+
+    u: np.ndarray
+    du: np.ndarray
+    s: np.ndarray
+    source: str
+    status: str
+    iterations: int = 0
+
+    @property
+    def fallback(self) -> bool:
+        return self.source in (SOURCE_SHIFTED, SOURCE_SAFE)
+
+
+def _psd_sqrt(M: np.ndarray, field: str) -> np.ndarray:
+    """S with SᵀS = M for a symmetric positive-semidefinite M (ConfigError otherwise)."""
+    if not np.isfinite(M).all():
+        raise ConfigError(field, "expected finite entries")
+    scale = max(1.0, float(np.abs(M).max()))
+    if np.abs(M - M.T).max() > PSD_RTOL * scale:
+        raise ConfigError(field, "expected a symmetric matrix")
+    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    if lam.min() < -PSD_RTOL * scale:
+        raise ConfigError(field, f"expected a positive semidefinite matrix, smallest eigenvalue {lam.min():.3g}")
+    return np.sqrt(np.clip(lam, 0.0, None))[:, None] * V.T
+
+
+def _weights(W, count: int, size: int, field: str) -> np.ndarray:
+    """A weight given as (size, size), a (size,) diagonal, a scalar, or (count, size, size)."""
+    W = np.asarray(W, dtype=float)
+    if W.ndim == 0:
+        W = np.eye(size) * float(W)
+    elif W.ndim == 1:
+        if W.shape != (size,):
+            raise ConfigError(field, f"expected a diagonal of length {size}, got shape {W.shape}")
+        W = np.diag(W)
+    if W.ndim == 2:
+        if W.shape != (size, size):
+            raise ConfigError(field, f"expected shape ({size}, {size}) or ({count}, {size}, {size}), got {W.shape}")
+        W = np.broadcast_to(W, (count, size, size))
+    if W.shape != (count, size, size):
+        raise ConfigError(field, f"expected shape ({size}, {size}) or ({count}, {size}, {size}), got {W.shape}")
+    return np.array(W)
+
+
+def _bounds(lo, hi, count: int, size: int, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """Lower/upper bounds given as None, scalars, (size,) or (count, size) → two (count, size)."""
+    out = []
+    for name, v, default in (("min", lo, -np.inf), ("max", hi, np.inf)):
+        if v is None:
+            a = np.full((count, size), default)
+        else:
+            a = np.asarray(v, dtype=float)
+            if a.ndim == 0:
+                a = np.full((count, size), float(a))
+            elif a.shape == (size,):
+                a = np.broadcast_to(a, (count, size)).copy()
+            elif a.shape != (count, size):
+                raise ConfigError(f"{field}_{name}", f"expected a scalar, shape ({size},) or ({count}, {size}), got {a.shape}")
+            if np.isnan(a).any():
+                raise ConfigError(f"{field}_{name}", "NaN in a bound (use ±inf for none)")
+        out.append(a)
+    lo_a, hi_a = out
+    bad = np.argwhere(lo_a > hi_a)
+    if len(bad):
+        i, j = bad[0]
+        raise ConfigError(field, f"lower bound above upper bound at step {i}, component {j}: {lo_a[i, j]} > {hi_a[i, j]}")
+    return lo_a, hi_a
+
+
+def _positive_int(v, field: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise ConfigError(field, f"expected a positive integer, got {v!r}")
+    return int(v)
+
+
+class _OSQP:
+    """An OSQP problem set up once; the per-step calls go through the fastest safe route.
+
+    Args:
+        P: upper-triangular CSC cost matrix.
+        A: CSC constraint matrix.
+        l, u: initial bounds (±OSQP_INFTY for none).
+        settings: :class:`SolverSettings`.
+    """
+
+    _EXT_API = ("update_data_vec", "solve", "info", "solution", "warm_start")
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, l: np.ndarray, u: np.ndarray, settings: SolverSettings):
+        self.wrapper = osqp.OSQP()
+        self.wrapper.setup(P, np.zeros(P.shape[0]), A, l, u, **settings.osqp_kwargs())
+        ext = getattr(self.wrapper, "_solver", None)
+        self.ext = ext if settings.fast_path and all(hasattr(ext, a) for a in self._EXT_API) else None
+
+    def update_vectors(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """New q, l, u (same lengths as at setup: the caller guarantees it)."""
+        if self.ext is not None:
+            if self.ext.update_data_vec(q=q, l=l, u=u):
+                raise RuntimeError("OSQP rejected the vector update")
+        else:
+            self.wrapper.update(q=q, l=l, u=u)
+
+    def update_A(self, values: np.ndarray, idx: np.ndarray) -> None:
+        """New values of A's entries ``idx`` (CSC data order); OSQP refactors its KKT matrix."""
+        self.wrapper.update(Ax=values, Ax_idx=idx)
+
+    def warm_start(self, x: np.ndarray, y: np.ndarray | None) -> None:
+        if self.ext is not None:
+            self.ext.warm_start(x, y)
+        else:
+            self.wrapper.warm_start(x=x, y=y)
+
+    def solve(self) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """(status value, iterations, x copy, y copy)."""
+        if self.ext is not None:
+            self.ext.solve()
+            info = self.ext.info
+            sol = self.ext.solution
+            return int(info.status_val), int(info.iter), sol.x, sol.y
+        r = self.wrapper.solve(raise_error=False)
+        return int(r.info.status_val), int(r.info.iter), np.array(r.x), np.array(r.y)
+
+
+class LinearMPC:
+    """Linear MPC in ΔU for a discrete model (see the module docstring).
+
+    Args:
+        model: the discrete model (A, B, C); C gives the cost outputs y.
+        hp: prediction horizon Hp [steps], ≥ 1.
+        hu: control horizon Hu [steps], 1 ≤ Hu ≤ Hp.
+        hw: first step of the tracking cost Hw [steps], 1 ≤ Hw ≤ Hp.
+        Q: output weight [1/(output unit)²]: scalar, (p,) diagonal, (p, p), or per step
+            (Hp − Hw + 1, p, p) for i = Hw…Hp; symmetric positive semidefinite.
+        R: move weight [1/(input unit)²]: scalar, (m,), (m, m), or per step (Hu, m, m) for
+            i = 0…Hu−1; symmetric positive semidefinite (R = 0 allowed when the tracking cost
+            alone determines ΔU).
+        du_min, du_max: slew limits on Δu [input unit per step]: None, scalar, (m,) or (Hu, m).
+        u_min, u_max: range limits on u [input unit]: None, scalar, (m,) or (Hu, m).
+        y_min, y_max: limits on the constrained outputs C_c·x [output unit] for i = 1…Hp:
+            None, scalar, (p_c,) or (Hp, p_c).
+        C_con: (p_c, n) constrained-output matrix; defaults to the model's C.
+        u_safe: (m,) input of the last-resort fallback (hover); defaults to zero. It must
+            satisfy the range constraints of the first step.
+        extra: extra variables and rows (:class:`ExtraSpec`), for composers.
+        settings: OSQP settings and acceptance test (:class:`SolverSettings`).
+
+    Raises:
+        ConfigError: on any inconsistent shape, horizon, weight or bound.
+
+    Attributes:
+        Psi, Upsilon, Theta: the state prediction X = Ψ·x + Υ·u(k−1) + Θ·ΔU over i = 1…Hp,
+            shapes (Hp·n, n), (Hp·n, m), (Hp·n, Hu·m); read-only.
+        Psi_y, Upsilon_y, Theta_y: the same for the cost outputs over i = Hw…Hp.
+        H: ΘᵀQΘ + R, the Hessian of V in ΔU (for reference; never inverted).
+        A_con: (n_rows, n_z) dense copy of the QP's constraint matrix (base rows, then extra).
+        n_du, n_s, n_z, n_rows: sizes of ΔU, s, z = (ΔU, s), and of the constraint rows.
+    """
+
+    def __init__(
+        self,
+        model: LinearModel,
+        hp: int,
+        hu: int,
+        hw: int = 1,
+        Q=1.0,
+        R=0.0,
+        *,
+        du_min=None,
+        du_max=None,
+        u_min=None,
+        u_max=None,
+        y_min=None,
+        y_max=None,
+        C_con=None,
+        u_safe=None,
+        extra: ExtraSpec | None = None,
+        settings: SolverSettings | None = None,
+    ):
+        if not isinstance(model, LinearModel):
+            raise ConfigError("model", f"expected a LinearModel, got {type(model).__name__}")
+        if model.dt_s is None:
+            raise ConfigError("model", "expected a discrete model (discretise it first)")
+        settings = SolverSettings() if settings is None else settings
+        if not isinstance(settings, SolverSettings):
+            raise ConfigError("settings", f"expected SolverSettings, got {type(settings).__name__}")
+        self.model = model
+        self.settings = settings
+        A, B, C = model.A, model.B, model.C
+        n, m, p = model.n_states, model.n_inputs, model.n_outputs
+        hp = _positive_int(hp, "hp")
+        hu = _positive_int(hu, "hu")
+        hw = _positive_int(hw, "hw")
+        if hu > hp:
+            raise ConfigError("hu", f"the control horizon Hu = {hu} must not exceed the prediction horizon Hp = {hp}")
+        if hw > hp:
+            raise ConfigError("hw", f"the first costed step Hw = {hw} must not exceed the prediction horizon Hp = {hp}")
+        self.n, self.m, self.p = n, m, p
+        self.hp, self.hu, self.hw = hp, hu, hw
+        nw = hp - hw + 1  # costed steps
+        self.n_du = nd = hu * m
+        self.n_y = ny = nw * p
+
+        # ---- prediction matrices over i = 1..Hp, by recursion (no powers, no inverses)
+        Apow = np.empty((hp + 1, n, n))
+        Sblk = np.empty((hp + 1, n, m))  # S_i = sum_{l<i} A^l B
+        Apow[0] = np.eye(n)
+        Sblk[0] = 0.0
+        for i in range(hp):
+            Apow[i + 1] = A @ Apow[i]
+            Sblk[i + 1] = A @ Sblk[i] + B
+        Theta = np.zeros((hp, n, hu, m))
+        for i in range(1, hp + 1):
+            for j in range(min(i, hu)):
+                Theta[i - 1, :, j, :] = Sblk[i - j]
+        self.Psi = Apow[1:].reshape(hp * n, n)
+        self.Upsilon = Sblk[1:].reshape(hp * n, m)
+        self.Theta = Theta.reshape(hp * n, nd)
+        self.Psi_y, self.Upsilon_y, self.Theta_y = self._outputs(C, hw)
+
+        # ---- weights and the least-squares factor M = [S_Q Θ_y; S_R] = Q1 R1 (once)
+        self.Q = _weights(Q, nw, p, "Q")
+        self.R = _weights(R, hu, m, "R")
+        SQ = scipy.linalg.block_diag(*[_psd_sqrt(q, f"Q[{hw + i}]") for i, q in enumerate(self.Q)])
+        SR = scipy.linalg.block_diag(*[_psd_sqrt(r, f"R[{i}]") for i, r in enumerate(self.R)])
+        Qblk = scipy.linalg.block_diag(*self.Q)
+        Rblk = scipy.linalg.block_diag(*self.R)
+        Q1, R1 = scipy.linalg.qr(np.vstack([SQ @ self.Theta_y, SR]), mode="economic")
+        d = np.abs(np.diag(R1))
+        if d.min() <= RANK_RTOL * max(d.max(), 1e-300):
+            raise ConfigError(
+                "R",
+                "the cost does not determine ΔU (the least-squares matrix [S_Q Θ; S_R] is rank deficient): "
+                "make R positive definite, or weight outputs that every move affects",
+            )
+        self._R1 = np.asfortranarray(R1)
+        self._trtrs = scipy.linalg.get_lapack_funcs("trtrs", (self._R1,))
+        # c = Q1ᵀ b = G ε with G = Q1[:ny]ᵀ S_Q (b is zero below S_Q ε); ε = T − Ψ_y x − Υ_y u,
+        # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y]: one matrix-vector product per step
+        G = Q1[:ny].T @ SQ
+        self._K = np.hstack([G, -G @ self.Psi_y, -G @ self.Upsilon_y])
+        # QP gradient q = −2 Θ_yᵀ Q ε = K_q (T, x, u)
+        W2 = 2.0 * self.Theta_y.T @ Qblk
+        self._Kq = np.hstack([-W2, W2 @ self.Psi_y, W2 @ self.Upsilon_y])
+        H = self.Theta_y.T @ Qblk @ self.Theta_y + Rblk
+        self.H = 0.5 * (H + H.T)
+
+        # ---- constraints
+        self.du_min, self.du_max = _bounds(du_min, du_max, hu, m, "du")
+        self.u_min, self.u_max = _bounds(u_min, u_max, hu, m, "u")
+        Cc = C if C_con is None else np.asarray(C_con, dtype=float)
+        if Cc.ndim != 2 or Cc.shape[1] != n or not np.isfinite(Cc).all():
+            raise ConfigError("C_con", f"expected a finite (p_c, {n}) matrix, got shape {Cc.shape}")
+        self.C_con = Cc
+        pc = Cc.shape[0]
+        self.y_min, self.y_max = _bounds(y_min, y_max, hp, pc, "y")
+        self.u_safe = np.zeros(m) if u_safe is None else np.asarray(u_safe, dtype=float).reshape(-1)
+        if self.u_safe.shape != (m,) or not np.isfinite(self.u_safe).all():
+            raise ConfigError("u_safe", f"expected {m} finite numbers, got {u_safe!r}")
+        if (self.u_safe < self.u_min[0]).any() or (self.u_safe > self.u_max[0]).any():
+            raise ConfigError("u_safe", "the safe input must satisfy the range constraints")
+        self.extra = extra
+        self.n_s = ns = self._check_extra_spec(extra) if extra is not None else 0
+        self.n_z = nz = nd + ns
+        self._build_rows(Cc)
+        for M_ in (self.Psi, self.Upsilon, self.Theta, self.Psi_y, self.Upsilon_y, self.Theta_y, self.H):
+            M_.setflags(write=False)
+
+        # ---- OSQP, set up once (only the vectors change per step; extra rows' values may)
+        self._qp: _OSQP | None = None
+        if self.n_rows:
+            P = np.zeros((nz, nz))
+            P[:nd, :nd] = 2.0 * self.H
+            if ns:
+                P[nd:, nd:] = np.diag(2.0 * self._s_weight)
+            mask = self.A_con != 0.0
+            if extra is not None:
+                mask[self._r_ex] |= self._pat  # structural entries kept even when zero now
+            cols, rows = np.nonzero(mask.T)  # column-major = CSC order
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nz))])
+            A_csc = sp.csc_matrix((self.A_con[rows, cols], rows, indptr), shape=(self.n_rows, nz))
+            ex = rows >= self._r_ex.start
+            self._ax_idx = np.flatnonzero(ex).astype(np.int64)
+            self._ax_rows = rows[ex] - self._r_ex.start
+            self._ax_cols = cols[ex]
+            self._qp = _OSQP(sp.csc_matrix(np.triu(P)), A_csc, self._l.copy(), self._u.copy(), settings)
+        self._q = np.zeros(nz)
+        self._v = np.zeros(ny + n + m)  # (T, x, u) stacked
+        self._A_dirty = False
+        self.reset()
+
+    # ------------------------------------------------------------------ construction helpers
+    def _outputs(self, Cm: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """blockdiag(Cm)·(Ψ, Υ, Θ) over the steps i = first…Hp."""
+        n, hp = self.n, self.hp
+        k = hp - first + 1
+        rows = slice((first - 1) * n, hp * n)
+
+        def blk(M_: np.ndarray) -> np.ndarray:
+            return np.einsum("pn,inc->ipc", Cm, M_[rows].reshape(k, n, -1)).reshape(k * Cm.shape[0], -1)
+
+        return blk(self.Psi), blk(self.Upsilon), blk(self.Theta)
+
+    def _check_extra_spec(self, e: ExtraSpec) -> int:
+        if not isinstance(e, ExtraSpec):
+            raise ConfigError("extra", f"expected an ExtraSpec, got {type(e).__name__}")
+        ns = e.n_vars
+        if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)) or ns < 0:
+            raise ConfigError("extra.n_vars", f"expected a non-negative integer, got {ns!r}")
+        w = np.asarray(e.weight, dtype=float).reshape(-1)
+        lo = np.asarray(e.lower, dtype=float).reshape(-1)
+        hi = np.asarray(e.upper, dtype=float).reshape(-1)
+        for name, v in (("weight", w), ("lower", lo), ("upper", hi)):
+            if v.shape != (ns,):
+                raise ConfigError(f"extra.{name}", f"expected {ns} values, got shape {v.shape}")
+            if np.isnan(v).any():
+                raise ConfigError(f"extra.{name}", "NaN (use ±inf for no bound)")
+        if not np.isfinite(w).all() or (w < 0).any():
+            raise ConfigError("extra.weight", "expected finite non-negative weights")
+        if (lo > hi).any():
+            raise ConfigError("extra", "lower bound above upper bound of an extra variable")
+        if ((w == 0) & ~(np.isfinite(lo) | np.isfinite(hi))).any():
+            raise ConfigError("extra.weight", "an extra variable without a quadratic weight needs a finite bound")
+        pd_ = np.asarray(e.pattern_du, dtype=bool)
+        ps = np.asarray(e.pattern_s, dtype=bool)
+        if pd_.ndim != 2 or pd_.shape[1] != self.n_du:
+            raise ConfigError("extra.pattern_du", f"expected shape (n_rows, {self.n_du}), got {pd_.shape}")
+        if ps.shape != (pd_.shape[0], ns):
+            raise ConfigError("extra.pattern_s", f"expected shape ({pd_.shape[0]}, {ns}), got {ps.shape}")
+        self._s_weight, self._s_lower, self._s_upper = w, lo, hi
+        self._pat = np.hstack([pd_, ps])
+        return int(ns)
+
+    def _build_rows(self, Cc: np.ndarray) -> None:
+        """Constraint rows on z = (ΔU, s): slew, range, outputs, boxes of s, extra rows."""
+        n, m, hp, hu, nd, nz = self.n, self.m, self.hp, self.hu, self.n_du, self.n_z
+        pc = Cc.shape[0]
+        blocks: list[np.ndarray] = []
+        shift_src: list[np.ndarray] = []  # for each row, the row it inherits its dual from
+        base = 0
+
+        def add(E: np.ndarray, src: np.ndarray) -> slice:
+            nonlocal base
+            blocks.append(E)
+            shift_src.append(src)
+            r = slice(base, base + len(E))
+            base += len(E)
+            return r
+
+        def shifted(idx: np.ndarray, stride: int, start: int) -> np.ndarray:
+            # the row constraining (step i+1, same component) in the previous step's problem
+            pos = {int(v): start + k for k, v in enumerate(idx)}
+            return np.array([pos.get(int(v) + stride, -1) for v in idx], dtype=int)
+
+        fin = lambda lo, hi: np.flatnonzero(np.isfinite(lo).ravel() | np.isfinite(hi).ravel())
+        # slew: Δu(k+i|k) itself
+        sl = fin(self.du_min, self.du_max)
+        E = np.zeros((len(sl), nz))
+        E[np.arange(len(sl)), sl] = 1.0
+        self._r_sl = add(E, shifted(sl, m, base))
+        # range: u(k+i) − u(k−1) = Σ_{j≤i} Δu(k+j)
+        rg = fin(self.u_min, self.u_max)
+        E = np.zeros((len(rg), nz))
+        E[:, :nd] = np.kron(np.tril(np.ones((hu, hu))), np.eye(m))[rg]
+        self._r_rg = add(E, shifted(rg, m, base))
+        self._rg_sel = np.eye(m)[rg % m]  # (rows, m): picks the component each row bounds
+        self._rg_lo = np.maximum(self.u_min.ravel()[rg], -OSQP_INFTY)
+        self._rg_hi = np.minimum(self.u_max.ravel()[rg], OSQP_INFTY)
+        # outputs: C_c x̂(k+i) = C_c Ψ_i x + C_c Υ_i u + C_c Θ_i ΔU, i = 1..Hp
+        yc = fin(self.y_min, self.y_max)
+        ein = lambda M_: np.einsum("pn,inc->ipc", Cc, M_.reshape(hp, n, -1)).reshape(hp * pc, -1)
+        E = np.zeros((len(yc), nz))
+        E[:, :nd] = ein(self.Theta)[yc]
+        self._r_yc = add(E, shifted(yc, pc, base))
+        self._Kc = np.hstack([ein(self.Psi)[yc], ein(self.Upsilon)[yc]])  # free response of (x, u)
+        self._yc_lo = np.maximum(self.y_min.ravel()[yc], -OSQP_INFTY)
+        self._yc_hi = np.minimum(self.y_max.ravel()[yc], OSQP_INFTY)
+        # boxes of the extra variables
+        if self.n_s:
+            sb = np.flatnonzero(np.isfinite(self._s_lower) | np.isfinite(self._s_upper))
+            E = np.zeros((len(sb), nz))
+            E[np.arange(len(sb)), nd + sb] = 1.0
+            self._r_sb = add(E, base + np.arange(len(sb)))
+        else:
+            sb = np.zeros(0, dtype=int)
+            self._r_sb = add(np.zeros((0, nz)), np.zeros(0, dtype=int))
+        # extra rows (values per step, pattern fixed)
+        ne = self.extra.n_rows if self.extra is not None else 0
+        self._r_ex = add(np.zeros((ne, nz)), base + np.arange(ne))
+        self.A_con = np.vstack(blocks)
+        self.n_rows = len(self.A_con)
+        self._y_src = np.concatenate(shift_src).astype(int)
+        self._has_rg, self._has_yc = bool(len(rg)), bool(len(yc))
+        # bounds, ±OSQP_INFTY for none; the range/output rows are refilled every step
+        self._l = np.full(self.n_rows, -OSQP_INFTY)
+        self._u = np.full(self.n_rows, OSQP_INFTY)
+        self._l[self._r_sl] = np.maximum(self.du_min.ravel()[sl], -OSQP_INFTY)
+        self._u[self._r_sl] = np.minimum(self.du_max.ravel()[sl], OSQP_INFTY)
+        if self.n_s:
+            self._l[self._r_sb] = np.maximum(self._s_lower[sb], -OSQP_INFTY)
+            self._u[self._r_sb] = np.minimum(self._s_upper[sb], OSQP_INFTY)
+        # the applied first move is clipped into these boxes (rounding-level clean-up)
+        self._du0_lo, self._du0_hi = self.du_min[0].copy(), self.du_max[0].copy()
+        self._u0_lo, self._u0_hi = self.u_min[0].copy(), self.u_max[0].copy()
+        self._clip_du0 = bool(np.isfinite(self._du0_lo).any() or np.isfinite(self._du0_hi).any())
+        self._clip_u0 = bool(np.isfinite(self._u0_lo).any() or np.isfinite(self._u0_hi).any())
+
+    # ------------------------------------------------------------------ public helpers
+    def reset(self) -> None:
+        """Forget the previous plan and all counters (call before each flight)."""
+        self._plan_du: np.ndarray | None = None  # flat ΔU of the last good plan
+        self._plan_u_prev: np.ndarray | None = None  # the u(k−1) it was computed with
+        self._plan_s = np.zeros(self.n_s)
+        self._plan_y = np.zeros(self.n_rows)
+        self._plan_age = 0
+        self._consecutive = 0
+        self.counts: dict[str, int] = {
+            "solves": 0,
+            "unconstrained_shortcut": 0,
+            "qp_solves": 0,
+            "failures": 0,
+            "fallbacks": 0,
+            "fallback_shifted": 0,
+            "fallback_safe": 0,
+            "max_consecutive_failures": 0,
+            "qp_iterations_total": 0,
+            "qp_iterations_max": 0,
+        }
+        self.status_counts: dict[str, int] = {}
+        self.fallback_events: list[tuple[float | None, str, str]] = []
+        if self._qp is not None:
+            self._qp.warm_start(np.zeros(self.n_z), np.zeros(self.n_rows))
+
+    def predict(self, x, u_prev, du) -> np.ndarray:
+        """Predicted states x̂(k+i|k), i = 1…Hp, shape (Hp, n), for the moves ``du`` (Hu, m)."""
+        du = np.asarray(du, dtype=float).reshape(-1)
+        return (self.Psi @ np.asarray(x, dtype=float) + self.Upsilon @ np.asarray(u_prev, dtype=float) + self.Theta @ du).reshape(self.hp, self.n)
+
+    def predict_outputs(self, x, u_prev, du) -> np.ndarray:
+        """Predicted cost outputs ŷ(k+i|k), i = Hw…Hp, shape (Hp − Hw + 1, p)."""
+        du = np.asarray(du, dtype=float).reshape(-1)
+        return (self.Psi_y @ np.asarray(x, dtype=float) + self.Upsilon_y @ np.asarray(u_prev, dtype=float) + self.Theta_y @ du).reshape(-1, self.p)
+
+    def shifted_plan(self) -> np.ndarray | None:
+        """The last good plan's moves shifted to this tick, (Hu, m), zeros appended; None if none.
+
+        With the input applied at the last tick as u(k−1), this continues the last plan's
+        input sequence from this tick on: the trajectory a composer may linearise about.
+        """
+        if self._plan_du is None:
+            return None
+        du = self._plan_du.reshape(self.hu, self.m)
+        out = np.zeros_like(du)
+        a = min(self._plan_age + 1, self.hu)
+        out[: self.hu - a] = du[a:]
+        return out
+
+    def least_squares(self, x, u_prev, ref, q_du=None) -> np.ndarray:
+        """The unconstrained minimiser ΔU* (flat, Hu·m) by QR; ``q_du`` adds a linear cost.
+
+        R₁·ΔU = Q₁ᵀ·b, and with a linear term gᵀΔU: R₁·ΔU = Q₁ᵀ·b − R₁⁻ᵀ·g/2 (two triangular
+        solves with the factor computed at construction; nothing is inverted).
+        """
+        v = self._stack(x, u_prev, ref)
+        return self._lsq(v, None if q_du is None else np.asarray(q_du, dtype=float))
+
+    def qp_gradient(self, x, u_prev, ref) -> np.ndarray:
+        """q of the QP in ΔU, −2·Θ_yᵀ·Q·ε (without a composer's linear term)."""
+        return self._Kq @ self._stack(x, u_prev, ref)
+
+    def _stack(self, x, u_prev, ref) -> np.ndarray:
+        v = np.empty(self.n_y + self.n + self.m)
+        v[: self.n_y] = np.asarray(ref, dtype=float).reshape(-1)
+        v[self.n_y : self.n_y + self.n] = x
+        v[self.n_y + self.n :] = u_prev
+        return v
+
+    def _lsq(self, v: np.ndarray, q_du: np.ndarray | None) -> np.ndarray:
+        c = self._K @ v
+        if q_du is not None:
+            w, _ = self._trtrs(self._R1, 0.5 * q_du, trans=1)
+            c -= w
+        du, _ = self._trtrs(self._R1, c)
+        return du
+
+    # ------------------------------------------------------------------ the step
+    def solve(self, x, u_prev, ref, extra: ExtraStep | None = None, t: float | None = None) -> Solution:
+        """One MPC step; a solver failure never raises (see the module docstring).
+
+        Args:
+            x: (n,) measured state x(k).
+            u_prev: (m,) input applied at the previous tick, u(k−1).
+            ref: (Hp − Hw + 1, p) or flat: the reference r(k+i|k) for i = Hw…Hp.
+            extra: this step's values for the :class:`ExtraSpec` (if the MPC has one).
+            t: time [s], only for the log messages and fallback events.
+
+        Returns:
+            The :class:`Solution`; ``u`` is what to apply.
+
+        Raises:
+            ValueError: a wrongly shaped or non-finite argument. That is a caller's bug, not a
+                solver failure; it is checked here because OSQP silently accepts vectors of
+                the wrong length (FACTS A4).
+            KeyboardInterrupt: OSQP was interrupted (SIGINT).
+        """
+        n, m, ny = self.n, self.m, self.n_y
+        v = self._v
+        try:
+            v[:ny] = ref if np.ndim(ref) == 1 else np.asarray(ref).reshape(-1)
+            v[ny : ny + n] = x
+            v[ny + n :] = u_prev
+        except ValueError:
+            raise ValueError(
+                f"expected x of {n} values, u_prev of {m}, ref of {ny} ((Hp−Hw+1)×p); got shapes "
+                f"{np.shape(x)}, {np.shape(u_prev)}, {np.shape(ref)}"
+            ) from None
+        up = v[ny + n :].copy()
+        self.counts["solves"] += 1
+        q_du = q_s = None
+        if self.extra is not None:
+            q_du, q_s = self._apply_extra(ExtraStep() if extra is None else extra)
+        elif extra is not None:
+            raise ValueError("extra values given, but the MPC was built without an ExtraSpec")
+        # ---- the minimiser of the relaxation (unconstrained in ΔU, boxes of s)
+        du = self._lsq(v, q_du)
+        if not math.isfinite(du @ du):  # NaN/inf anywhere (cheaper than isfinite().all())
+            raise ValueError("non-finite state, previous input, reference or extra cost")
+        s = self._s_relaxed(q_s) if self.n_s else self._plan_s
+        if self.n_rows == 0:
+            return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
+        # ---- this step's bounds
+        l, u = self._l, self._u
+        if self._has_rg:
+            upc = self._rg_sel @ up  # u(k−1) of each range row's component
+            np.subtract(self._rg_lo, upc, out=l[self._r_rg])
+            np.subtract(self._rg_hi, upc, out=u[self._r_rg])
+        if self._has_yc:
+            free = self._Kc @ v[ny:]
+            l[self._r_yc] = self._yc_lo - free
+            u[self._r_yc] = self._yc_hi - free
+        if s is not None and self.settings.shortcut:
+            z = np.concatenate([du, s]) if self.n_s else du
+            Az = self.A_con @ z
+            if (Az >= l).all() and (Az <= u).all():
+                self.counts["unconstrained_shortcut"] += 1
+                return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
+        return self._solve_qp(v, up, q_du, q_s, t)
+
+    def _apply_extra(self, e: ExtraStep) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Validate one step's extra values and load rows and bounds into the problem."""
+        nd, ns, ne = self.n_du, self.n_s, self.extra.n_rows
+
+        def vec(val, size: int, name: str) -> np.ndarray | None:
+            if val is None:
+                return None
+            a = np.asarray(val, dtype=float)
+            if a.shape != (size,):
+                raise ValueError(f"extra.{name}: expected {size} values, got shape {a.shape}")
+            return a
+
+        q_du = vec(e.q_du, nd, "q_du")
+        q_s = vec(e.q_s, ns, "q_s")
+        if q_s is not None and not np.isfinite(q_s).all():
+            raise ValueError("extra.q_s: non-finite")
+        if e.rows_du is not None or e.rows_s is not None:
+            rows = self.A_con[self._r_ex].copy()
+            for val, cols, name in ((e.rows_du, slice(0, nd), "rows_du"), (e.rows_s, slice(nd, nd + ns), "rows_s")):
+                if val is None:
+                    continue
+                r = np.asarray(val, dtype=float)
+                if r.shape != (ne, cols.stop - cols.start):
+                    raise ValueError(f"extra.{name}: expected shape ({ne}, {cols.stop - cols.start}), got {r.shape}")
+                rows[:, cols] = r
+            if not np.isfinite(rows).all():
+                raise ValueError("extra rows: non-finite values")
+            if (rows[~self._pat] != 0.0).any():
+                raise ValueError("extra rows: a non-zero outside the declared pattern (OSQP's structure is fixed)")
+            self.A_con[self._r_ex] = rows
+            self._A_dirty = self._qp is not None and len(self._ax_idx) > 0  # sent to OSQP only if needed
+        lo = vec(e.lower, ne, "lower")
+        hi = vec(e.upper, ne, "upper")
+        lo = np.full(ne, -OSQP_INFTY) if lo is None else np.maximum(lo, -OSQP_INFTY)
+        hi = np.full(ne, OSQP_INFTY) if hi is None else np.minimum(hi, OSQP_INFTY)
+        if np.isnan(lo).any() or np.isnan(hi).any() or (lo > hi).any():
+            raise ValueError("extra rows: NaN bound or lower bound above upper bound")
+        self._l[self._r_ex] = lo
+        self._u[self._r_ex] = hi
+        return q_du, q_s
+
+    def _s_relaxed(self, q_s: np.ndarray | None) -> np.ndarray | None:
+        """Minimiser of w·s² + q_s·s over each extra variable's box (None if unbounded)."""
+        w, lo, hi = self._s_weight, self._s_lower, self._s_upper
+        q = np.zeros(self.n_s) if q_s is None else q_s
+        pos = w > 0
+        s = np.where(q > 0, lo, np.where(q < 0, hi, 0.0))  # linear (or flat) cost: the bound downhill
+        s[pos] = -q[pos] / (2.0 * w[pos])
+        s = np.clip(s, lo, hi)
+        return s if np.isfinite(s).all() else None
+
+    def _solve_qp(self, v: np.ndarray, up: np.ndarray, q_du, q_s, t: float | None) -> Solution:
+        nd, ns = self.n_du, self.n_s
+        q = self._q
+        q[:nd] = self._Kq @ v
+        if q_du is not None:
+            q[:nd] += q_du
+        if ns:
+            q[nd:] = 0.0 if q_s is None else q_s
+        qp = self._qp
+        l, u = self._l, self._u
+        if self._A_dirty:  # new extra-row values: OSQP refactors its KKT matrix once here
+            rows = self.A_con[self._r_ex]
+            qp.update_A(rows[self._ax_rows, self._ax_cols], self._ax_idx)
+            self._A_dirty = False
+        qp.update_vectors(q, l, u)
+        if self.settings.warm_start == "shifted" and self._plan_du is not None:
+            xw = self.shifted_plan().reshape(-1)
+            if ns:
+                xw = np.concatenate([xw, self._plan_s])
+            src = self._y_src
+            yw = np.where(src >= 0, self._plan_y[np.maximum(src, 0)], 0.0)
+            qp.warm_start(xw, yw)
+        st, it, z, y = qp.solve()
+        c = self.counts
+        c["qp_solves"] += 1
+        c["qp_iterations_total"] += it
+        if it > c["qp_iterations_max"]:
+            c["qp_iterations_max"] = it
+        name = _STATUS_NAMES.get(st, str(st))
+        self.status_counts[name] = self.status_counts.get(name, 0) + 1
+        if st == osqp.SolverStatus.OSQP_SIGINT:
+            raise KeyboardInterrupt("OSQP interrupted")
+        reason = ""
+        if st not in _USABLE:
+            reason = name
+        elif z.shape != (self.n_z,) or not np.isfinite(z).all():
+            reason = f"{name} with a non-finite solution"
+        else:
+            Az = self.A_con @ z
+            viol = max(float((l - Az).max()), float((Az - u).max()))
+            if viol > self.settings.violation_tol:
+                reason = f"{name}, but a constraint is violated by {viol:.3g}"
+        if reason:
+            return self._fallback(up, reason, name, it, t)
+        return self._accept(z[:nd], z[nd:], up, y, SOURCE_QP, name, it)
+
+    def _accept(self, du: np.ndarray, s: np.ndarray, up: np.ndarray, y: np.ndarray | None, source: str, status: str, it: int) -> Solution:
+        """Store a good plan and return it; the applied move is clipped into its boxes."""
+        m = self.m
+        self._plan_du, self._plan_u_prev, self._plan_s, self._plan_age = du, up, s, 0
+        if self._qp is not None:
+            self._plan_y = y if y is not None else np.zeros(self.n_rows)
+        self._consecutive = 0
+        return Solution(self._clip_first(up, up + du[:m]), du.reshape(self.hu, m), s, source, status, it)
+
+    def _clip_first(self, up: np.ndarray, u0: np.ndarray) -> np.ndarray:
+        """u0 with its move clipped into the slew box, then u0 into the range box."""
+        if self._clip_du0:
+            u0 = up + np.minimum(np.maximum(u0 - up, self._du0_lo), self._du0_hi)
+        if self._clip_u0:  # range last: it is the safety limit
+            u0 = np.minimum(np.maximum(u0, self._u0_lo), self._u0_hi)
+        return u0
+
+    def _fallback(self, up: np.ndarray, reason: str, status: str, it: int, t: float | None) -> Solution:
+        c = self.counts
+        c["failures"] += 1
+        c["fallbacks"] += 1
+        self._consecutive += 1
+        if self._consecutive > c["max_consecutive_failures"]:
+            c["max_consecutive_failures"] = self._consecutive
+        max_shift = self.hu - 1 if self.settings.max_shift is None else self.settings.max_shift
+        du = np.zeros((self.hu, self.m))
+        if self._plan_du is not None and self._plan_age + 1 <= max_shift:
+            self._plan_age += 1
+            # u(k+a|k−a) of the last good plan (computed at age 0 from its own u(k−1))
+            plan_u = self._plan_u_prev + np.cumsum(self._plan_du.reshape(self.hu, self.m), axis=0)
+            u = self._clip_first(up, plan_u[min(self._plan_age, self.hu - 1)])
+            source = SOURCE_SHIFTED
+            c["fallback_shifted"] += 1
+        else:
+            u = self.u_safe.copy()
+            source = SOURCE_SAFE
+            c["fallback_safe"] += 1
+            self._plan_du = None
+        du[0] = u - up
+        when = f"t = {t:.3f} s: " if t is not None else ""
+        what = "the shifted previous plan" if source == SOURCE_SHIFTED else "the safe input"
+        n_fb = c["fallbacks"]
+        level = logging.WARNING if n_fb <= FALLBACK_WARNINGS else logging.DEBUG
+        more = " (further fallbacks of this flight are logged at DEBUG level; see stats())" if n_fb == FALLBACK_WARNINGS else ""
+        log.log(level, "%sMPC solve failed (%s); applying %s%s", when, reason, what, more)
+        if len(self.fallback_events) < 100:
+            self.fallback_events.append((t, reason, source))
+        return Solution(u, du, self._plan_s.copy(), source, status, it)
+
+    def stats(self) -> dict[str, Any]:
+        """Counters since :meth:`reset` (JSON-serialisable), for ``metrics.json``."""
+        out: dict[str, Any] = dict(self.counts)
+        out["qp_status_counts"] = dict(sorted(self.status_counts.items()))
+        out["fallback_events"] = [{"t_s": t, "reason": r, "input": s} for t, r, s in self.fallback_events[:20]]
+        return out
