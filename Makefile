@@ -18,7 +18,7 @@ install: $(STAMP)
 
 # The main job: fly the demo flight and write its video, plots and metrics.
 demo: $(STAMP)
-	$(BIN)/mjquad run square --controller pd --out runs/demo
+	$(BIN)/mjquad run formation --controller mpc --out runs/demo
 
 # The whole test suite, headless (rendering included).
 test: $(STAMP)

@@ -12,7 +12,10 @@ spacing l_d. The triangle is equilateral with side l_d, the target at its apex:
 i.e. the point (−(√3/2)·l_d, ±½·l_d) of the target's yaw-aligned frame. The follower keeps the
 target's altitude. Tracking a moving point from its position alone lags, so the reference
 also provides the virtual point's velocity, from the target's measured velocity and yaw rate
-(v′ = v₁ + α̇₁ ẑ × offset), and predicts it ahead along that velocity for an MPC's preview.
+(v′ = v₁ + α̇₁ ẑ × offset), as a feed-forward. For an MPC's preview the virtual point is
+predicted over the horizon: from the target's own plan when its controller has one
+(:meth:`~mjquad.control.base.Controller.planned_positions`, e.g. the leader's MPC prediction,
+with the offset at the target's current yaw), else extrapolated along that velocity.
 """
 
 from __future__ import annotations
@@ -45,13 +48,15 @@ class VirtualPointReference(Reference):
         initial: (x, y, z) [m] used before the first update (the follower's start).
     """
 
-    def __init__(self, target: str, spacing_m: float, slot: int, initial):
+    def __init__(self, target: str, spacing_m: float, slot: int, initial, plan=None):
         self.target = target
+        self.plan = plan  # callable returning the target's planned_positions(), or None
         self.spacing_m = float(spacing_m)
         self.slot = int(slot)
         self._t = 0.0
         self._pos = np.asarray(initial, dtype=float).copy()
         self._vel = np.zeros(3)
+        self._offset = np.zeros(3)
 
     def update(self, t: float, states) -> None:
         s = states[self.target]
@@ -60,6 +65,7 @@ class VirtualPointReference(Reference):
         px, py = virtual_point(x, y, yaw, self.spacing_m, self.slot)
         ox, oy = px - x, py - y  # offset from the target, world frame
         self._t = t
+        self._offset = np.array([ox, oy, 0.0])
         self._pos = np.array([px, py, z])
         self._vel = np.array([float(s.vel[0]) - yaw_rate * oy, float(s.vel[1]) + yaw_rate * ox, float(s.vel[2])])
 
@@ -71,4 +77,10 @@ class VirtualPointReference(Reference):
 
     def preview(self, t: float, dt: float, n: int) -> np.ndarray:
         steps = (t - self._t) + dt * np.arange(1, n + 1)
-        return self._pos + steps[:, None] * self._vel
+        plan = self.plan() if self.plan is not None else None
+        if plan is None:
+            return self._pos + steps[:, None] * self._vel
+        t0, pdt, pts = plan
+        # the target's planned position at each preview time (held after the plan's end)
+        j = np.clip(np.rint((t + dt * np.arange(1, n + 1) - t0) / pdt).astype(np.intp) - 1, 0, len(pts) - 1)
+        return pts[j] + self._offset

@@ -79,14 +79,18 @@ def resolve_controllers(s: Scenario, override: str | None) -> tuple[str, ...]:
     return tuple(names)
 
 
-def make_references(s: Scenario) -> list[Reference]:
-    """One reference per vehicle: its waypoint schedule, or its formation virtual point."""
+def make_references(s: Scenario, controllers: Sequence | None = None) -> list[Reference]:
+    """One reference per vehicle: its waypoint schedule, or its formation virtual point
+    (previewed from the target's own plan when the target's controller has one)."""
     refs: list[Reference] = []
     fm = s.formation
+    names = [v.name for v in s.vehicles]
     for v in s.vehicles:
         if fm is not None and v.name in fm.followers:
             slot = 1 if fm.followers.index(v.name) == 0 else -1
-            refs.append(VirtualPointReference(fm.target_of(v.name), fm.spacing_m, slot, v.start))
+            target = fm.target_of(v.name)
+            plan = controllers[names.index(target)].planned_positions if controllers is not None else None
+            refs.append(VirtualPointReference(target, fm.spacing_m, slot, v.start, plan))
         else:
             refs.append(WaypointSchedule(v.waypoints, v.dwell_s))
     return refs
@@ -101,7 +105,7 @@ def prepare(s: Scenario, controller: str | None = None, seed: int = 0, render_si
     p0 = world.vehicles[0]
     check_geometry(s, p0.radius_m, p0.half_height_m)
     ctrls = [control.make(n) for n in names]
-    return Prepared(s, world, names, ctrls, make_references(s), seed)
+    return Prepared(s, world, names, ctrls, make_references(s, ctrls), seed)
 
 
 def prepare_out_dir(out: Path) -> Path:
@@ -356,7 +360,8 @@ def load_run(run_dir: Path) -> tuple[Prepared, Log]:
     seed = 0
     if metrics_path.exists():
         seed = int(json.loads(metrics_path.read_text()).get("seed", 0))
-    prep = Prepared(s, world, ctrl_names, [control.make(n) for n in ctrl_names], make_references(s), seed)
+    ctrls = [control.make(n) for n in ctrl_names]
+    prep = Prepared(s, world, ctrl_names, ctrls, make_references(s, ctrls), seed)
     return prep, log
 
 
@@ -365,10 +370,20 @@ def vehicle_summary(metrics: dict[str, Any]) -> str:
     lines = [f"{metrics['scenario']} with {metrics['controller']}: {metrics['exit_status']}"
              + (f" ({metrics['message']})" if metrics.get("message") else "")
              + f", {metrics['sim_time_s']:.1f} s simulated at {metrics['realtime_factor'] or math.nan:.0f}x real time"]
+    followers = (metrics.get("formation") or {}).get("followers", {})
     for name, v in metrics["vehicles"].items():
+        if name in followers:
+            f = followers[name]
+            lines.append(
+                f"  {name}: follows {f['target']}, error to its virtual point rms {f['rms_error_m']:.3f} m, "
+                f"max {f['max_error_m']:.3f} m, max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
+            )
+            continue
         lines.append(
             f"  {name}: waypoints {v['waypoints_reached']}/{v['waypoints_total']}, rmse {v['rmse_m']:.3f} m, "
             f"max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
             + (f", min clearance {v['min_clearance_m']:.3f} m" if v.get("min_clearance_m") is not None else "")
         )
+    if metrics.get("formation"):
+        lines.append(f"  formation: min separation {metrics['formation']['min_separation_m']:.3f} m")
     return "\n".join(lines)

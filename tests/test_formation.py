@@ -1,5 +1,6 @@
 """Leader–follower formation (SPEC §7, §8.4)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -68,10 +69,10 @@ def test_virtual_point_velocity_is_its_time_derivative():
     np.testing.assert_allclose(prev[2], ref.position(0.0) + 0.3 * ref.velocity(0.0))
 
 
-@pytest.fixture(scope="module")
-def formation_pd():
+@pytest.fixture(scope="module", params=["pd", "mpc"])
+def formation_pd(request):
     s = scenarios.get("formation")
-    prep = runner.prepare(s, "pd")
+    prep = runner.prepare(s, request.param)
     log, sim = runner.simulate(prep, progress=False)
     return prep, log, runner.compute_metrics(prep, log, sim)
 
@@ -139,3 +140,19 @@ def test_formation_with_unknown_target_rejected():
     }
     with pytest.raises(ConfigError, match="formation.targets.b"):
         scenario_from_dict(d)
+
+
+@pytest.mark.slow
+def test_mpc_follower_previews_the_leaders_plan():
+    """With an MPC leader, the follower's preview is the leader's predicted path plus the offset."""
+    s = scenarios.get("formation")
+    prep = runner.prepare(dataclasses.replace(s, duration_s=3.0), "mpc")
+    log, _ = runner.simulate(prep, progress=False)
+    leader, ref2 = prep.controllers[0], prep.references[1]
+    t0, dt, pts = leader.planned_positions()
+    assert t0 == pytest.approx(log.t[-1])
+    prev = ref2.preview(t0, dt, 20)
+    offset = np.array([*virtual_point(0.0, 0.0, log.euler[-1, 0, 2], LD, +1), 0.0])
+    np.testing.assert_allclose(prev, pts[:20] + offset, atol=1e-12)
+    # the plan starts where the leader is going: its first point is one control period ahead
+    assert np.linalg.norm(pts[0] - log.pos[-1, 0]) < 0.1

@@ -90,3 +90,13 @@ class Controller(abc.ABC):
     def stats(self) -> dict[str, Any]:
         """Per-flight statistics for ``metrics.json`` (``solver``)."""
         return {}
+
+    def planned_positions(self) -> tuple[float, float, np.ndarray] | None:
+        """The controller's own prediction of its vehicle's future, if it has one.
+
+        Returns (t0 [s], dt [s], positions (n, 3) [m], world frame) with positions[i] the
+        predicted position at t0 + (i + 1)·dt, as planned at the last ``compute``; or None.
+        A formation follower's reference uses its target's plan as the preview of the virtual
+        point (SPEC §7).
+        """
+        return None

@@ -227,6 +227,7 @@ class MPCController(Controller):
         self.psi_d = 0.0  # [rad]
         self._psi_cmd = 0.0  # yaw [rad] of the frame the held command was computed in
         self.last: Solution | None = None
+        self._plan_inputs: tuple | None = None
         self._applied: list[tuple[float, float, float]] = []
         self._prev: list[tuple[float, float, float]] = []
         self._sources: dict[str, int] = {}
@@ -277,8 +278,24 @@ class MPCController(Controller):
         self._prev.append((float(u_prev[0]), float(u_prev[1]), float(u_prev[2])))
         self.hold(u, float(state.euler[2]), ref.yaw(t))
         self.last = sol
+        self._plan_inputs = (t, x, u_prev, sol.du, float(state.euler[2]))
         self._sources[sol.source] = self._sources.get(sol.source, 0) + 1
         return None
+
+    def planned_positions(self) -> tuple[float, float, np.ndarray] | None:
+        """The last tick's predicted positions x̂(k+i|k), i = 1…Hp, in the world frame.
+
+        Computed on request from the stored solve (x, u(k−1), ΔU), rotated back from the
+        yaw-aligned frame the MPC worked in.
+        """
+        if self._plan_inputs is None:
+            return None
+        t, x, u_prev, du, psi = self._plan_inputs
+        pos = self.core.predict(x, u_prev, du)[:, 0:3]
+        if psi != 0.0:
+            c, s = math.cos(psi), math.sin(psi)
+            pos = np.column_stack([c * pos[:, 0] - s * pos[:, 1], s * pos[:, 0] + c * pos[:, 1], pos[:, 2]])
+        return t, self.dt, pos
 
     def braking_hover(self, x: np.ndarray) -> np.ndarray:
         """Level hover that damps the velocity, a = −v/τ, within the range limits (u_T)."""
