@@ -19,7 +19,8 @@ from mjquad.model.world import build_world
 from mjquad.sim import hover_state
 
 REPEATS = 5
-TARGET_RTF = 200.0
+TARGET_RTF = 200.0  # PD square, whole loop (issue 2)
+TARGET_FORMATION_MPC_RTF = 30.0  # formation with MPC on all three vehicles (issue 5)
 
 
 def _mujoco_alone(steps: int = 25000) -> tuple[float, float]:
@@ -61,10 +62,11 @@ def run() -> str:
         ("`mjquad` loop, square, `pd` with attitude terms at 500 Hz", pd_inner),
         ("`mjquad` loop, formation (3 vehicles), `pd`", _flight("formation", "pd")),
     ]
-    for name in ("mpc",):
-        if name in control.names():
-            rows.append((f"`mjquad` loop, square, `{name}`", _flight("square", name)))
-            rows.append((f"`mjquad` loop, formation (3 vehicles), `{name}` on all", _flight("formation", name)))
+    fm = None
+    if "mpc" in control.names():
+        rows.append(("`mjquad` loop, square, `mpc`", _flight("square", "mpc")))
+        fm = _flight("formation", "mpc")
+        rows.append(("`mjquad` loop, formation (3 vehicles), `mpc` on all", fm))
     lines = [
         "## Simulation loop: real-time factor (no video)",
         "",
@@ -79,6 +81,13 @@ def run() -> str:
     lines += [
         "",
         f"Target: at least {TARGET_RTF:.0f}× for the whole `mjquad run` loop of the PD square: **{met}** ({pd:.0f}×).",
+    ]
+    if fm is not None:
+        lines.append(
+            f"Target: at least {TARGET_FORMATION_MPC_RTF:.0f}× for the formation with MPC on all three vehicles: "
+            f"**{'met' if fm >= TARGET_FORMATION_MPC_RTF else 'NOT met'}** ({fm:.0f}×)."
+        )
+    lines += [
         f"On this machine MuJoCo alone, stepped from Python, runs at {py:.0f}× (the issue quoted about 950× on",
         "its machine), so the loop's own overhead is the difference between the first and third rows.",
     ]

@@ -81,6 +81,8 @@ class VirtualPointReference(Reference):
         if plan is None:
             return self._pos + steps[:, None] * self._vel
         t0, pdt, pts = plan
+        if t == t0 and dt == pdt and n <= len(pts):  # planned this tick at this period
+            return pts[:n] + self._offset
         # the target's planned position at each preview time (held after the plan's end)
         j = np.clip(np.rint((t + dt * np.arange(1, n + 1) - t0) / pdt).astype(np.intp) - 1, 0, len(pts) - 1)
         return pts[j] + self._offset

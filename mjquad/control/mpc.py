@@ -228,6 +228,7 @@ class MPCController(Controller):
         self._psi_cmd = 0.0  # yaw [rad] of the frame the held command was computed in
         self.last: Solution | None = None
         self._plan_inputs: tuple | None = None
+        self._plan: tuple | None = None
         self._applied: list[tuple[float, float, float]] = []
         self._prev: list[tuple[float, float, float]] = []
         self._sources: dict[str, int] = {}
@@ -279,6 +280,7 @@ class MPCController(Controller):
         self.hold(u, float(state.euler[2]), ref.yaw(t))
         self.last = sol
         self._plan_inputs = (t, x, u_prev, sol.du, float(state.euler[2]))
+        self._plan = None
         self._sources[sol.source] = self._sources.get(sol.source, 0) + 1
         return None
 
@@ -290,12 +292,14 @@ class MPCController(Controller):
         """
         if self._plan_inputs is None:
             return None
-        t, x, u_prev, du, psi = self._plan_inputs
-        pos = self.core.predict(x, u_prev, du)[:, 0:3]
-        if psi != 0.0:
-            c, s = math.cos(psi), math.sin(psi)
-            pos = np.column_stack([c * pos[:, 0] - s * pos[:, 1], s * pos[:, 0] + c * pos[:, 1], pos[:, 2]])
-        return t, self.dt, pos
+        if self._plan is None:  # computed once per tick, for however many followers ask
+            t, x, u_prev, du, psi = self._plan_inputs
+            pos = self.core.predict(x, u_prev, du)[:, 0:3]
+            if psi != 0.0:
+                c, s = math.cos(psi), math.sin(psi)
+                pos = np.column_stack([c * pos[:, 0] - s * pos[:, 1], s * pos[:, 0] + c * pos[:, 1], pos[:, 2]])
+            self._plan = (t, self.dt, pos)
+        return self._plan
 
     def braking_hover(self, x: np.ndarray) -> np.ndarray:
         """Level hover that damps the velocity, a = −v/τ, within the range limits (u_T)."""
