@@ -1,4 +1,4 @@
-"""Command line: ``mjquad run``, ``mjquad list``, ``mjquad render``.
+"""Command line: ``mjquad run``, ``mjquad list``, ``mjquad render``, ``mjquad compare``.
 
 Exit status: 0 completed; 2 bad input (one line on stderr naming the field, nothing written);
 3 diverged; 4 controller failed; 5 I/O error; 130 interrupted. A run that stops early keeps
@@ -8,6 +8,7 @@ everything it recorded in its run directory.
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import signal
 import sys
@@ -76,7 +77,47 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--video-size", type=_size, default=(640, 480))
     rd.add_argument("--fps", type=_fps, default=30.0)
     rd.add_argument("--full-look", action="store_true")
+    # `mjquad compare`: see mjquad/compare.py and docs/compare.md
+    c = sub.add_parser("compare", help="fly controllers x scenarios x seeds on identical physics: tables, plots, video, report")
+    c.add_argument("scenarios", nargs="*", help="built-in scenario names or .toml files (default: every built-in scenario)")
+    c.add_argument("--controllers", help="comma-separated controller names (default: every registered controller)")
+    c.add_argument("--seeds", default="0-2", help="seeds, e.g. 0,1,2 or 0-4 or 0-2,7 (default 0-2)")
+    c.add_argument("--out", type=Path, help="campaign directory (default campaigns/compare-<time>); an existing campaign is resumed")
+    c.add_argument("--workers", type=_positive_int, help="parallel runs (default: one per core)")
+    c.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or a Ray cluster")
+    c.add_argument("--address", help="Ray cluster address (with --executor ray; default: start a local Ray instance)")
+    c.add_argument("--plugin", action="append", default=[], metavar="MODULE|FILE.py",
+                   help="import a module or .py file in every worker first, e.g. to register controllers (repeatable)")
+    c.add_argument("--disturb", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a [disturbances] key of every scenario, e.g. wind_mps=[2,0,0] (repeatable)")
+    c.add_argument("--duration", type=_duration, help="override every scenario's duration [s] (quick looks)")
+    c.add_argument("--no-video", action="store_true", help="skip the side-by-side videos")
+    c.add_argument("--video-seed", type=_seed, help="seed shown in the videos and drawn bold in the plots (default: the first)")
+    c.add_argument("--video-size", type=_size, default=(320, 240), help="size of one tile WIDTHxHEIGHT [px] (default 320x240)")
+    c.add_argument("--fps", type=_fps, default=30.0, help="video frame rate [1/s] (default 30)")
+    c.add_argument("--no-report", action="store_true", help="skip report.html")
+    c.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
+def _duration(text: str) -> float:
+    try:
+        d = float(text)
+    except ValueError:
+        d = -1.0
+    if not (0 < d < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return d
 
 
 def apply_disturbance_overrides(s, items: list[str]):
@@ -104,11 +145,29 @@ def _sigterm(signum, frame):  # turn SIGTERM into the same clean stop as Ctrl-C
     raise KeyboardInterrupt
 
 
+def _mujoco_importable() -> str:
+    """'' if mujoco imports; else one line saying why (MUJOCO_GL is read at import, FACTS A2.1)."""
+    try:
+        import mujoco  # noqa: F401
+    except Exception as e:  # AttributeError (osmesa without libOSMesa), RuntimeError (bad value)...
+        gl = os.environ.get("MUJOCO_GL", "")
+        detail = str(e).splitlines()[0] if str(e) else ""
+        return (
+            f"MUJOCO_GL={gl!r}: cannot import mujoco ({type(e).__name__}: {detail}); set MUJOCO_GL=egl "
+            "(Mesa's EGL works headless) or install the backend (osmesa: apt-get install libosmesa6)"
+        )
+    return ""
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # usage errors (exit 2) and --help (exit 0)
         return int(e.code or 0)
+    why = _mujoco_importable()
+    if why:
+        print(f"mjquad: error: {why}", file=sys.stderr)
+        return ExitStatus.CONFIG_ERROR.code
     signal.signal(signal.SIGTERM, _sigterm)
     try:
         if args.cmd == "list":
@@ -139,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
             if res.status is not ExitStatus.COMPLETED:
                 print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
             return res.status.code
+        if args.cmd == "compare":
+            from mjquad import compare
+
+            return compare.main(args)
         if args.cmd == "render":
             from mjquad import runner
 

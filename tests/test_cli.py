@@ -133,3 +133,17 @@ def test_console_script_exit_status_and_no_traceback(tmp_path):
     exe = os.path.join(os.path.dirname(sys.executable), "mjquad")
     r = subprocess.run([exe, "run", "nosuch"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("gl", ["bogus", "osmesa"])
+def test_unusable_mujoco_gl_is_one_line(tmp_path, gl):
+    """MUJOCO_GL is read when mujoco is imported: a bad value or a missing library would make
+    `import mujoco` itself fail; the CLI says so in one line (libOSMesa is not installed here)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "mjquad")
+    env = dict(os.environ, MUJOCO_GL=gl)
+    env.pop("PYOPENGL_PLATFORM", None)
+    r = subprocess.run([exe, "run", "square", "--no-video", "--out", str(tmp_path / "o")], capture_output=True, text=True, env=env)
+    if gl == "osmesa" and r.returncode == 0:  # a machine with libOSMesa renders with it: fine
+        return
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert f"MUJOCO_GL='{gl}'" in r.stderr and not (tmp_path / "o").exists()
