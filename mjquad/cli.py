@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--video-size", type=_size, default=(640, 480))
     rd.add_argument("--fps", type=_fps, default=30.0)
     rd.add_argument("--full-look", action="store_true")
-    # `mjquad compare`: see mjquad/compare.py and docs/compare.md
+    # `mjquad compare`: see mjquad/compare.py and the README
     c = sub.add_parser("compare", help="fly controllers x scenarios x seeds on identical physics: tables, plots, video, report")
     c.add_argument("scenarios", nargs="*", help="built-in scenario names or .toml files (default: every built-in scenario)")
     c.add_argument("--controllers", help="comma-separated controller names (default: every registered controller)")
