@@ -644,13 +644,10 @@ def _write_campaign_dir(root: Path, data: dict[str, Any]) -> None:
 
 
 def default_campaign_dir() -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    base = Path("campaigns") / f"compare-{stamp}"
-    p, i = base, 1
-    while p.exists():
-        p = base.with_name(f"{base.name}-{i}")
-        i += 1
-    return p
+    """campaigns/compare-<UTC time>[-n], never an existing directory."""
+    from mjquad.runner import unique_dir
+
+    return unique_dir(Path("campaigns"), "compare")
 
 
 def _record(job: Job, res: Any) -> tuple[str, str]:

@@ -121,16 +121,20 @@ def prepare_out_dir(out: Path) -> Path:
     return out
 
 
-def default_out_dir(s: Scenario, controller_names: Sequence[str]) -> Path:
-    """runs/<scenario>-<controller>-<UTC time>[-n], never an existing directory."""
-    ctrl = "+".join(sorted(set(controller_names)))
+def unique_dir(parent: Path, name: str) -> Path:
+    """parent/<name>-<UTC time>[-n]: a directory name that does not exist yet."""
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    base = Path("runs") / f"{s.name}-{ctrl}-{stamp}"
+    base = Path(parent) / f"{name}-{stamp}"
     p, i = base, 1
     while p.exists():
         p = base.with_name(f"{base.name}-{i}")
         i += 1
     return p
+
+
+def default_out_dir(s: Scenario, controller_names: Sequence[str]) -> Path:
+    """runs/<scenario>-<controller>-<UTC time>[-n], never an existing directory."""
+    return unique_dir(Path("runs"), f"{s.name}-{'+'.join(sorted(set(controller_names)))}")
 
 
 def atomic_write_text(path: Path, text: str) -> None:

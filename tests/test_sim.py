@@ -2,17 +2,15 @@
 
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
 from conftest import logs_equal, short_scenario
 from mjquad import control, runner
-from mjquad.config import Scenario, VehicleSpec, control_substeps
+from mjquad.config import control_substeps
 from mjquad.control.base import Command, Controller
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
-from mjquad.reference import WaypointSchedule
 from mjquad.sim import Simulator
 
 
