@@ -22,7 +22,7 @@ from mjquad.errors import ConfigError
 
 ENTRY_POINT_GROUP = "mjquad.controllers"
 #: Modules of the built-in controllers (imported on first use of the registry).
-BUILTIN_MODULES = ("mjquad.control.pd", "mjquad.control.mpc")
+BUILTIN_MODULES = ("mjquad.control.pd", "mjquad.control.mpc", "mjquad.control.obstacle_mpc")
 
 _REGISTRY: dict[str, type[Controller]] = {}
 _loaded = False

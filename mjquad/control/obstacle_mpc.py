@@ -1,0 +1,558 @@
+"""``obstacle-mpc``: the position MPC of :mod:`mjquad.control.mpc` with the seed's obstacle cost
+(SPEC §6, seed §6.2) and a softened clearance constraint, for any number of vertical cylinders.
+
+It subclasses :class:`~mjquad.control.mpc.MPCController` and adds, through the core's
+:class:`~mjquad.control.mpc_core.ExtraSpec`/:class:`~mjquad.control.mpc_core.ExtraStep`
+extensions, a linear cost on ΔU and a fixed block of half-plane rows with one slack per
+obstacle. The obstacles are ``ctx.obstacles``, the same objects MuJoCo collides with.
+
+**Distance, counting the vehicle's radius.** For an obstacle j (axis c_j, radius R_j) and a
+horizontal position p, the seed's l_s = ‖p − c_j‖ − R_j is taken from the *hull*, not from the
+vehicle's centre:
+
+    l_s(p) = ‖p − c_j‖ − R_j − r_hull,   r_hull = r_v + h_v·sin(α_lim),
+
+r_v and h_v the collision hull's radius and half-height (read from the MJCF, 0.26 m and 0.04 m)
+and α_lim the MPC's tilt limit: a hull tilted by α reaches r_v + h_v·sin α from its centre
+(:func:`mjquad.metrics.clearance` uses the same bound), so l_s is the clearance that metric
+reports, and d_D, d_M and the margin are hull-to-surface gaps. The circles drawn on the xy plot
+(:meth:`ObstacleMPCController.danger_radius_m`, :meth:`~ObstacleMPCController.dm_radius_m`) are
+where the vehicle's *centre* is when its hull is at that gap: R_j + r_hull + d about c_j. The
+cylinders are treated as infinitely tall (a vehicle never plans to fly over one).
+
+**The seed's cost** (6.19): J = V + L, L = Σ_j Σ_{s=1}^{Np} −a·(l_s(k+s|k) − d_M) over the
+predicted steps inside the danger zone (l_s < d_D), 0 outside. Because L is to be minimised,
+−a·(l_s − d_M) = a·(d_M − l_s) is "the distance still to go to the second edge d_M", which the
+seed says the cost reduces: it is non-negative for every point of the zone only if d_M ≥ d_D, so
+d_M < d_D is rejected (the cost would then *reward* entering the zone, with a downward jump of
+a·(d_D − d_M) at its edge). Within the zone L's gradient is −a·∇l_s, independent of d_M; d_M sets
+the step a·(d_M − d_D) ≥ 0 at the edge and the value of L, not the minimiser of the step's QP.
+
+**Kept a QP** by linearising l_s about the previous step's plan continued (the core's
+``shifted_plan()``, predicted with ``predict``; on the first tick the held input, ΔU = 0): with
+p̄_s that prediction and n_s = (p̄_s − c_j)/‖p̄_s − c_j‖ the gradient of l_s (the unit vector
+from the obstacle's axis), l_s(p_s) ≈ l_s(p̄_s) + n_sᵀ(p_s − p̄_s), and p_s = p_free,s + Θ_s·ΔU
+(Θ_s the x, y rows of the core's Θ at step s). The zone membership is taken at p̄_s, so
+
+    L ≈ const + q_duᵀ·ΔU,   q_du = −a · Σ_{j, s: l_s(p̄_s) < d_D} Θ_sᵀ·n_s,
+
+the ``ExtraStep.q_du`` term. The core's unconstrained shortcut stays exact with it.
+
+**Clearance constraint** (softened half-planes). For each obstacle and each step s of
+``constraint_steps`` one row
+
+    n_sᵀ·(p_s − c_j) + σ_j ≥ R_j + r_hull + margin + backoff,   σ_j ≥ 0,
+
+with one slack σ_j per obstacle (shared by its rows: it is the largest violation), costing
+w_σ·σ_j² + w_σ1·σ_j. Since ‖p − c‖ ≥ n̄ᵀ(p − c) for any unit n̄, a row met with σ = 0
+guarantees the distance, whatever n̄ (the half-plane is an inner approximation of the free
+space). The number of rows (obstacles × ``constraint_steps``) and their non-zero pattern (the
+φ_d, θ_d columns of Δu(k+i|k), i < min(s, Hu)) are fixed at reset, so OSQP's structure never
+changes. An obstacle is *engaged* from the tick some point of the linearised prediction, or the
+vehicle itself, enters its danger zone until the whole prediction is
+:data:`RELEASE_HYSTERESIS_M` outside it again; only then are its penalty and rows computed. The
+rows of an obstacle that is not engaged get no bounds (inactive), so far from the obstacles the
+controller is the plain MPC, the shortcut included. A row keeps the normal OSQP has until the
+fresh one has turned by more than :data:`ROW_REFRESH_DEG` (only its bound is updated each tick:
+any unit normal gives a valid half-plane, and new row values cost OSQP a KKT refactorisation).
+``backoff_m`` tightens the rows by what the model does not see: the inner attitude loop's lag
+and the path between control ticks.
+
+**Head-on tie-break.** When start, obstacle and goal are on one line, n_s points straight back
+along the path, the half-plane is a wall across it and both L and V pull along the line: the
+MPC would brake in front of the obstacle and stay there. Two rules, both deterministic and
+continuous in the linearisation point while a side is held, break the symmetry:
+
+1. *Side.* When an obstacle becomes engaged, the direction of travel t (from the vehicle to the
+   last point of the reference preview; the velocity if that is shorter than 1 mm; else the
+   last one) and a side ς = ±1 are latched for it: the side of the line of travel the vehicle
+   is on, ς = sign((p − c)·t⊥) with t⊥ = t turned +90° (left), or the **left** side (ς = +1)
+   when that lateral offset is below ``tie_break_offset_m``. Both are held until the obstacle
+   is released, so the side cannot flip back and forth. There is a tie to break only when the
+   obstacle lies between the vehicle and its target, 0 < (c − p)·t < |target − p|: otherwise
+   (an obstacle behind the vehicle, or beyond its target), and from the tick the vehicle is
+   abeam of the obstacle, (p − c)·t ≥ 0, its normals are the true gradients (``PASSED``).
+2. *Cone.* Let γ_s be the angle of p̄_s − c_j measured from −t towards the side ς. Normals with
+   γ_s within [γ_min, 180° − γ_min] (γ_min = ``tie_break_deg``) are the true gradients; those
+   closer to the line of travel are turned to γ_min (in front) or 180° − γ_min (behind), and
+   those on the other side are mapped linearly onto [γ_min, 180° − γ_min] (γ → γ_min + |γ|/180°
+   ·(180° − 2γ_min)), which is continuous in γ. The turned normal gives L a component along ±t⊥
+   and makes the half-plane a ramp the tracking cost slides the plan along, towards side ς.
+   The rows stay conservative (a turned unit normal is still a valid half-plane): straight in
+   front of or behind the obstacle they keep the centre 1/cos γ_min times further away.
+
+**Angles.** The seed reports angles near ±6° on this flight; the default tilt limit of this
+controller is therefore 6° (the MPC's own range constraint, exposed as ``angle_limit_deg``).
+
+**Statistics** (``stats()``, into ``metrics.json`` under ``solver``): the MPC's, plus
+``obstacle_penalty_steps`` (ticks where L was non-zero), ``obstacle_engaged_steps``,
+``obstacle_constraint_active_steps`` (ticks where a clearance row was binding, within
+:data:`ACTIVE_TOL_M`, or its slack positive), ``obstacle_slack_steps`` (ticks with a slack above
+:data:`SLACK_TOL_M`), ``max_obstacle_slack_m``, ``obstacle_row_refreshes`` (ticks with new row
+values) and ``obstacle_sides`` (per obstacle, the state latched at each engagement: +1 left, −1
+right, 2 no tie to break).
+
+**Limitations.** Sides are chosen per obstacle: two obstacles whose grown circles
+(R + r_hull + margin) overlap across the path, each held to the side of the gap, leave no room,
+and the vehicle stops in front of them (the rows hold; it does not collide). A goal inside a
+danger zone is never reached exactly: the seed's L pushes every predicted point out of the zone,
+so the vehicle settles where that push and the tracking cost balance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from mjquad.config import Obstacle
+from mjquad.control import register
+from mjquad.control.base import ControllerContext
+from mjquad.control.mpc import MPCController, MPCParams
+from mjquad.control.mpc_core import ExtraSpec, ExtraStep, LinearMPC, Solution
+from mjquad.errors import ConfigError
+from mjquad.plant import VehicleState
+
+#: The seed's angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
+SEED_OBSTACLE_ANGLE_DEG = 6.0
+#: A clearance row counts as binding when within this of its bound [m] (OSQP's eps is 1e-6).
+ACTIVE_TOL_M = 1e-5
+#: A slack counts as used above this [m] (the core's default acceptance tolerance).
+SLACK_TOL_M = 1e-4
+#: An obstacle is released (its side forgotten) when the whole prediction is this much [m]
+#: outside its danger zone: hysteresis, so that a prediction grazing the zone's edge does not
+#: latch and release it tick after tick.
+RELEASE_HYSTERESIS_M = 0.2
+#: A clearance row keeps the normal OSQP holds until the fresh one has turned by more than this
+#: [deg]: any unit normal gives a valid (conservative) half-plane, so only the bound is updated
+#: (cheap), and new row values (a KKT refactorisation on OSQP's next solve) are sent less often.
+#: A normal off by 10° asks for 1/cos 10° − 1 = 1.5% more distance (8 mm at 0.55 m).
+ROW_REFRESH_DEG = 10.0
+#: ``sides`` value of an engaged obstacle the vehicle is abeam of or past (true gradients).
+PASSED = 2
+#: Shortest reference-preview or velocity vector [m, m/s] that defines a direction of travel.
+_MIN_DIRECTION = 1e-3
+
+
+@dataclasses.dataclass(frozen=True)
+class ObstacleParams:
+    """Parameters of the obstacle terms (gaps are hull-to-surface clearances, see the module).
+
+    Attributes:
+        danger_m: d_D, the danger-zone edge [m]: a predicted point whose hull is closer than
+            this to an obstacle's surface is penalised. 0.6 m: at the 6° limit (1.03 m/s²) a
+            sideways move of the hull's diameter (0.5 m) takes 2·√(0.5/1.03) = 1.4 s, and the
+            vehicle reaches about 2 m/s on the seed's 3 m approach, so the turn must start
+            about 3 m ahead: the 2 s preview (4 m at that speed) meets the zone in time, and
+            the cost then acts on the predicted points within 0.6 m. The goal of the seed's
+            flight (2 m behind the obstacle, hull clearance 1.59 m) is outside the zone, so the
+            penalty never pulls the vehicle off its goal.
+        dm_m: d_M, the second edge [m], d_M ≥ d_D (see the module docstring). 0.8 m.
+        weight_a: a, the weight of L [cost per metre per predicted point], > 0. The tracking
+            cost's pull on one predicted point is 2·q_xy·|p − r| ≈ 2–6 per metre on this flight.
+            With 4 the penalty turns the path early and the clearance rows set the closest
+            approach (hull 0.15 m from the surface on the seed's flight); 12 keeps it 0.43 m
+            away, with a wider detour (0.87 m instead of 0.58 m sideways).
+        penalty_steps: Np, how many predicted steps L sums (1…Hp); None: all Hp (the seed).
+        margin_m: the clearance the constraint guarantees [m], 0 ≤ margin < d_D. 0.1 m.
+        backoff_m: extra tightening of the constraint rows [m], ≥ 0, for what the position
+            model does not see (the attitude loop's lag, the path between ticks). 0.03 m.
+        slack_weight: w_σ, quadratic weight of each obstacle's slack [1/m²], > 0. 1e6: a slack
+            of 1 cm costs 100, more than the tracking cost of a predicted point 7 m off.
+        slack_linear: w_σ1, linear weight of each obstacle's slack [1/m], ≥ 0; it makes the
+            penalty exact (σ = 0 whenever the rows are feasible and their multipliers sum to
+            less than w_σ1). 1e3.
+        constraint_steps: the predicted steps s [control periods] that get a clearance row,
+            strictly increasing, within 1…Hp. The default covers the first 1.2 s densely near
+            the start, where the plan is most accurate (Hu = 5 moves, then the input is held):
+            13 rows per obstacle.
+        tie_break_offset_m: lateral offset [m] below which the vehicle is "on the line" and
+            goes round the obstacle's left side (relative to its direction of travel), ≥ 0.
+            0.05 m.
+        tie_break_deg: γ_min [deg], 0 < γ_min < 90: smallest angle between a normal and the
+            line of travel while a side is held. 30°: in front of a head-on obstacle the row's
+            edge runs at 60° to the path, a ramp the plan slides along sideways rather than a
+            wall across it; the rows are then conservative by at most 1/cos 30° = 1.15 straight
+            ahead of or behind the obstacle.
+    """
+
+    danger_m: float = 0.6
+    dm_m: float = 0.8
+    weight_a: float = 4.0
+    penalty_steps: int | None = None
+    margin_m: float = 0.1
+    backoff_m: float = 0.03
+    slack_weight: float = 1e6
+    slack_linear: float = 1e3
+    constraint_steps: tuple[int, ...] = (1, 2, 3, 4, 5, 7, 10, 14, 20, 28, 38, 48, 60)
+    tie_break_offset_m: float = 0.05
+    tie_break_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name, strict in (
+            ("danger_m", True),
+            ("dm_m", True),
+            ("weight_a", True),
+            ("margin_m", False),
+            ("backoff_m", False),
+            ("slack_weight", True),
+            ("slack_linear", False),
+            ("tie_break_offset_m", False),
+            ("tie_break_deg", True),
+        ):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (v > 0 if strict else v >= 0)
+            if not ok:
+                raise ConfigError(f"obstacle-mpc.{name}", f"expected a {'positive' if strict else 'non-negative'} finite number, got {v!r}")
+        if self.dm_m < self.danger_m:
+            raise ConfigError(
+                "obstacle-mpc.dm_m",
+                f"expected d_M >= d_D, got d_M = {self.dm_m} m < d_D = {self.danger_m} m "
+                "(the cost -a(l_s - d_M) would reward entering the danger zone)",
+            )
+        if self.margin_m + self.backoff_m >= self.danger_m:
+            raise ConfigError(
+                "obstacle-mpc.margin_m",
+                f"expected margin + backoff < d_D, got {self.margin_m} + {self.backoff_m} m >= d_D = {self.danger_m} m "
+                "(the clearance rows are only refreshed inside the danger zone)",
+            )
+        if self.tie_break_deg >= 90.0:
+            raise ConfigError("obstacle-mpc.tie_break_deg", f"expected an angle below 90 deg, got {self.tie_break_deg}")
+        if self.penalty_steps is not None and (isinstance(self.penalty_steps, bool) or not isinstance(self.penalty_steps, int) or self.penalty_steps < 1):
+            raise ConfigError("obstacle-mpc.penalty_steps", f"expected a positive integer or None, got {self.penalty_steps!r}")
+        cs = self.constraint_steps
+        if (
+            not isinstance(cs, tuple)
+            or not cs
+            or any(isinstance(s, bool) or not isinstance(s, int) or s < 1 for s in cs)
+            or any(b <= a for a, b in zip(cs, cs[1:]))
+        ):
+            raise ConfigError("obstacle-mpc.constraint_steps", f"expected a non-empty, strictly increasing tuple of positive integers, got {cs!r}")
+
+
+def hull_reach_m(radius_m: float, half_height_m: float, angle_limit_deg: float) -> float:
+    """r_hull = r_v + h_v·sin(α_lim): the hull's horizontal reach from its centre [m]."""
+    return float(radius_m + half_height_m * math.sin(math.radians(angle_limit_deg)))
+
+
+def seed_penalty(p_xy: np.ndarray, obstacles, r_hull: float, danger_m: float, dm_m: float, a: float) -> float:
+    """The seed's L (6.19) for predicted positions ``p_xy`` (N, 2) [m] and several obstacles.
+
+    L = Σ_j Σ_s −a·(l_s − d_M) over the points with l_s < d_D, l_s = ‖p_s − c_j‖ − R_j − r_hull.
+    """
+    p = np.asarray(p_xy, dtype=float).reshape(-1, 2)
+    total = 0.0
+    for o in obstacles:
+        ls = np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1]) - o.radius - r_hull
+        inside = ls < danger_m
+        total += float(np.sum(-a * (ls[inside] - dm_m)))
+    return total
+
+
+def _split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    mpc_names = {f.name for f in dataclasses.fields(MPCParams)}
+    obs_names = {f.name for f in dataclasses.fields(ObstacleParams)}
+    unknown = set(overrides) - mpc_names - obs_names
+    if unknown:
+        raise ConfigError("obstacle-mpc", f"unknown option(s) {sorted(unknown)}; expected fields of MPCParams or ObstacleParams")
+    return ({k: v for k, v in overrides.items() if k in mpc_names}, {k: v for k, v in overrides.items() if k in obs_names})
+
+
+@register("obstacle-mpc")
+class ObstacleMPCController(MPCController):
+    """``mpc`` plus the seed's obstacle cost and softened clearance rows (module docstring).
+
+    Args:
+        params: the position MPC's :class:`~mjquad.control.mpc.MPCParams`; default: its
+            defaults with ``angle_limit_deg`` = :data:`SEED_OBSTACLE_ANGLE_DEG` (6°).
+        obstacle: the obstacle terms' :class:`ObstacleParams`; default: its defaults.
+        **overrides: fields of either dataclass to replace (their names are disjoint).
+
+    Attributes (after ``reset``):
+        r_hull: the hull's horizontal reach r_hull [m] (counted in every l_s).
+        sides: (n_obstacles,) the side held for each obstacle (+1 left, −1 right, 0 none).
+        last_extra: the last tick's :class:`~mjquad.control.mpc_core.ExtraStep` (or None).
+    """
+
+    def __init__(self, params: MPCParams | None = None, obstacle: ObstacleParams | None = None, **overrides: Any):
+        mpc_over, obs_over = _split_overrides(overrides)
+        p = params if params is not None else MPCParams(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG)
+        if not isinstance(p, MPCParams):
+            raise ConfigError("obstacle-mpc.params", f"expected MPCParams, got {type(p).__name__}")
+        self.params = dataclasses.replace(p, **mpc_over) if mpc_over else p
+        o = obstacle if obstacle is not None else ObstacleParams()
+        if not isinstance(o, ObstacleParams):
+            raise ConfigError("obstacle-mpc.obstacle", f"expected ObstacleParams, got {type(o).__name__}")
+        self.obstacle = dataclasses.replace(o, **obs_over) if obs_over else o
+        hp = self.params.hp
+        if self.obstacle.constraint_steps[-1] > hp:
+            raise ConfigError("obstacle-mpc.constraint_steps", f"expected steps within 1..Hp = {hp}, got {self.obstacle.constraint_steps[-1]}")
+        if self.obstacle.penalty_steps is not None and self.obstacle.penalty_steps > hp:
+            raise ConfigError("obstacle-mpc.penalty_steps", f"expected at most Hp = {hp}, got {self.obstacle.penalty_steps}")
+
+    # ------------------------------------------------------------------ set-up
+    def build_core(self, ctx: ControllerContext, **core_kwargs: Any) -> LinearMPC:
+        """The MPC's core with a block of half-plane rows and one slack per obstacle."""
+        self._obstacles: tuple[Obstacle, ...] = tuple(ctx.obstacles)
+        nob = len(self._obstacles)
+        if nob == 0 or "extra" in core_kwargs:
+            self._n_rows = 0
+            return super().build_core(ctx, **core_kwargs)
+        p = self.params
+        steps = self.obstacle.constraint_steps
+        nc = len(steps)
+        nr = nob * nc
+        # the structural pattern of a position row at step s: the φ_d, θ_d columns of Δu(k+i|k),
+        # i < min(s, Hu) (θ_d moves x, φ_d moves y); δf only moves z
+        nd = p.hu * 3
+        pat_one = np.zeros((nc, nd), dtype=bool)
+        for r, s in enumerate(steps):
+            for i in range(min(s, p.hu)):
+                pat_one[r, 3 * i] = pat_one[r, 3 * i + 1] = True
+        spec = ExtraSpec(
+            n_vars=nob,
+            weight=np.full(nob, float(self.obstacle.slack_weight)),
+            lower=np.zeros(nob),
+            upper=np.full(nob, np.inf),
+            pattern_du=np.tile(pat_one, (nob, 1)),
+            pattern_s=np.kron(np.eye(nob, dtype=bool), np.ones((nc, 1), dtype=bool)),
+        )
+        self._n_rows = nr
+        return super().build_core(ctx, extra=spec, **core_kwargs)
+
+    def reset(self, ctx: ControllerContext) -> None:
+        super().reset(ctx)
+        o, p = self.obstacle, self.params
+        vp = ctx.params
+        self.r_hull = hull_reach_m(vp.radius_m, vp.half_height_m, p.angle_limit_deg)
+        obs = self._obstacles
+        nob = len(obs)
+        # 2-D points and vectors are complex numbers x + iy below (a rotation is a product)
+        self._cen = np.array([complex(*ob.center) for ob in obs], dtype=complex)
+        radii = np.array([ob.radius for ob in obs], dtype=float)
+        # l_s = |p − c| − (R + r_hull): centre distances are compared with these radii [m]
+        self._rz = (radii + self.r_hull + o.danger_m).tolist()  # the danger zone's edge
+        self._rrel = (radii + self.r_hull + o.danger_m + RELEASE_HYSTERESIS_M).tolist()
+        self._rho_row = (radii + self.r_hull + o.margin_m + o.backoff_m).tolist()  # rows
+        core = self.core
+        hp, n, nd = core.hp, core.n, core.n_du
+        # the x, y rows of the prediction with the current position as point 0: (Hp + 1)·2 rows
+        sel = (np.arange(hp)[:, None] * n + np.arange(2)[None, :]).ravel()
+        self._Psi_xy = np.vstack([np.eye(2, n), core.Psi[sel]])
+        self._Ups_xy = np.vstack([np.zeros((2, core.m)), core.Upsilon[sel]])
+        self._Th_xy = np.vstack([np.zeros((2, nd)), core.Theta[sel]])
+        self._np = hp if o.penalty_steps is None else o.penalty_steps
+        self._ThT_pen = np.ascontiguousarray(self._Th_xy[2 : 2 * self._np + 2].T)  # (nd, 2·Np)
+        self._cpts = np.asarray(o.constraint_steps, dtype=int)  # point index = step s
+        self._Th_c = np.ascontiguousarray(self._Th_xy.reshape(hp + 1, 2, nd)[self._cpts])  # (nc, 2, nd)
+        g0 = math.radians(o.tie_break_deg)
+        self._g0, self._s0, self._c0 = g0, math.sin(g0), math.cos(g0)
+        # the cone's edges relative to u1 = −t: front e^{∓iγ_min}, back e^{∓i(π − γ_min)}
+        ef, eb = complex(self._c0, self._s0), complex(-self._c0, self._s0)
+        self._edges = {1: (ef.conjugate(), eb.conjugate()), -1: (ef, eb)}
+        self._cos_refresh = math.cos(math.radians(ROW_REFRESH_DEG))
+        nr, nc = self._n_rows, len(self._cpts)
+        self.sides = np.zeros(nob, dtype=int)
+        self._t_world = [1.0 + 0.0j] * nob  # direction of travel latched per obstacle (world)
+        self._t_last = 1.0 + 0.0j  # last direction of travel (world)
+        self._held_c = np.zeros((nob, nc), dtype=complex)  # conj of the normals OSQP's rows have
+        self._held_ok = [False] * nob
+        self._rows_du = np.zeros((nr, nd))
+        self._rows_s = np.kron(np.eye(nob), np.ones((nc, 1)))  # + σ_j on each row of obstacle j
+        self._rows_sent = False
+        self._lower = np.full(nr, -np.inf)
+        self._q_s = np.full(nob, float(o.slack_linear))
+        self.last_extra: ExtraStep | None = None
+        self._ocounts = {
+            "obstacle_engaged_steps": 0,
+            "obstacle_penalty_steps": 0,
+            "obstacle_constraint_active_steps": 0,
+            "obstacle_slack_steps": 0,
+            "obstacle_row_refreshes": 0,
+        }
+        self._max_slack = 0.0
+        self._side_log: list[list[int]] = [[] for _ in range(nob)]
+        self._any_rows = False
+
+    # ------------------------------------------------------------------ geometry
+    def danger_radius_m(self, obstacle: Obstacle) -> float:
+        """Radius [m] about the obstacle's axis where the centre is when the hull is at d_D."""
+        return float(obstacle.radius + getattr(self, "r_hull", 0.0) + self.obstacle.danger_m)
+
+    def dm_radius_m(self, obstacle: Obstacle) -> float:
+        """Radius [m] about the obstacle's axis where the centre is when the hull is at d_M."""
+        return float(obstacle.radius + getattr(self, "r_hull", 0.0) + self.obstacle.dm_m)
+
+    def normals(self, d: np.ndarray, t: np.ndarray, side: int) -> np.ndarray:
+        """Unit normals for offsets ``d`` = p̄ − c (N, 2), with the cone tie-break if ``side``.
+
+        Args:
+            d: (N, 2) offsets of the linearisation points from the obstacle's axis [m].
+            t: (2,) unit direction of travel held for the obstacle.
+            side: +1 (left of t), −1 (right), or 0: the true gradients d/|d|.
+
+        Returns:
+            (N, 2) unit vectors (a point on the axis itself gets −t, or the cone's front edge).
+        """
+        dc = np.ascontiguousarray(d, dtype=float).reshape(-1, 2).view(complex)[:, 0]
+        nc = self._normals_c(dc, np.abs(dc), complex(t[0], t[1]), side)
+        return np.column_stack([nc.real, nc.imag])
+
+    def _normals_c(self, d: np.ndarray, dist: np.ndarray, t: complex, side: int) -> np.ndarray:
+        """:meth:`normals` on complex offsets ``d`` with their moduli ``dist``."""
+        u1 = -t  # the direction in front of the obstacle
+        if float(dist.min()) == 0.0:  # a point on the axis (never in flight): as if in front
+            d = np.where(dist == 0.0, u1 * 1e-300, d)
+            dist = np.where(dist == 0.0, 1e-300, dist)
+        n = d / dist
+        if side == 0:
+            return n
+        # v = d·conj(u1) = |d|·e^{∓iγ}: γ from u1 towards the held side (u2 = ∓i·u1 for side ±1)
+        v = d * np.conj(u1)
+        lim = self._s0 * dist
+        near = v.imag > -lim if side > 0 else v.imag < lim  # within γ_min of the line, or beyond
+        if near.any():
+            edge_f, edge_b = self._edges[side]
+            n = np.where(near, u1 * np.where(v.real >= 0.0, edge_f, edge_b), n)
+            wrong = v.imag > 0.0 if side > 0 else v.imag < 0.0
+            if wrong.any():  # γ ∈ (−π, 0) ↦ γ_min + |γ|/π·(π − 2γ_min), continuous at 0 and ±π
+                gam = -side * np.angle(v[wrong])  # γ < 0 on the other side
+                g = self._g0 + (-gam / math.pi) * (math.pi - 2.0 * self._g0)
+                n[wrong] = u1 * np.exp(-side * 1j * g)
+        return n
+
+    # ------------------------------------------------------------------ the obstacle step
+    def extra_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> ExtraStep | None:
+        """Linearise L and the clearance rows about the shifted plan (yaw-aligned frame)."""
+        nob = len(self._obstacles)
+        if nob == 0:
+            return None
+        psi = float(state.euler[2])
+        rot = complex(math.cos(psi), -math.sin(psi))  # world → the MPC's frame: times e^{−iψ}
+        cen = self._cen if psi == 0.0 else self._cen * rot
+        du_bar = self.core.shifted_plan()
+        free = self._Psi_xy @ x + self._Ups_xy @ u_prev  # point 0 = the current position
+        pbar = (free if du_bar is None else free + self._Th_xy @ du_bar.reshape(-1)).view(complex)
+        sides = self.sides
+        first = not self._rows_sent
+        self._rows_sent = True
+        eng: list[tuple[int, np.ndarray, np.ndarray]] = []
+        for j in range(nob):
+            d = pbar - cen[j]
+            dist = np.abs(d)
+            dmin = float(dist.min())
+            sj = sides[j]
+            if sj != 0 and dmin > self._rrel[j]:
+                sides[j] = 0  # released: the whole prediction is clear of the zone (hysteresis)
+                self._held_ok[j] = False
+            elif sj == 0 and dmin < self._rz[j]:  # latch the direction of travel and the side
+                tw, reach = self._travel_direction(x, T, rot)
+                self._t_world[j] = tw
+                rel = d[0] * np.conj(tw * rot)  # (p − c) in the frame of t: ((p − c)·t, (p − c)·t⊥)
+                if not 0.0 < -rel.real < reach:
+                    sides[j] = PASSED  # not between the vehicle and its target: no tie to break
+                else:
+                    sides[j] = 1 if (abs(rel.imag) < self.obstacle.tie_break_offset_m or rel.imag > 0.0) else -1
+                self._side_log[j].append(int(sides[j]))
+            elif sj in (1, -1) and (d[0] * np.conj(self._t_world[j] * rot)).real >= 0.0:
+                sides[j] = PASSED  # abeam: from here on the true gradients
+            if sides[j] != 0:
+                eng.append((j, d, dist))
+        if not eng:
+            self._any_rows = False
+            ex = ExtraStep(rows_s=self._rows_s) if first else None
+            self.last_extra = ex
+            return ex
+        self._ocounts["obstacle_engaged_steps"] += 1
+        o = self.obstacle
+        lower = self._lower
+        lower.fill(-np.inf)
+        q_du = None
+        rows_changed = False
+        nc, npen, cp = len(self._cpts), self._np, self._cpts
+        freec = free.view(complex)[cp]
+        for j, d, dist in eng:
+            tj = self._t_world[j] * rot
+            nrm = self._normals_c(d, dist, tj, int(sides[j]) if sides[j] != PASSED else 0)
+            # penalty: the predicted points s = 1…Np inside the zone (membership at p̄)
+            zone = dist[1 : npen + 1] < self._rz[j]
+            if zone.any():
+                g = nrm[1 : npen + 1] * (zone * -o.weight_a)
+                qj = self._ThT_pen @ g.view(float)
+                q_du = qj if q_du is None else q_du + qj
+            # clearance rows: n_sᵀ(p_free,s + Θ_s·ΔU − c) + σ_j ≥ ρ, with the normals OSQP holds
+            rs = slice(j * nc, (j + 1) * nc)
+            nr = nrm[cp]
+            hc = self._held_c[j]  # conj(held normals)
+            if not self._held_ok[j] or float((nr * hc).real.min()) < self._cos_refresh:
+                hc[:] = np.conj(nr)
+                self._held_ok[j] = True
+                self._rows_du[rs] = np.einsum("ck,ckd->cd", nr.view(float).reshape(nc, 2), self._Th_c)
+                rows_changed = True
+            lower[rs] = self._rho_row[j] - ((freec - cen[j]) * hc).real
+        if q_du is not None:
+            self._ocounts["obstacle_penalty_steps"] += 1
+        if rows_changed:
+            self._ocounts["obstacle_row_refreshes"] += 1
+        self._any_rows = True
+        ex = ExtraStep(
+            q_du=q_du,
+            q_s=self._q_s,
+            rows_du=self._rows_du if rows_changed else None,
+            rows_s=self._rows_s if first else None,
+            lower=lower,
+        )
+        self.last_extra = ex
+        return ex
+
+    def _travel_direction(self, x: np.ndarray, T: np.ndarray, rot: complex) -> tuple[complex, float]:
+        """Unit direction of travel (world frame) and the distance to the target along it [m].
+
+        Towards the last point of the reference preview; if that is closer than 1 mm, the
+        velocity's direction (distance 0: the target is reached); else the last direction.
+        """
+        end = np.asarray(T)[-1]
+        vx, vy = end[0] - x[0], end[1] - x[1]
+        nv = math.hypot(vx, vy)
+        reach = nv
+        if nv <= _MIN_DIRECTION:
+            vx, vy, reach = x[3], x[4], 0.0
+            nv = math.hypot(vx, vy)
+        if nv > _MIN_DIRECTION:
+            self._t_last = complex(vx / nv, vy / nv) / rot  # MPC frame → world
+        return self._t_last, reach
+
+    def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
+        sol = super().solve_step(t, x, u_prev, T, state)
+        if self._any_rows and not sol.fallback:
+            act = np.isfinite(self._lower)
+            smax = float(sol.s.max())
+            val = self._rows_du[act] @ sol.du.reshape(-1) + (self._rows_s @ sol.s)[act]
+            binding = bool((val - self._lower[act] <= ACTIVE_TOL_M).any()) or smax > SLACK_TOL_M
+            self._ocounts["obstacle_constraint_active_steps"] += binding
+            if smax > SLACK_TOL_M:
+                self._ocounts["obstacle_slack_steps"] += 1
+            self._max_slack = max(self._max_slack, smax)
+        return sol
+
+    # ------------------------------------------------------------------ reporting
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        if hasattr(self, "_ocounts"):
+            out.update(self._ocounts)
+            out["max_obstacle_slack_m"] = self._max_slack
+            out["obstacle_sides"] = [list(s) for s in self._side_log]
+            o = self.obstacle
+            out["obstacle_params"] = {
+                "danger_m": o.danger_m,
+                "dm_m": o.dm_m,
+                "weight_a": o.weight_a,
+                "margin_m": o.margin_m,
+                "backoff_m": o.backoff_m,
+                "slack_weight": o.slack_weight,
+                "r_hull_m": self.r_hull,
+                "angle_limit_deg": self.params.angle_limit_deg,
+            }
+        return out
