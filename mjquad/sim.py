@@ -37,6 +37,10 @@ from mjquad.plant import STATE_ROW_SIZE, body_torques, euler_rates, noisy_state,
 from mjquad.reference import Reference
 
 
+#: The progress bar (on a terminal) advances every this many control ticks.
+PROGRESS_EVERY_TICKS = 50
+
+
 @dataclasses.dataclass(frozen=True)
 class ArenaLimits:
     """Where a vehicle may be [m]; leaving this box counts as divergence.
@@ -253,9 +257,7 @@ class Simulator:
         updaters = [r.update for r in references if hasattr(r, "update")]
         inner_idx = [i for i, c in enumerate(controllers) if c.inner_loop]
         inner_fn = [controllers[i].inner for i in inner_idx]
-        held_idx = [i for i in range(V) if i not in inner_idx]
         qpos_v, qvel_v, ctrl_v = d.qpos, d.qvel, d.ctrl  # persistent views into MjData
-        ctrl_now = ctrl_v.tolist()
         after_step = self.after_step
         noise_on = self.disturbances.noise_on
         noise = self.realisation.noise
@@ -375,8 +377,8 @@ class Simulator:
                     n += 1
                 if not inner_idx:
                     ctrl_log[n0:n] = ctrl_v
-                if bar is not None and k % 50 == 0:
-                    bar.update(50 if k else 1)
+                if bar is not None and (k + 1) % PROGRESS_EVERY_TICKS == 0:
+                    bar.update(PROGRESS_EVERY_TICKS)
             else:
                 k = K
                 if n and not np.isfinite(qpos_log[n - 1]).all():
@@ -393,7 +395,6 @@ class Simulator:
         kk = k + 1 if (status is ExitStatus.DIVERGED and k < K) else k
         if status is ExitStatus.CONTROLLER_FAILED:
             kk = k + 1  # the failing tick's state and reference are recorded too
-        del ctrl_now, held_idx
         self.compute_time_s = compute_time[:kk]
         thr = thr[:kk]
         cmd = np.einsum("kvf,vcf->kvc", thr, np.array([mx.matrix for mx in self.mixers])) if V else thr
