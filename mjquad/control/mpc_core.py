@@ -109,6 +109,7 @@ _USABLE = {
     osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED,
 }
 _STATUS_NAMES = {int(s): s.name.removeprefix("OSQP_").lower() for s in osqp.SolverStatus}
+_SIGINT = int(osqp.SolverStatus.OSQP_SIGINT)
 #: Fallbacks logged at WARNING level per flight; the rest at DEBUG (all are counted).
 FALLBACK_WARNINGS = 10
 #: OSQP's "infinite" bound (OSQP_INFTY in osqp 1.x).
@@ -327,6 +328,16 @@ def _bounds(lo, hi, count: int, size: int, field: str) -> tuple[np.ndarray, np.n
     return lo_a, hi_a
 
 
+def _extra_vector(val, size: int, name: str) -> np.ndarray | None:
+    """An :class:`ExtraStep` vector as float (size,), or None; ValueError on another shape."""
+    if val is None:
+        return None
+    a = np.asarray(val, dtype=float)
+    if a.shape != (size,):
+        raise ValueError(f"extra.{name}: expected {size} values, got shape {a.shape}")
+    return a
+
+
 def _positive_int(v, field: str) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
         raise ConfigError(field, f"expected a positive integer, got {v!r}")
@@ -538,13 +549,18 @@ class LinearMPC:
             indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=nz))])
             A_csc = sp.csc_matrix((self.A_con[rows, cols], rows, indptr), shape=(self.n_rows, nz))
             ex = rows >= self._r_ex.start
-            self._ax_idx = np.flatnonzero(ex).astype(np.int64)
-            self._ax_rows = rows[ex] - self._r_ex.start
-            self._ax_cols = cols[ex]
+            self._ax_idx = np.flatnonzero(ex).astype(np.int64)  # their positions in A's CSC data
+            self._ax_flat = rows[ex] * nz + cols[ex]  # ... and in A_con (row-major), for take()
             self._qp = _OSQP(sp.csc_matrix(np.triu(P)), A_csc, self._l.copy(), self._u.copy(), settings)
         self._q = np.zeros(nz)
         self._v = np.zeros(ny + n + m)  # (T, x, u) stacked
         self._A_dirty = False
+        if extra is not None:
+            # views of the extra rows in A_con and in the bounds, written in place each step
+            self._A_ex = self.A_con[self._r_ex]
+            self._l_ex, self._u_ex = self._l[self._r_ex], self._u[self._r_ex]
+            # the relaxation's s without a linear cost is the same every step: computed once
+            self._s_free = self._s_min(np.zeros(ns))
         self.reset()
 
     # ------------------------------------------------------------------ construction helpers
@@ -586,7 +602,13 @@ class LinearMPC:
         if ps.shape != (pd_.shape[0], ns):
             raise ConfigError("extra.pattern_s", f"expected shape ({pd_.shape[0]}, {ns}), got {ps.shape}")
         self._s_weight, self._s_lower, self._s_upper = w, lo, hi
+        # fixed per spec, so not recomputed each step: 2w, which variables have a weight, and the
+        # off-pattern masks the row values given at a step are checked against
+        self._s_2w = 2.0 * w
+        self._s_pos = w > 0
+        self._s_all_weighted = bool(self._s_pos.all())
         self._pat = np.hstack([pd_, ps])
+        self._off_du, self._off_s = ~pd_, ~ps
         return int(ns)
 
     def _build_rows(self, Cc: np.ndarray) -> None:
@@ -708,7 +730,7 @@ class LinearMPC:
         if self._plan_du is None:
             return None
         du = self._plan_du.reshape(self.hu, self.m)
-        out = np.zeros_like(du)
+        out = np.zeros((self.hu, self.m))
         a = min(self._plan_age + 1, self.hu)
         out[: self.hu - a] = du[a:]
         return out
@@ -805,60 +827,76 @@ class LinearMPC:
         return self._solve_qp(v, up, q_du, q_s, t)
 
     def _apply_extra(self, e: ExtraStep) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Validate one step's extra values and load rows and bounds into the problem."""
-        nd, ns, ne = self.n_du, self.n_s, self.extra.n_rows
+        """Validate one step's extra values and load rows and bounds into the problem.
 
-        def vec(val, size: int, name: str) -> np.ndarray | None:
-            if val is None:
-                return None
-            a = np.asarray(val, dtype=float)
-            if a.shape != (size,):
-                raise ValueError(f"extra.{name}: expected {size} values, got shape {a.shape}")
-            return a
-
-        q_du = vec(e.q_du, nd, "q_du")
-        q_s = vec(e.q_s, ns, "q_s")
+        Every value is checked as given by a user (shapes, finite values, the declared pattern,
+        lower ≤ upper), with few numpy calls: new row values are checked only when given (the
+        rows already held were checked when they came), against the off-pattern masks computed
+        once from the :class:`ExtraSpec`, and written in place into ``A_con``; the bounds are
+        clamped to ±OSQP_INFTY straight into the problem's l, u (they are rewritten every step,
+        so a step that raises leaves nothing a later step would use).
+        """
+        nd, ne = self.n_du, self.extra.n_rows
+        q_du = _extra_vector(e.q_du, nd, "q_du")
+        q_s = _extra_vector(e.q_s, self.n_s, "q_s")
         if q_s is not None and not np.isfinite(q_s).all():
             raise ValueError("extra.q_s: non-finite")
         if e.rows_du is not None or e.rows_s is not None:
-            rows = self.A_con[self._r_ex].copy()
-            for val, cols, name in ((e.rows_du, slice(0, nd), "rows_du"), (e.rows_s, slice(nd, nd + ns), "rows_s")):
+            given = []
+            for val, cols, off, name in ((e.rows_du, slice(0, nd), self._off_du, "rows_du"), (e.rows_s, slice(nd, self.n_z), self._off_s, "rows_s")):
                 if val is None:
                     continue
                 r = np.asarray(val, dtype=float)
-                if r.shape != (ne, cols.stop - cols.start):
-                    raise ValueError(f"extra.{name}: expected shape ({ne}, {cols.stop - cols.start}), got {r.shape}")
-                rows[:, cols] = r
-            if not np.isfinite(rows).all():
+                if r.shape != off.shape:
+                    raise ValueError(f"extra.{name}: expected shape {off.shape}, got {r.shape}")
+                given.append((r, cols, off))
+            if not all(np.isfinite(r).all() for r, _, _ in given):
                 raise ValueError("extra rows: non-finite values")
-            if (rows[~self._pat] != 0.0).any():
+            if any((r[off] != 0.0).any() for r, _, off in given):
                 raise ValueError("extra rows: a non-zero outside the declared pattern (OSQP's structure is fixed)")
-            self.A_con[self._r_ex] = rows
+            for r, cols, _ in given:
+                self._A_ex[:, cols] = r
             self._A_dirty = self._qp is not None and len(self._ax_idx) > 0  # sent to OSQP only if needed
-        lo = vec(e.lower, ne, "lower")
-        hi = vec(e.upper, ne, "upper")
-        lo = np.full(ne, -OSQP_INFTY) if lo is None else np.maximum(lo, -OSQP_INFTY)
-        hi = np.full(ne, OSQP_INFTY) if hi is None else np.minimum(hi, OSQP_INFTY)
-        if np.isnan(lo).any() or np.isnan(hi).any() or (lo > hi).any():
+        lo, hi = self._l_ex, self._u_ex
+        if e.lower is None:
+            lo.fill(-OSQP_INFTY)
+        else:
+            np.maximum(_extra_vector(e.lower, ne, "lower"), -OSQP_INFTY, out=lo)
+        if e.upper is None:
+            hi.fill(OSQP_INFTY)
+        else:
+            np.minimum(_extra_vector(e.upper, ne, "upper"), OSQP_INFTY, out=hi)
+        if not (lo <= hi).all():  # false for a NaN too
             raise ValueError("extra rows: NaN bound or lower bound above upper bound")
-        self._l[self._r_ex] = lo
-        self._u[self._r_ex] = hi
         return q_du, q_s
 
     def _s_relaxed(self, q_s: np.ndarray | None) -> np.ndarray | None:
-        """Minimiser of w·s² + q_s·s over each extra variable's box (None if unbounded)."""
-        w, lo, hi = self._s_weight, self._s_lower, self._s_upper
-        q = np.zeros(self.n_s) if q_s is None else q_s
-        pos = w > 0
-        s = np.where(q > 0, lo, np.where(q < 0, hi, 0.0))  # linear (or flat) cost: the bound downhill
-        s[pos] = -q[pos] / (2.0 * w[pos])
-        s = np.clip(s, lo, hi)
+        """Minimiser of w·s² + q_s·s over each extra variable's box (None if unbounded).
+
+        Without a linear cost (q_s None) it is the same at every step: a copy of the one
+        computed at construction.
+        """
+        if q_s is None:
+            return None if self._s_free is None else self._s_free.copy()
+        return self._s_min(q_s)
+
+    def _s_min(self, q: np.ndarray) -> np.ndarray | None:
+        lo, hi = self._s_lower, self._s_upper
+        if self._s_all_weighted:
+            s = -q / self._s_2w
+        else:
+            pos = self._s_pos
+            s = np.where(q > 0, lo, np.where(q < 0, hi, 0.0))  # linear (or flat) cost: the bound downhill
+            s[pos] = -q[pos] / self._s_2w[pos]
+        # clip into the box: the same values as np.clip(s, lo, hi), signed zeros included,
+        # without its Python-level wrapper
+        np.minimum(np.maximum(s, lo, out=s), hi, out=s)
         return s if np.isfinite(s).all() else None
 
     def _solve_qp(self, v: np.ndarray, up: np.ndarray, q_du, q_s, t: float | None) -> Solution:
         nd, ns = self.n_du, self.n_s
         q = self._q
-        q[:nd] = self._Kq @ v
+        np.matmul(self._Kq, v, out=q[:nd])
         if q_du is not None:
             q[:nd] += q_du
         if ns:
@@ -866,8 +904,7 @@ class LinearMPC:
         qp = self._qp
         l, u = self._l, self._u
         if self._A_dirty:  # new extra-row values: OSQP refactors its KKT matrix once here
-            rows = self.A_con[self._r_ex]
-            qp.update_A(rows[self._ax_rows, self._ax_cols], self._ax_idx)
+            qp.update_A(self.A_con.take(self._ax_flat), self._ax_idx)
             self._A_dirty = False
         qp.update_vectors(q, l, u)
         if self.settings.warm_start == "shifted" and self._plan_du is not None:
@@ -885,7 +922,7 @@ class LinearMPC:
             c["qp_iterations_max"] = it
         name = _STATUS_NAMES.get(st, str(st))
         self.status_counts[name] = self.status_counts.get(name, 0) + 1
-        if st == osqp.SolverStatus.OSQP_SIGINT:
+        if st == _SIGINT:
             raise KeyboardInterrupt("OSQP interrupted")
         reason = ""
         if st not in _USABLE:

@@ -397,20 +397,21 @@ class ObstacleMPCController(MPCController):
             (N, 2) unit vectors (a point on the axis itself gets −t, or the cone's front edge).
         """
         dc = np.ascontiguousarray(d, dtype=float).reshape(-1, 2).view(complex)[:, 0]
-        nc = self._normals_c(dc, np.abs(dc), complex(t[0], t[1]), side)
+        dist = np.abs(dc)
+        nc = self._normals_c(dc, dist, float(dist.min()), complex(t[0], t[1]), side)
         return np.column_stack([nc.real, nc.imag])
 
-    def _normals_c(self, d: np.ndarray, dist: np.ndarray, t: complex, side: int) -> np.ndarray:
-        """:meth:`normals` on complex offsets ``d`` with their moduli ``dist``."""
+    def _normals_c(self, d: np.ndarray, dist: np.ndarray, dmin: float, t: complex, side: int) -> np.ndarray:
+        """:meth:`normals` on complex offsets ``d`` with their moduli ``dist`` (smallest ``dmin``)."""
         u1 = -t  # the direction in front of the obstacle
-        if float(dist.min()) == 0.0:  # a point on the axis (never in flight): as if in front
+        if dmin == 0.0:  # a point on the axis (never in flight): as if in front
             d = np.where(dist == 0.0, u1 * 1e-300, d)
             dist = np.where(dist == 0.0, 1e-300, dist)
         n = d / dist
         if side == 0:
             return n
         # v = d·conj(u1) = |d|·e^{∓iγ}: γ from u1 towards the held side (u2 = ∓i·u1 for side ±1)
-        v = d * np.conj(u1)
+        v = d * u1.conjugate()
         lim = self._s0 * dist
         near = v.imag > -lim if side > 0 else v.imag < lim  # within γ_min of the line, or beyond
         if near.any():
@@ -438,7 +439,7 @@ class ObstacleMPCController(MPCController):
         sides = self.sides
         first = not self._rows_sent
         self._rows_sent = True
-        eng: list[tuple[int, np.ndarray, np.ndarray]] = []
+        eng: list[tuple[int, np.ndarray, np.ndarray, float]] = []
         for j in range(nob):
             d = pbar - cen[j]
             dist = np.abs(d)
@@ -450,16 +451,16 @@ class ObstacleMPCController(MPCController):
             elif sj == 0 and dmin < self._rz[j]:  # latch the direction of travel and the side
                 tw, reach = self._travel_direction(x, T, rot)
                 self._t_world[j] = tw
-                rel = d[0] * np.conj(tw * rot)  # (p − c) in the frame of t: ((p − c)·t, (p − c)·t⊥)
+                rel = d[0] * (tw * rot).conjugate()  # (p − c) in the frame of t: ((p − c)·t, (p − c)·t⊥)
                 if not 0.0 < -rel.real < reach:
                     sides[j] = PASSED  # not between the vehicle and its target: no tie to break
                 else:
                     sides[j] = 1 if (abs(rel.imag) < self.obstacle.tie_break_offset_m or rel.imag > 0.0) else -1
                 self._side_log[j].append(int(sides[j]))
-            elif sj in (1, -1) and (d[0] * np.conj(self._t_world[j] * rot)).real >= 0.0:
+            elif sj in (1, -1) and (d[0] * (self._t_world[j] * rot).conjugate()).real >= 0.0:
                 sides[j] = PASSED  # abeam: from here on the true gradients
             if sides[j] != 0:
-                eng.append((j, d, dist))
+                eng.append((j, d, dist, dmin))
         if not eng:
             self._any_rows = False
             ex = ExtraStep(rows_s=self._rows_s) if first else None
@@ -468,18 +469,20 @@ class ObstacleMPCController(MPCController):
         self._ocounts["obstacle_engaged_steps"] += 1
         o = self.obstacle
         lower = self._lower
-        lower.fill(-np.inf)
+        if len(eng) < nob:  # the rows of an engaged obstacle are all written below
+            lower.fill(-np.inf)
         q_du = None
         rows_changed = False
         nc, npen, cp = len(self._cpts), self._np, self._cpts
         freec = free.view(complex)[cp]
-        for j, d, dist in eng:
+        neg_a = -o.weight_a
+        for j, d, dist, dmin in eng:
             tj = self._t_world[j] * rot
-            nrm = self._normals_c(d, dist, tj, int(sides[j]) if sides[j] != PASSED else 0)
+            nrm = self._normals_c(d, dist, dmin, tj, int(sides[j]) if sides[j] != PASSED else 0)
             # penalty: the predicted points s = 1…Np inside the zone (membership at p̄)
             zone = dist[1 : npen + 1] < self._rz[j]
             if zone.any():
-                g = nrm[1 : npen + 1] * (zone * -o.weight_a)
+                g = nrm[1 : npen + 1] * (zone * neg_a)
                 qj = self._ThT_pen @ g.view(float)
                 q_du = qj if q_du is None else q_du + qj
             # clearance rows: n_sᵀ(p_free,s + Θ_s·ΔU − c) + σ_j ≥ ρ, with the normals OSQP holds
@@ -491,7 +494,7 @@ class ObstacleMPCController(MPCController):
                 self._held_ok[j] = True
                 self._rows_du[rs] = np.einsum("ck,ckd->cd", nr.view(float).reshape(nc, 2), self._Th_c)
                 rows_changed = True
-            lower[rs] = self._rho_row[j] - ((freec - cen[j]) * hc).real
+            np.subtract(self._rho_row[j], ((freec - cen[j]) * hc).real, out=lower[rs])
         if q_du is not None:
             self._ocounts["obstacle_penalty_steps"] += 1
         if rows_changed:
@@ -527,10 +530,10 @@ class ObstacleMPCController(MPCController):
     def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
         sol = super().solve_step(t, x, u_prev, T, state)
         if self._any_rows and not sol.fallback:
-            act = np.isfinite(self._lower)
             smax = float(sol.s.max())
-            val = self._rows_du[act] @ sol.du.reshape(-1) + (self._rows_s @ sol.s)[act]
-            binding = bool((val - self._lower[act] <= ACTIVE_TOL_M).any()) or smax > SLACK_TOL_M
+            # rows of obstacles not engaged have lower = −inf: val − lower = +inf never binds
+            val = self._rows_du @ sol.du.reshape(-1) + self._rows_s @ sol.s
+            binding = bool((val - self._lower <= ACTIVE_TOL_M).any()) or smax > SLACK_TOL_M
             self._ocounts["obstacle_constraint_active_steps"] += binding
             if smax > SLACK_TOL_M:
                 self._ocounts["obstacle_slack_steps"] += 1
