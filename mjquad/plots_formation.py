@@ -35,5 +35,5 @@ def formation_plots(log, s: Scenario, out: Path, label: str) -> dict[str, str]:
     put(plots.plot_angles(log, out / "angles.png", f"angles, all vehicles ({label})"))
     T = float(log.t[-1]) if len(log.t) else 0.0
     put(plots.plot_formation_snapshots(log, out / "formation_plane.png", f"formation in the plane ({label})", [f * T for f in SNAPSHOT_FRACTIONS]))
-    put(plots.plot_xy(log, s, out / "xy_path.png", f"xy paths ({label})"))
+    figs["xy_paths"] = plots.plot_xy(log, s, out / "xy_path.png", f"xy paths ({label})").name  # not a seed figure
     return figs
