@@ -165,6 +165,23 @@ def position_model(params: VehicleParams) -> LinearModel:
     return LinearModel(A, B, C, None, POSITION_STATES, POSITION_INPUTS, POSITION_OUTPUTS)
 
 
+def with_acceleration_disturbance(model: LinearModel) -> LinearModel:
+    """A continuous double-integrator model augmented with a constant acceleration disturbance.
+
+    State (x, y, z, ẋ, ẏ, ż, d_x, d_y, d_z): ξ̈ = B_acc·u + d, ḋ = 0 — the disturbance model of
+    offset-free MPC (an estimated d enters the prediction; the inputs and outputs are unchanged).
+    """
+    if model.dt_s is not None or model.n_states != 6:
+        raise ConfigError("model", "expected the continuous 6-state position model")
+    A = np.zeros((9, 9))
+    A[:6, :6] = model.A
+    A[3:6, 6:9] = np.eye(3)
+    B = np.vstack([model.B, np.zeros((3, model.n_inputs))])
+    C = np.hstack([model.C, np.zeros((model.n_outputs, 3))])
+    states = tuple(model.states) + ("d_x [m/s^2]", "d_y [m/s^2]", "d_z [m/s^2]") if model.states else ()
+    return LinearModel(A, B, C, None, states, model.inputs, model.outputs)
+
+
 def hover_model(params: VehicleParams) -> LinearModel:
     """The whole vehicle about hover: position and attitude models composed (12 states).
 

@@ -44,7 +44,7 @@ import numpy as np
 
 from mjquad.control import register
 from mjquad.control.base import Command, Controller, ControllerContext
-from mjquad.control.linear_model import attitude_model, position_model
+from mjquad.control.linear_model import attitude_model, position_model, with_acceleration_disturbance
 from mjquad.control.mpc_core import SOURCE_SAFE, LinearMPC, Solution, SolverSettings
 from mjquad.control.pd import PDGains, attitude_terms, wrap_angle
 from mjquad.errors import ConfigError
@@ -91,6 +91,13 @@ class MPCParams:
         attitude: gains of the inner attitude loop (only the attitude and yaw terms of the
             :class:`PDGains` are used); default :data:`MPC_ATTITUDE_GAINS`.
         solver: OSQP settings and the acceptance test (:class:`SolverSettings`).
+        disturbance_gain: λ of the disturbance observer [-], in [0, 1). 0 (the default) is the
+            seed's MPC, with no disturbance model. λ > 0 makes the MPC offset-free: the model is
+            augmented with a constant acceleration disturbance d (world frame, m/s²), estimated
+            each tick from the velocity innovation, d̂ ← d̂ + λ·(v_k − v̂_k)/T, where v̂_k is the
+            velocity one period after tick k−1 predicted with the *measured* attitude at both
+            ends (so the attitude loop's lag is not mistaken for a disturbance) and d̂. The
+            estimate converges as (1 − λ)^k; wind, drag and a mass mismatch are what it absorbs.
     """
 
     hp: int = 100
@@ -107,6 +114,7 @@ class MPCParams:
     safe_brake_time_s: float = 1.0
     attitude: PDGains = MPC_ATTITUDE_GAINS
     solver: SolverSettings = dataclasses.field(default_factory=SolverSettings)
+    disturbance_gain: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("hp", "hu", "hw"):
@@ -130,6 +138,9 @@ class MPCParams:
                 _check(name, getattr(self, name), strict=True)
         if not isinstance(self.attitude, PDGains):
             raise ConfigError("mpc.attitude", f"expected PDGains, got {type(self.attitude).__name__}")
+        g = self.disturbance_gain
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not (0.0 <= g < 1.0):
+            raise ConfigError("mpc.disturbance_gain", f"expected a number in [0, 1), got {g!r}")
         if not isinstance(self.solver, SolverSettings):
             raise ConfigError("mpc.solver", f"expected SolverSettings, got {type(self.solver).__name__}")
 
@@ -187,7 +198,10 @@ class MPCController(Controller):
         """The LinearMPC of this controller for a vehicle; ``core_kwargs`` go to LinearMPC."""
         p = self.params
         vp = ctx.params
-        model = position_model(vp).discretise(ctx.control_dt_s)
+        cont = position_model(vp)
+        if p.disturbance_gain > 0.0:
+            cont = with_acceleration_disturbance(cont)
+        model = cont.discretise(ctx.control_dt_s)
         a = p.angle_limit_rad
         u_lim = np.array([a, a, p.thrust_delta_fraction * vp.mass_kg * vp.gravity_mps2])
         du_lim = np.full(3, np.inf)
@@ -233,6 +247,8 @@ class MPCController(Controller):
         self._prev: list[tuple[float, float, float]] = []
         self._sources: dict[str, int] = {}
         self._ref_idx = slice(self.params.hw - 1, None)
+        self.d_hat = np.zeros(3)  # disturbance estimate [m/s²], world frame (disturbance_gain > 0)
+        self._obs_prev: tuple[np.ndarray, tuple] | None = None  # (velocity, attitude) at tick k−1
 
     # ------------------------------------------------------------------ outer loop
     def mpc_inputs(self, t: float, state: VehicleState, ref: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -241,12 +257,18 @@ class MPCController(Controller):
         px, py, pz = state.pos.tolist()
         vx, vy, vz = state.vel.tolist()
         r = ref.preview(t, self.dt, self.params.hp)[self._ref_idx]
+        lam = self.params.disturbance_gain
+        if lam > 0.0:
+            self.observe(state)
+        dx, dy, dz = self.d_hat.tolist()
         if psi == 0.0:
-            x = np.array([px, py, pz, vx, vy, vz])
+            x = np.array([px, py, pz, vx, vy, vz, dx, dy, dz] if lam > 0.0 else [px, py, pz, vx, vy, vz])
             T = r
         else:
             c, s = math.cos(psi), math.sin(psi)
             x = np.array([c * px + s * py, -s * px + c * py, pz, c * vx + s * vy, -s * vx + c * vy, vz])
+            if lam > 0.0:
+                x = np.concatenate([x, [c * dx + s * dy, -s * dx + c * dy, dz]])
             T = np.empty_like(r)
             T[:, 0] = c * r[:, 0] + s * r[:, 1]
             T[:, 1] = -s * r[:, 0] + c * r[:, 1]
@@ -261,6 +283,28 @@ class MPCController(Controller):
             ax, ay = self.theta_d, -self.phi_d
             u_prev = np.array([-(sd * ax + cd * ay), cd * ax - sd * ay, self.delta_f])
         return x, u_prev, T
+
+    def thrust_acceleration(self, phi: float, theta: float, psi: float) -> np.ndarray:
+        """World acceleration [m/s²] of the thrust the inner loop commands at attitude η,
+        u = (m g + δf)/(cos φ cos θ) along body z, minus gravity, with the held δf."""
+        k = (self.g + self.delta_f / self.mass_kg) / (math.cos(phi) * math.cos(theta))
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        return np.array([k * (cp * st * cf + sp * sf), k * (sp * st * cf - cp * sf), k * ct * cf - self.g])
+
+    def observe(self, state: VehicleState) -> None:
+        """Update the disturbance estimate d̂ from this tick's measured state (see MPCParams).
+
+        Over the last period the thrust acceleration is taken as the mean of its values at the
+        measured attitudes of both ends, with the δf held over that period.
+        """
+        eta = tuple(float(a) for a in state.euler)
+        if self._obs_prev is not None:
+            v0, eta0 = self._obs_prev
+            acc = 0.5 * (self.thrust_acceleration(*eta0) + self.thrust_acceleration(*eta))
+            v_pred = v0 + self.dt * (acc + self.d_hat)
+            self.d_hat = self.d_hat + (self.params.disturbance_gain / self.dt) * (state.vel - v_pred)
+        self._obs_prev = (state.vel.copy(), eta)
 
     def extra_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState):
         """This tick's :class:`~mjquad.control.mpc_core.ExtraStep` (None here; composers override)."""
@@ -344,7 +388,26 @@ class MPCController(Controller):
         out["control_ticks"] = len(getattr(self, "_applied", ()))
         out["input_sources"] = dict(sorted(getattr(self, "_sources", {}).items()))
         out["horizons"] = {"hp": p.hp, "hu": p.hu, "hw": p.hw, "control_dt_s": getattr(self, "dt", None)}
+        if p.disturbance_gain > 0.0 and hasattr(self, "d_hat"):
+            out["disturbance_estimate_mps2"] = [float(v) for v in self.d_hat]  # at the end of the flight
         return out
+
+
+#: Observer gain λ of ``mpc-of`` [-]: the estimate's error shrinks by (1 − λ) per tick, a time
+#: constant of T/λ = 0.2 s at 50 Hz — fast against the 2 s preview, slow enough that velocity
+#: noise of σ_v enters d̂ with only λ·σ_v/T ≈ 0.1 m/s² per 0.02 m/s.
+OFFSET_FREE_GAIN = 0.1
+
+
+@register("mpc-of")
+class OffsetFreeMPCController(MPCController):
+    """``mpc`` with the disturbance observer on (offset-free tracking under wind, drag or a
+    mass mismatch); ``disturbance_gain`` defaults to :data:`OFFSET_FREE_GAIN`."""
+
+    def __init__(self, params: MPCParams | None = None, **overrides: Any):
+        if params is None:
+            overrides.setdefault("disturbance_gain", OFFSET_FREE_GAIN)
+        super().__init__(params, **overrides)
 
 
 @dataclasses.dataclass(frozen=True)
