@@ -59,7 +59,6 @@ def vehicle_metrics(
     scenario: Scenario,
     params: VehicleParams,
     qpos_adr: int,
-    reference_positions_phys: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Metrics of one vehicle (see the module docstring)."""
     spec = scenario.vehicle(name)

@@ -5,7 +5,6 @@ Test-only controllers live in tests/compare_plugin.py and reach the spawned work
 the campaign's ``plugins`` (``--plugin FILE.py``), loaded by path in every process.
 """
 
-import importlib.util
 import json
 import os
 import signal
@@ -130,11 +129,7 @@ def test_resume_refuses_a_campaign_with_other_settings(campaign_a, tmp_path):
 
 
 def test_ray_executor_gives_the_same_table(campaign_a, tmp_path):
-    if importlib.util.find_spec("ray") is None:
-        if os.environ.get("CI"):
-            pytest.fail("ray is not installed in CI: the dev extra must install it")
-        pytest.skip("ray is not installed (pip install -e '.[cluster]')")
-    import ray
+    import ray  # in the dev extra: the tests need it, as CI does
 
     spec, root, _ = campaign_a
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
@@ -294,8 +289,6 @@ def test_ray_executor_without_ray_names_the_extra(tmp_path, capsys, monkeypatch)
 
 
 def test_unreachable_ray_address_is_one_line_not_a_hang(tmp_path, capsys):
-    if importlib.util.find_spec("ray") is None:
-        pytest.skip("ray is not installed")
     code = main(["compare", "square", "--executor", "ray", "--address", "127.0.0.1:1", "--out", str(tmp_path / "camp")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--address: no Ray cluster answers at '127.0.0.1:1'" in err

@@ -260,7 +260,7 @@ class MPCController(Controller):
         lam = self.params.disturbance_gain
         if lam > 0.0:
             self.observe(state)
-        dx, dy, dz = self.d_hat.tolist()
+            dx, dy, dz = self.d_hat.tolist()
         if psi == 0.0:
             x = np.array([px, py, pz, vx, vy, vz, dx, dy, dz] if lam > 0.0 else [px, py, pz, vx, vy, vz])
             T = r
