@@ -15,7 +15,12 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
 - ``[[obstacles]]``: ``center`` [m], ``radius`` [m], ``height`` [m] (vertical cylinders on the floor);
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
   table follower → vehicle whose measured state places its virtual point; default the leader);
-- ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.disturbances`.
+- ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.disturbances`;
+- ``seed_figures`` (optional table, controller name → number): the flight reproduces figures of
+  the thesis' chapter 8, and this numbers them: ``{ pd = 1, "*" = 5 }`` titles the square's
+  figures Fig. 8.1–8.4 when ``pd`` flies it and Fig. 8.5–8.8 for any other controller (``"*"``).
+  A flight without it (every user's own) has plainly titled figures keyed by their file names
+  (docs/figures.md).
 
 Structural checks (keys, types, lengths, signs, rates) happen here and need nothing but the
 file. Geometric checks that need the vehicle's size (a start inside an obstacle, two vehicles
@@ -47,6 +52,10 @@ from mjquad.errors import ConfigError
 DEFAULT_PHYSICS_DT_S = 0.002
 #: Default control period [s] (50 Hz).
 DEFAULT_CONTROL_DT_S = 0.02
+#: The key of ``seed_figures`` that stands for any controller not named there.
+ANY_CONTROLLER = "*"
+#: The numbers N of the thesis' chapter-8 figures (Fig. 8.N) that flights can reproduce.
+SEED_FIGURE_NUMBERS = range(1, 24)
 #: Default distance [m] within which a waypoint counts as reached while it is active.
 DEFAULT_REACH_TOLERANCE_M = 0.15
 #: Relative tolerance on control_dt / physics_dt being a whole number (dm_control uses 1e-8).
@@ -277,9 +286,19 @@ class Scenario:
     control_dt_s: float = DEFAULT_CONTROL_DT_S
     reach_tolerance_m: float = DEFAULT_REACH_TOLERANCE_M
     disturbances: Disturbances = Disturbances()
+    #: The thesis' figure number (8.N: N) of this flight's first figure, per controller name
+    #: (``"*"``: any other controller); empty for a flight that is not one of the thesis'.
+    seed_figures: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         validate(self)
+
+    def first_seed_figure(self, controller: str) -> int | None:
+        """N of the thesis' Fig. 8.N that this flight's first figure reproduces when ``controller``
+        flies it, or None: its figures are not the thesis'.
+        """
+        table = dict(self.seed_figures)
+        return table.get(controller, table.get(ANY_CONTROLLER))
 
     @property
     def substeps(self) -> int:
@@ -336,6 +355,8 @@ class Scenario:
                 out["formation"]["targets"] = dict(f.targets)
         if self.disturbances.any_on:
             out["disturbances"] = self.disturbances.to_dict()
+        if self.seed_figures:
+            out["seed_figures"] = dict(self.seed_figures)
         return out
 
 
@@ -643,6 +664,10 @@ def validate(s: Scenario) -> None:
     if s.duration_s < s.control_dt_s:
         raise ConfigError("duration_s", f"expected at least one control period ({s.control_dt_s} s), got {s.duration_s}")
     _positive("reach_tolerance_m", s.reach_tolerance_m, "m")
+    for k, n in s.seed_figures:
+        if isinstance(n, bool) or not isinstance(n, int) or n not in SEED_FIGURE_NUMBERS:
+            raise ConfigError(f"seed_figures.{k}", f"expected the number N of a thesis figure 8.N, "
+                                                   f"{SEED_FIGURE_NUMBERS[0]} to {SEED_FIGURE_NUMBERS[-1]}, got {n!r}")
     if not s.vehicles:
         raise ConfigError("vehicles", "expected at least one [[vehicles]] entry")
     names = set()
@@ -828,7 +853,8 @@ def check_formation_spacing(fm: Formation, vehicle_radius_m: float) -> None:
 
 # ----------------------------------------------------------------------------- TOML loading
 
-_TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances"}
+_TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
+             "seed_figures"}
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
 _OBSTACLE_KEYS = {"center", "radius", "height"}
 _FORMATION_KEYS = {"leader", "followers", "spacing_m", "targets"}
@@ -996,7 +1022,14 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),
         reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
         disturbances=disturbances_from_dict(d.get("disturbances", {})),
+        seed_figures=_seed_figures(d.get("seed_figures", {})),
     )
+
+
+def _seed_figures(d: Any) -> tuple[tuple[str, int], ...]:
+    if not isinstance(d, Mapping):
+        raise ConfigError("seed_figures", f"expected a table controller = number, e.g. {{ pd = 1, \"*\" = 5 }}, got {d!r}")
+    return tuple((str(k), v) for k, v in d.items())
 
 
 def load_scenario_file(path: str | Path) -> Scenario:

@@ -786,17 +786,11 @@ def danger_zones(controllers: Sequence, obstacles) -> list[tuple[float, float, f
     the same radius are drawn once, labelled with both names.
     """
     out: list[tuple[float, float, float, str]] = []
-    for c in list(controllers)[:1]:
-        ob = getattr(c, "obstacle", None)
+    for c in [c for c in controllers if c is not None][:1]:
         for k, o in enumerate(obstacles):
             found: dict[float, list[str]] = {}
-            for attr, sym, field in (("danger_radius_m", "d_D", "danger_m"), ("dm_radius_m", "d_M", "dm_m")):
-                f = getattr(c, attr, None)
-                if callable(f):
-                    edge = getattr(ob, field, None)
-                    found.setdefault(round(float(f(o)), 6), []).append(
-                        f"{sym} = {edge:.2f} m" if edge is not None else sym
-                    )
+            for z in c.danger_zones(o):
+                found.setdefault(round(z.centre_radius_m, 6), []).append(f"{z.symbol} = {z.edge_m:.2f} m")
             for r, names in found.items():
                 out.append(
                     (o.center[0], o.center[1], r, (f"{' = '.join(names)}: centre within {r:.2f} m" if k == 0 else None))
@@ -820,8 +814,10 @@ def run_figures(
     ``standard`` False leaves out the standard figures (states, error, inputs, rotors, compute
     time, plans) and writes the thesis' figures only (a campaign's runs, which get its overlays).
 
-    Seed figures are keyed ``fig8.N`` (square: 8.1–8.4 with ``pd``, 8.5–8.8 otherwise; obstacle:
-    8.9–8.12; formation: 8.13–8.23), the others by their file stem.
+    The thesis' figures are keyed ``fig8.N`` and titled by its captions where the scenario says
+    which they are (:meth:`~mjquad.config.Scenario.first_seed_figure`: the built-in square 8.1–8.4
+    with ``pd``, 8.5–8.8 otherwise; obstacle 8.9–8.12; formation 8.13–8.23); the others, and every
+    figure of a flight that is not the thesis', by their file stem.
     """
     out = Path(out)
     s = scenario
@@ -831,9 +827,9 @@ def run_figures(
     figs: dict[str, str] = {}
     names = list(log.vehicle_names)
     hull = [p.radius_m for p in params]
-    limit = getattr(controllers[0], "angle_limit_deg", None) if controllers else None
+    limit = controllers[0].angle_limit_deg if controllers and controllers[0] is not None else None
+    first = s.first_seed_figure(ctrl)
     if s.formation is None:
-        first = {"square": (5 if ctrl != "pd" else 1), "obstacle": 9}.get(s.name)
         num = (lambda j: first + j) if first else (lambda j: None)
         zones = danger_zones(controllers, s.obstacles)
         files = [
@@ -876,7 +872,7 @@ def run_figures(
     else:
         from mjquad.plots_formation import formation_figures, reference_names, roles_of
 
-        figs.update(formation_figures(log, s, refs, wps, hull, limit, out, formats, controller_names))
+        figs.update(formation_figures(log, s, refs, wps, hull, limit, out, formats, controller_names, first))
         roles, ref_names = roles_of(s, names), reference_names(s, names)
     if not standard:
         return figs

@@ -69,8 +69,12 @@ def formation_figures(
     out: Path,
     formats=style.DEFAULT_FORMATS,
     controllers: Sequence[str] | None = None,
+    first_seed_figure: int | None = None,
 ) -> dict[str, str]:
-    """Write the formation figures; returns the seed figure key (fig8.13 …) → file name."""
+    """Write the formation figures; returns figure key → file name: ``fig8.N`` from N =
+    ``first_seed_figure`` on (13 for the thesis' triangle) when the flight is the thesis', else
+    the file stem.
+    """
     fm = s.formation
     names = list(log.vehicle_names)
     roles = roles_of(s, names)
@@ -78,10 +82,13 @@ def formation_figures(
     li = names.index(fm.leader)
     lead = s.vehicle(fm.leader)
     figs: dict[str, str] = {}
-    n = 13
+    n = first_seed_figure
 
     def put(path: Path) -> None:
         nonlocal n
+        if n is None:
+            figs[path.stem] = path.name
+            return
         figs[f"fig8.{n}"] = path.name
         n += 1
 
@@ -95,7 +102,7 @@ def formation_figures(
                     log,
                     a,
                     out / f"{who}_{'xy'[a]}_t.png",
-                    plots.seed_title(n, f"Position {'xy'[a]}"),
+                    plots.seed_title(n, f"Position {'xy'[a]} of {who}"),
                     refs,
                     vehicles=[i],
                     roles=roles,
@@ -109,7 +116,7 @@ def formation_figures(
             plots.plot_3d(
                 log,
                 out / f"{who}_3d.png",
-                plots.seed_title(n, "3-D position"),
+                plots.seed_title(n, f"3-D position of {who}"),
                 refs,
                 vehicles=[i],
                 roles=roles,

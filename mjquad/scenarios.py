@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Callable
 
-from mjquad.config import Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec, load_scenario_file
+from mjquad.config import ANY_CONTROLLER, Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec, load_scenario_file
 from mjquad.errors import ConfigError
 
 #: Hover altitude of all the seed's flights [m] (thesis §8).
@@ -61,6 +61,7 @@ def square() -> Scenario:
         name="square",
         duration_s=SEED_DWELL_S * len(wps),
         vehicles=(VehicleSpec("uav1", (0.0, 0.0, HOVER_ALTITUDE_M), wps, SEED_DWELL_S),),
+        seed_figures=(("pd", 1), (ANY_CONTROLLER, 5)),  # Figs 8.1-8.4 with the PD, 8.5-8.8 with an MPC
     )
 
 
@@ -72,6 +73,7 @@ def obstacle() -> Scenario:
         duration_s=20.0,
         vehicles=(VehicleSpec("uav1", (-3.0, 0.0, HOVER_ALTITUDE_M), _z((2, 0)), 20.0),),
         obstacles=(Obstacle((0.0, 0.0), 0.15, 2.0),),
+        seed_figures=((ANY_CONTROLLER, 9),),  # Figs 8.9-8.12
     )
 
 
@@ -98,6 +100,7 @@ def formation() -> Scenario:
             VehicleSpec("uav3", (back, start[1] - ld / 2, HOVER_ALTITUDE_M)),
         ),
         formation=Formation(leader="uav1", followers=("uav2", "uav3"), spacing_m=ld),
+        seed_figures=((ANY_CONTROLLER, 13),),  # Figs 8.13-8.23
     )
 
 

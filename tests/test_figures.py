@@ -12,9 +12,10 @@ import matplotlib
 import numpy as np
 import pytest
 
-from mjquad import plots, runner, scenarios, style
+from mjquad import control, plots, runner, scenarios, style
 from mjquad.cli import main as cli_main
 from mjquad.config import Obstacle, Scenario, VehicleSpec
+from mjquad.control import DangerZone
 from mjquad.errors import ExitStatus
 
 #: Figures every one-vehicle run writes (file stems), beside the seed's four.
@@ -141,23 +142,41 @@ def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):
 
 
 def test_danger_zones_are_labelled_with_their_radii():
-    class Zones:
-        obstacle = types.SimpleNamespace(danger_m=0.6, dm_m=0.8)
-
-        def danger_radius_m(self, o):
-            return o.radius + 0.26 + 0.6
-
-        def dm_radius_m(self, o):
-            return o.radius + 0.26 + 0.8
+    def declaring(*zones):  # a controller as the plots see it: its declared danger zones
+        return types.SimpleNamespace(danger_zones=lambda o: tuple(DangerZone(s, e, o.radius + 0.26 + e) for s, e in zones))
 
     o = Obstacle((0.0, 0.0), 0.15, 2.0)
-    z = plots.danger_zones([Zones()], [o])
+    z = plots.danger_zones([declaring(("d_D", 0.6), ("d_M", 0.8))], [o])
     assert [round(r, 2) for _, _, r, _ in z] == [1.01, 1.21]
     assert "d_D = 0.60 m" in z[0][3] and "1.01 m" in z[0][3] and "d_M = 0.80 m" in z[1][3]
-    Zones.obstacle = types.SimpleNamespace(danger_m=0.6, dm_m=0.6)
-    Zones.dm_radius_m = Zones.danger_radius_m
-    (one,) = plots.danger_zones([Zones()], [o])  # equal radii: one circle, both names
+    (one,) = plots.danger_zones([declaring(("d_D", 0.6), ("d_M", 0.6))], [o])  # equal radii: one circle, both names
     assert "d_D = 0.60 m = d_M = 0.60 m" in one[3]
+    assert plots.danger_zones([control.make("pd")], [o]) == []  # a controller without zones draws none
+
+
+def test_obstacle_mpc_declares_its_zones_from_its_parameters_and_hull():
+    prep = runner.prepare(scenarios.get("obstacle"), "obstacle-mpc")
+    c, o = prep.controllers[0], prep.scenario.obstacles[0]
+    c.reset(control.ControllerContext(prep.world.vehicles[0], prep.scenario.control_dt_s, prep.scenario.physics_dt_s,
+                                      prep.scenario.obstacles))
+    d_d, d_m = c.danger_zones(o)
+    p = c.obstacle
+    assert (d_d.symbol, d_d.edge_m, d_m.symbol, d_m.edge_m) == ("d_D", p.danger_m, "d_M", p.dm_m)
+    # the centre is R + r_hull + d from the axis when the hull is d from the surface
+    assert d_d.centre_radius_m == pytest.approx(o.radius + c.r_hull + p.danger_m)
+    assert d_m.centre_radius_m - d_d.centre_radius_m == pytest.approx(p.dm_m - p.danger_m)
+    assert c.r_hull >= prep.world.vehicles[0].radius_m
+
+
+def test_only_a_scenario_that_declares_thesis_figures_gets_their_numbers(tmp_path):
+    """The numbering is the scenario's declaration, not its name: the built-in square under
+    another name keeps 8.5-8.8; with the declaration removed its figures are keyed by file."""
+    s = dataclasses.replace(scenarios.get("square"), name="my-square", duration_s=1.0)
+    assert s.first_seed_figure("mpc") == 5 and s.first_seed_figure("pd") == 1
+    plain = dataclasses.replace(s, seed_figures=())
+    assert plain.first_seed_figure("mpc") is None
+    figs = runner.run(plain, "mpc", out_dir=tmp_path / "p", video=False, progress=False).metrics["figures"]
+    assert not any(k.startswith("fig8.") for k in figs) and figs["xy_path"] == "xy_path.png"
 
 
 def test_formation_figures_use_the_seed_numbers_and_names(tmp_path):

@@ -20,6 +20,7 @@ from mjquad.control import params as P
 from mjquad.control.mpc import (
     AttitudeMPCController,
     MPCController,
+    MPCParams,
     OffsetFreeMPCController,
 )
 from mjquad.control.obstacle_mpc import ObstacleMPCController
@@ -159,6 +160,27 @@ def test_a_controller_without_parameters():
     assert P.resolve(Bare, {}) == {} and isinstance(P.build(Bare, {}), Bare)
     with pytest.raises(ConfigError, match="has no parameters"):
         P.resolve(Bare, {"k": 1})
+
+
+def test_declared_bounds_hold_however_the_parameters_are_made():
+    """The bounds are declared once (knob) and checked by the dataclass itself: a Python user
+    constructing the parameters gets the same one-line error as a scenario file; values the code
+    derives from checked ones (a fit to a weak vehicle stretches horizons by 1/λ) are exempt."""
+    for cls in {c for n in control.names() for c in P.groups(control.get(n))}:
+        for p in P.group_parameters(cls):
+            if p.bounds is None or p.kind == "tuple":
+                continue
+            b = p.bounds  # just outside the lower bound (every declared bound has a finite one)
+            bad = b.lo if b.lo_open else b.lo - 1.0
+            assert np.isfinite(b.lo) and bad not in b
+            with pytest.raises(ConfigError, match=rf"\.{p.name}: expected .* in [\[(]"):
+                cls(**{p.name: int(bad) if p.kind == "int" else float(bad)})
+    with pytest.raises(ConfigError, match=r"^mpc\.horizon_s: expected a number in \(0, 10\] s, got 20"):
+        MPCParams(horizon_s=20.0)
+    stretched = P.derive(MPCParams(horizon_s=5.0), horizon_s=5.0 / 0.3)  # derived: no user bound applies
+    assert stretched.horizon_s == pytest.approx(16.67, abs=0.01)
+    with pytest.raises(ConfigError, match="control_horizon_s"):  # the cross-field checks still run
+        P.derive(MPCParams(), control_horizon_s=3.0)
 
 
 def test_declaration_errors():

@@ -28,7 +28,7 @@ from importlib.metadata import entry_points
 from typing import Any, Callable, Mapping, Sequence
 
 from mjquad.control import params as _params
-from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.control.base import Command, Controller, ControllerContext, DangerZone
 from mjquad.control.params import Variant, format_spec, parse_param, parse_spec, split_specs
 from mjquad.errors import ConfigError
 
@@ -41,7 +41,7 @@ _REGISTRY: dict[str, type[Controller]] = {}
 _BROKEN: dict[str, str] = {}
 _loaded = False
 
-__all__ = ["Command", "Controller", "ControllerContext", "register", "names", "get", "make", "create", "resolve",
+__all__ = ["Command", "Controller", "ControllerContext", "DangerZone", "register", "names", "get", "make", "create", "resolve",
            "parse_spec", "format_spec", "parse_param", "expand_sweep", "split_specs", "parameters",
            "parameters_markdown", "Variant"]
 

@@ -43,6 +43,7 @@ import functools
 
 import numpy as np
 
+from mjquad.control.params import derive
 from mjquad.model.vehicle import VehicleParams
 
 #: Rows of the allocation matrix for (yaw, pitch, roll) torques (see mjquad.model.vehicle.AXES).
@@ -117,7 +118,7 @@ def scale_gains(g, lam: float, lam_yaw: float):
     if lam == 1.0 and lam_yaw == 1.0:
         return g
     l2, l3, l4, y2 = lam**2, lam**3, lam**4, lam_yaw**2
-    return dataclasses.replace(
+    return derive(
         g,
         kp_att=g.kp_att * l2, kd_att=g.kd_att * lam, b_p_att=g.b_p_att * l4, b_d_att=g.b_d_att * l4,
         kp_xy=g.kp_xy * l4, kd_xy=g.kd_xy * l3, b_p_xy=g.b_p_xy * l4, b_d_xy=g.b_d_xy * l4,
@@ -179,7 +180,7 @@ def fit_mpc_params(p, f: Fit):
     if not f.scaled:
         return p
     lam = f.time_scale
-    return dataclasses.replace(
+    return derive(
         p,
         attitude=scale_gains(p.attitude, lam, f.time_scale_yaw),
         angle_limit_deg=p.angle_limit_deg * lam**2,

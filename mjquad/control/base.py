@@ -41,6 +41,21 @@ from mjquad.plant import VehicleState
 from mjquad.reference import Reference
 
 
+class DangerZone(NamedTuple):
+    """A zone about an obstacle where a controller changes its behaviour (drawn on the plan views).
+
+    Attributes:
+        symbol: its name in the controller's documentation (``d_D``).
+        edge_m: the distance [m] from the vehicle's hull to the obstacle's surface that defines it.
+        centre_radius_m: the distance [m] from the obstacle's axis to the vehicle's centre where
+            the hull is at ``edge_m``.
+    """
+
+    symbol: str
+    edge_m: float
+    centre_radius_m: float
+
+
 class Command(NamedTuple):
     """Total thrust u [N] and angular-acceleration command τ̃ [rad/s²] about body x, y, z."""
 
@@ -97,6 +112,19 @@ class Controller(abc.ABC):
     def stats(self) -> dict[str, Any]:
         """Per-flight statistics for ``metrics.json`` (``solver``)."""
         return {}
+
+    @property
+    def angle_limit_deg(self) -> float | None:
+        """The bound on the commanded roll and pitch [deg] (the angle figures draw it), as flown
+        after :meth:`reset` or as requested before; None (the default): the law has none.
+        """
+        return None
+
+    def danger_zones(self, obstacle: Obstacle) -> tuple[DangerZone, ...]:
+        """The zones about ``obstacle`` where this controller changes its behaviour (the plan
+        views draw them); () (the default): none.
+        """
+        return ()
 
     def planned_positions(self) -> tuple[float, float, np.ndarray] | None:
         """The controller's own prediction of its vehicle's future, if it has one.

@@ -80,7 +80,7 @@ from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.linear_model import attitude_model, position_model, with_acceleration_disturbance
 from mjquad.control.mpc_core import QP_SOLVERS, SOURCE_SAFE, LinearMPC, Solution, SolverSettings
-from mjquad.control.params import knob, knob_like
+from mjquad.control.params import check_knobs, derive, knob, knob_like
 from mjquad.control.pd import PDGains, attitude_terms, sat, wrap_angle
 from mjquad.errors import ConfigError
 from mjquad.plant import VehicleState
@@ -172,34 +172,14 @@ class MPCParams:
     qp_solver: str | None = knob(None, "-", None, "QP solver of the constrained steps, daqp or osqp (none: the solver settings', daqp)")
 
     def __post_init__(self) -> None:
+        check_knobs(self, "mpc")  # each parameter against its declared kind and bounds
         if self.qp_solver is not None and self.qp_solver not in QP_SOLVERS:
             raise ConfigError("mpc.qp_solver", f"expected one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
-        if not isinstance(self.feed_forward, bool):
-            raise ConfigError("mpc.feed_forward", f"expected true or false, got {self.feed_forward!r}")
-        v = self.hw
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ConfigError("mpc.hw", f"expected a positive integer number of steps, got {v!r}")
-        for name in ("horizon_s", "control_horizon_s"):
-            _check(name, getattr(self, name), strict=True)
         if self.control_horizon_s > self.horizon_s:
             raise ConfigError("mpc.control_horizon_s", f"the control horizon ({self.control_horizon_s} s) must not exceed "
                                                        f"the prediction horizon ({self.horizon_s} s)")
-        for name in ("q_xy", "q_z", "angle_limit_deg", "thrust_delta_fraction", "safe_brake_time_s"):
-            _check(name, getattr(self, name), strict=True)
-        for name in ("r_tilt", "r_thrust"):
-            _check(name, getattr(self, name), strict=False)
-        if self.angle_limit_deg >= 45.0:
-            raise ConfigError("mpc.angle_limit_deg", f"expected less than 45 deg (the model is linearised about hover), got {self.angle_limit_deg}")
-        if self.thrust_delta_fraction >= 1.0:
-            raise ConfigError("mpc.thrust_delta_fraction", f"expected less than 1 (the thrust must stay positive), got {self.thrust_delta_fraction}")
-        for name in ("tilt_slew_deg_s", "thrust_slew_n_s"):
-            if getattr(self, name) is not None:
-                _check(name, getattr(self, name), strict=True)
         if not isinstance(self.attitude, PDGains):
             raise ConfigError("mpc.attitude", f"expected PDGains, got {type(self.attitude).__name__}")
-        g = self.disturbance_gain
-        if isinstance(g, bool) or not isinstance(g, (int, float)) or not (0.0 <= g < 1.0):
-            raise ConfigError("mpc.disturbance_gain", f"expected a number in [0, 1), got {g!r}")
         if not isinstance(self.solver, SolverSettings):
             raise ConfigError("mpc.solver", f"expected SolverSettings, got {type(self.solver).__name__}")
 
@@ -246,12 +226,6 @@ def _rotate_input(u: np.ndarray, d: float) -> np.ndarray:
     cd, sd = math.cos(d), math.sin(d)
     ax, ay = u[1], -u[0]
     return np.array([-(sd * ax + cd * ay), cd * ax - sd * ay, u[2]])
-
-
-def _check(name: str, v: Any, strict: bool) -> None:
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (v > 0 if strict else v >= 0)
-    if not ok:
-        raise ConfigError(f"mpc.{name}", f"expected a {'positive' if strict else 'non-negative'} finite number, got {v!r}")
 
 
 def _merge(cls: type, params: Any, overrides: dict[str, Any]) -> Any:
@@ -698,10 +672,7 @@ class AttitudeMPCParams:
     acc_limit_yaw: float = knob(6.0, "rad/s²", "(0, inf)", "range limit on τ̃ψ (at most the vehicle's authority)")
 
     def __post_init__(self) -> None:
-        for name in ("att_horizon_s", "att_control_horizon_s", "q_tilt", "q_yaw", "r_acc", "acc_limit_tilt", "acc_limit_yaw"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"mpc-att.{name}", f"expected a positive finite number, got {v!r}")
+        check_knobs(self, "mpc-att")
         if self.att_control_horizon_s > self.att_horizon_s:
             raise ConfigError("mpc-att.att_control_horizon_s", f"the control horizon ({self.att_control_horizon_s} s) must "
                                                                f"not exceed the prediction horizon ({self.att_horizon_s} s)")
@@ -721,8 +692,8 @@ class AttitudeMPCParams:
         yaw = min(self.acc_limit_yaw * f.time_scale_yaw**2, f.authority_rps2[2])
         if not f.scaled and tilt == self.acc_limit_tilt and yaw == self.acc_limit_yaw:
             return self
-        return dataclasses.replace(self, acc_limit_tilt=tilt, acc_limit_yaw=yaw, att_horizon_s=self.att_horizon_s / lam,
-                                   att_control_horizon_s=self.att_control_horizon_s / lam, r_acc=self.r_acc / lam**6)
+        return derive(self, acc_limit_tilt=tilt, acc_limit_yaw=yaw, att_horizon_s=self.att_horizon_s / lam,
+                      att_control_horizon_s=self.att_control_horizon_s / lam, r_acc=self.r_acc / lam**6)
 
 
 @register("mpc-att")

@@ -109,10 +109,10 @@ import numpy as np
 
 from mjquad.config import DEFAULT_CONTROL_DT_S, Obstacle
 from mjquad.control import register
-from mjquad.control.base import ControllerContext
+from mjquad.control.base import ControllerContext, DangerZone
 from mjquad.control.mpc import MPCController, MPCParams
 from mjquad.control.mpc_core import ExtraSpec, ExtraStep, LinearMPC, Solution
-from mjquad.control.params import knob, knob_like
+from mjquad.control.params import check_knobs, knob, knob_like
 from mjquad.errors import ConfigError
 from mjquad.plant import VehicleState
 
@@ -195,21 +195,7 @@ class ObstacleParams:
     tie_break_deg: float = knob(30.0, "deg", "(0, 90)", "γ_min: smallest angle of a normal to the line of travel")
 
     def __post_init__(self) -> None:
-        for name, strict in (
-            ("danger_m", True),
-            ("dm_m", True),
-            ("weight_a", True),
-            ("margin_m", False),
-            ("backoff_m", False),
-            ("slack_weight", True),
-            ("slack_linear", False),
-            ("tie_break_offset_m", False),
-            ("tie_break_deg", True),
-        ):
-            v = getattr(self, name)
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and (v > 0 if strict else v >= 0)
-            if not ok:
-                raise ConfigError(f"obstacle-mpc.{name}", f"expected a {'positive' if strict else 'non-negative'} finite number, got {v!r}")
+        check_knobs(self, "obstacle-mpc")  # each parameter against its declared kind and bounds
         if self.dm_m < self.danger_m:
             raise ConfigError(
                 "obstacle-mpc.dm_m",
@@ -222,18 +208,8 @@ class ObstacleParams:
                 f"expected margin + backoff < d_D, got {self.margin_m} + {self.backoff_m} m >= d_D = {self.danger_m} m "
                 "(the clearance rows are only refreshed inside the danger zone)",
             )
-        if self.tie_break_deg >= 90.0:
-            raise ConfigError("obstacle-mpc.tie_break_deg", f"expected an angle below 90 deg, got {self.tie_break_deg}")
-        ph = self.penalty_horizon_s
-        if ph is not None and (isinstance(ph, bool) or not isinstance(ph, (int, float)) or not math.isfinite(ph) or ph <= 0):
-            raise ConfigError("obstacle-mpc.penalty_horizon_s", f"expected a positive number of seconds or None, got {ph!r}")
         cs = self.constraint_times_s
-        if (
-            not isinstance(cs, tuple)
-            or not cs
-            or any(isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0 for s in cs)
-            or any(b <= a for a, b in zip(cs, cs[1:]))
-        ):
+        if not isinstance(cs, tuple) or not cs or any(b <= a for a, b in zip(cs, cs[1:])):
             raise ConfigError("obstacle-mpc.constraint_times_s", f"expected a non-empty, strictly increasing tuple of positive times [s], got {cs!r}")
 
     def steps_at(self, dt_s: float, hp: int) -> tuple[tuple[int, ...], int]:
@@ -417,6 +393,13 @@ class ObstacleMPCController(MPCController):
     def dm_radius_m(self, obstacle: Obstacle) -> float:
         """Radius [m] about the obstacle's axis where the centre is when the hull is at d_M."""
         return float(obstacle.radius + getattr(self, "r_hull", 0.0) + self.obstacle.dm_m)
+
+    def danger_zones(self, obstacle: Obstacle) -> tuple[DangerZone, ...]:
+        """d_D (the danger zone: the obstacle cost acts on the predicted steps inside it) and d_M (the
+        cost's second edge, d_M ≥ d_D), as gaps from the hull and as radii about the axis.
+        """
+        return (DangerZone("d_D", self.obstacle.danger_m, self.danger_radius_m(obstacle)),
+                DangerZone("d_M", self.obstacle.dm_m, self.dm_radius_m(obstacle)))
 
     def normals(self, d: np.ndarray, t: np.ndarray, side: int) -> np.ndarray:
         """Unit normals for offsets ``d`` = p̄ − c (N, 2), with the cone tie-break if ``side``.

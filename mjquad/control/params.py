@@ -25,6 +25,7 @@ expected, e.g. ``controller.horizon_s: expected a number in [0.1, 10] s, got 0``
 
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import itertools
 import math
@@ -142,6 +143,31 @@ def groups(cls: type) -> tuple[type, ...]:
 
 
 _CACHE: dict[type, tuple[Param, ...]] = {}
+_GROUP_CACHE: dict[type, tuple[Param, ...]] = {}
+#: True while :func:`derive` builds a parameter object from validated ones.
+_DERIVING: contextvars.ContextVar[bool] = contextvars.ContextVar("mjquad_params_deriving", default=False)
+
+
+def group_parameters(g: type, group: int = 0) -> tuple[Param, ...]:
+    """The knobs of parameter dataclass ``g``, in declaration order (``group``: its index in a
+    controller's ``Params``).
+    """
+    if (g, group) in _GROUP_CACHE:
+        return _GROUP_CACHE[(g, group)]
+    if not (dataclasses.is_dataclass(g) and isinstance(g, type)):
+        raise TypeError(f"expected a parameter dataclass, got {g!r}")
+    hints = typing.get_type_hints(g)
+    out: list[Param] = []
+    for f in dataclasses.fields(g):
+        k = f.metadata.get(KNOB)
+        if k is None:
+            continue
+        kind, optional = _kind(hints[f.name], f"{g.__name__}.{f.name}")
+        if optional and f.default is not None:
+            raise TypeError(f"{g.__name__}.{f.name}: an optional parameter must default to None")
+        out.append(Param(f.name, kind, optional, _plain(f.default), k.unit, k.bounds, k.doc, group))
+    _GROUP_CACHE[(g, group)] = tuple(out)
+    return _GROUP_CACHE[(g, group)]
 
 
 def parameters(cls: type) -> tuple[Param, ...]:
@@ -152,19 +178,41 @@ def parameters(cls: type) -> tuple[Param, ...]:
     for gi, g in enumerate(groups(cls)):
         if not (dataclasses.is_dataclass(g) and isinstance(g, type)):
             raise TypeError(f"{cls.__name__}.Params: expected dataclasses, got {g!r}")
-        hints = typing.get_type_hints(g)
-        for f in dataclasses.fields(g):
-            k = f.metadata.get(KNOB)
-            if k is None:
-                continue
-            kind, optional = _kind(hints[f.name], f"{g.__name__}.{f.name}")
-            if optional and f.default is not None:
-                raise TypeError(f"{g.__name__}.{f.name}: an optional parameter must default to None")
-            if any(p.name == f.name for p in out):
-                raise TypeError(f"{cls.__name__}.Params: parameter {f.name!r} is declared twice")
-            out.append(Param(f.name, kind, optional, _plain(f.default), k.unit, k.bounds, k.doc, gi))
+        for p in group_parameters(g, gi):
+            if any(q.name == p.name for q in out):
+                raise TypeError(f"{cls.__name__}.Params: parameter {p.name!r} is declared twice")
+            out.append(p)
     _CACHE[cls] = tuple(out)
     return _CACHE[cls]
+
+
+def check_knobs(obj: Any, where: str) -> None:
+    """Every knob of parameter dataclass instance ``obj`` against its declaration (kind, bounds,
+    optional): ConfigError ``<where>.<name>: expected …``. Call it first in ``__post_init__``,
+    which then checks only what relates fields to each other: the bounds are declared once, in
+    :func:`knob`, and hold however the object is made (text, :func:`build` or Python). Values
+    made by :func:`derive` are not checked again.
+    """
+    if _DERIVING.get():
+        return
+    for p in group_parameters(type(obj)):
+        v = getattr(obj, p.name)
+        if p.kind != "str" and isinstance(v, str):  # text is read as a value only from specs and files
+            raise ConfigError(f"{where}.{p.name}", f"expected {p.expected()}, got {v!r}")
+        coerce(p, v, f"{where}.{p.name}")
+
+
+def derive(obj: Any, **changes: Any) -> Any:
+    """``dataclasses.replace(obj, **changes)`` for values the code derives from validated ones
+    (a controller fitted to its vehicle, :mod:`mjquad.control.authority`): the declared bounds
+    are those of what a user asks for, so they are not applied to the derived values (a horizon
+    stretched by 1/λ may exceed the bound a user's horizon has); the class's other checks run.
+    """
+    token = _DERIVING.set(True)
+    try:
+        return dataclasses.replace(obj, **changes)
+    finally:
+        _DERIVING.reset(token)
 
 
 def _kind(tp: Any, where: str) -> tuple[str, bool]:

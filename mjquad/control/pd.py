@@ -54,7 +54,7 @@ import math
 
 from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
-from mjquad.control.params import knob
+from mjquad.control.params import check_knobs, knob
 from mjquad.plant import VehicleState
 from mjquad.reference import Reference
 
@@ -90,10 +90,7 @@ class PDGains:
     b_d_z: float = knob(3.5714285714285716, "m/s²", "(0, inf)", "bound per kg of σ(k_dz ż)")
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"PDGains.{f.name}: expected a positive number, got {v!r}")
+        check_knobs(self, "pd")  # each gain and bound against its declaration: positive, finite
 
     @property
     def max_tilt_rad(self) -> float:
