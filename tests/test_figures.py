@@ -6,6 +6,7 @@ and figure contents do not depend on the flight's length.
 
 import dataclasses
 import struct
+import tomllib
 import types
 
 import matplotlib
@@ -248,3 +249,15 @@ def test_overlaid_paths_never_hide_each_other(monkeypatch, tmp_path):
     assert mpc.get_zorder() > pd_.get_zorder()
     assert pd_.get_color() != mpc.get_color() and pd_.get_linestyle() != mpc.get_linestyle()
     assert (tmp_path / "o.png").exists()
+
+
+def test_seed_figures_round_trip_and_bad_entries_name_the_field():
+    from mjquad.config import scenario_from_dict, to_toml
+    from mjquad.errors import ConfigError
+
+    s = scenarios.get("square")
+    assert scenario_from_dict(tomllib.loads(to_toml(s.to_dict()))) == s  # a run's scenario.toml flies the same figures
+    for value, msg in (({"pd": 30}, r"^seed_figures\.pd: expected the number N of a thesis figure 8\.N, 1 to 23, got 30$"),
+                       ({"pd": True}, r"^seed_figures\.pd: expected"), ([1], r"^seed_figures: expected a table")):
+        with pytest.raises(ConfigError, match=msg):
+            scenario_from_dict({**s.to_dict(), "seed_figures": value})
