@@ -846,24 +846,8 @@ def run_figures(
                 formats=formats,
                 show_hull=bool(s.obstacles),
             ),
-            plot_axis(
-                log,
-                0,
-                out / "x_t.png",
-                seed_title(num(1), "Position x"),
-                refs,
-                controllers=controller_names,
-                formats=formats,
-            ),
-            plot_axis(
-                log,
-                1,
-                out / "y_t.png",
-                seed_title(num(2), "Position y"),
-                refs,
-                controllers=controller_names,
-                formats=formats,
-            ),
+            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", seed_title(num(1 + a), f"Position {'xy'[a]}"), refs,
+                        controllers=controller_names, formats=formats) for a in (0, 1)),
             plot_angles(log, out / "angles.png", seed_title(num(3), "Angles"), limit, formats=formats),
         ]
         for j, f in enumerate(files):

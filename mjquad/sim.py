@@ -900,23 +900,8 @@ class Simulator(Simulation):
     stderr is a terminal).
     """
 
-    def __init__(
-        self,
-        world: World,
-        controllers: Sequence[Controller],
-        references: Sequence[Reference],
-        starts: Sequence[Sequence[float]],
-        duration_s: float,
-        control_dt_s: float,
-        rng: np.random.Generator | None = None,
-        limits: ArenaLimits = ArenaLimits(),
-        progress: bool | None = None,
-        disturbances: Disturbances | None = None,
-        realisation: Realisation | None = None,
-        seed: int = 0,
-    ):
-        super().__init__(world, controllers, references, starts, duration_s, control_dt_s, rng=rng, limits=limits,
-                         disturbances=disturbances, realisation=realisation, seed=seed)
+    def __init__(self, *args: Any, progress: bool | None = None, **kw: Any):
+        super().__init__(*args, **kw)
         self.progress = sys.stderr.isatty() if progress is None else progress
 
     def run(self) -> Log:

@@ -8,18 +8,11 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import hop_toml
 
 from mjquad.cli import main
 
-GOOD = """
-name = "my-square"
-duration_s = 1.0
-[[vehicles]]
-name = "uav1"
-start = [0.0, 0.0, 1.0]
-waypoints = [[0.5, 0.0, 1.0]]
-dwell_s = 1.0
-"""
+GOOD = hop_toml("my-square", duration_s=1.0, dwell_s=1.0)
 
 
 def write(tmp_path, text, name="s.toml"):

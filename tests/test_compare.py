@@ -17,7 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from conftest import short_scenario
+from conftest import hop_toml, short_scenario
 
 from mjquad import control, runner, scenarios
 from mjquad.campaign import (
@@ -170,15 +170,7 @@ def test_failed_diverged_and_crashed_runs_are_recorded_and_the_campaign_goes_on(
     assert again.executed == 0
 
 
-HOP_TOML = """
-name = "hop2"
-duration_s = 2.0
-[[vehicles]]
-name = "uav1"
-start = [0.0, 0.0, 1.0]
-waypoints = [[0.5, 0.0, 1.0]]
-dwell_s = 2.0
-"""
+HOP_TOML = hop_toml("hop2", duration_s=2.0, dwell_s=2.0)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import hop_toml
 
 from mjquad import control, runner
 from mjquad.cli import main
@@ -30,15 +31,7 @@ from mjquad.sim import Log
 
 ROOT = Path(__file__).resolve().parent.parent
 
-HOP = """
-name = "hop"
-duration_s = 1.0
-[[vehicles]]
-name = "uav1"
-start = [0.0, 0.0, 1.0]
-waypoints = [[0.5, 0.0, 1.0]]
-dwell_s = 1.0
-"""
+HOP = hop_toml("hop", duration_s=1.0, dwell_s=1.0)
 TWO = HOP + """controller = { name = "mpc", horizon_s = 1.5 }
 [[vehicles]]
 name = "uav2"
