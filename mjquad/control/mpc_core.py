@@ -521,8 +521,8 @@ class _DAQP:
         self._trtrs = scipy.linalg.get_lapack_funcs("trtrs", (self.L,))
         n_z, n_rows = L.shape[0], A.shape[0]
         self.M = np.ascontiguousarray(self.linv_rows(A))
-        self._w = np.zeros(n_z)
         self._sense0 = np.zeros(n_rows, dtype=np.intc)
+        self._bu, self._bl = np.empty(n_rows), np.empty(n_rows)  # this step's bounds on M·w (DAQP copies them)
         self.model = daqp.Model()
         flag, _ = self.model.setup(np.eye(n_z), None, self.M, np.array(u, dtype=float), np.array(l, dtype=float))
         if flag < 0:
@@ -552,7 +552,7 @@ class _DAQP:
               ) -> tuple[int, int, np.ndarray, np.ndarray]:
         """(exit flag, iterations, z, multipliers) from the unconstrained minimiser z* and A·z*."""
         m = self.model
-        m.update(bupper=u - Az, blower=l - Az)
+        m.update(bupper=np.subtract(u, Az, out=self._bu), blower=np.subtract(l, Az, out=self._bl))
         w, _, flag, info = m.solve()
         z = z_star.copy()
         if math.isfinite(w @ w):
@@ -845,7 +845,9 @@ class LinearMPC:
         E = np.zeros((len(rg), nz))
         E[:, :nd] = np.kron(np.tril(np.ones((hu, hu))), np.eye(m))[rg]
         self._r_rg = add(E, shifted(rg, m, base))
-        self._rg_sel = np.eye(m)[rg % m]  # (rows, m): picks the component each row bounds
+        self._rg_comp = rg % m  # the component of u(k−1) each range row is shifted by
+        # every step and component bounded: the rows are (Hu, m) and u(k−1) broadcasts over them
+        self._rg_full = len(rg) == hu * m
         self._rg_lo = np.maximum(self.u_min.ravel()[rg], -OSQP_INFTY)
         self._rg_hi = np.minimum(self.u_max.ravel()[rg], OSQP_INFTY)
         # outputs: C_c x̂(k+i) = C_c Ψ_i x + C_c Υ_i u + C_c Θ_i ΔU, i = 1..Hp
@@ -883,6 +885,13 @@ class LinearMPC:
         if self.n_s:
             self._l[self._r_sb] = np.maximum(self._s_lower[sb], -OSQP_INFTY)
             self._u[self._r_sb] = np.minimum(self._s_upper[sb], OSQP_INFTY)
+        if self._rg_full:
+            self._rg_lo2, self._rg_hi2 = self._rg_lo.reshape(hu, m), self._rg_hi.reshape(hu, m)
+            self._l_rg2, self._u_rg2 = self._l[self._r_rg].reshape(hu, m), self._u[self._r_rg].reshape(hu, m)
+        # per-step work buffers (the solver and the acceptance test copy what they keep)
+        self._zero_rows = np.zeros(self.n_rows)  # the multipliers of an answer without a solver (read only)
+        self._zero_rows.setflags(write=False)
+        self._row_buf = np.empty(self.n_rows)
         # the applied first move is clipped into these boxes (rounding-level clean-up)
         self._du0_lo, self._du0_hi = self.du_min[0].copy(), self.du_max[0].copy()
         self._u0_lo, self._u0_hi = self.u_min[0].copy(), self.u_max[0].copy()
@@ -1032,16 +1041,24 @@ class LinearMPC:
         return self._solve_qp(v, up, q_du, q_s, t)
 
     def _step_bounds(self, v: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """This step's l, u (written in place into the problem's): range and output rows move."""
+        """This step's l, u (written in place into the problem's): range and output rows move.
+
+        Range row (i, j) is shifted by u_j(k−1) itself (an element, not a product: the same
+        value as a selection matrix times u(k−1)), output rows by their free response.
+        """
         l, u = self._l, self._u
         if self._has_rg:
-            upc = self._rg_sel @ up  # u(k−1) of each range row's component
-            np.subtract(self._rg_lo, upc, out=l[self._r_rg])
-            np.subtract(self._rg_hi, upc, out=u[self._r_rg])
+            if self._rg_full:  # (Hu, m) views: u(k−1) broadcasts over the steps
+                np.subtract(self._rg_lo2, up, out=self._l_rg2)
+                np.subtract(self._rg_hi2, up, out=self._u_rg2)
+            else:
+                upc = up[self._rg_comp]
+                np.subtract(self._rg_lo, upc, out=l[self._r_rg])
+                np.subtract(self._rg_hi, upc, out=u[self._r_rg])
         if self._has_yc:
             free = self._Kc @ v[self.n_y :]
-            l[self._r_yc] = self._yc_lo - free
-            u[self._r_yc] = self._yc_hi - free
+            np.subtract(self._yc_lo, free, out=l[self._r_yc])
+            np.subtract(self._yc_hi, free, out=u[self._r_yc])
         return l, u
 
     def condensed_qp(self, x, u_prev, ref) -> tuple[np.ndarray, ...]:
@@ -1206,7 +1223,8 @@ class LinearMPC:
             reason = f"{name} with a non-finite solution"
         else:
             Az = self.A_con @ z
-            viol = max(float((l - Az).max()), float((Az - u).max()))
+            b = self._row_buf
+            viol = max(float(np.subtract(l, Az, out=b).max()), float(np.subtract(Az, u, out=b).max()))
             if viol > self.settings.violation_tol:
                 reason = f"{name}, but a constraint is violated by {viol:.3g}"
             elif viol > self.max_violation:
@@ -1222,7 +1240,7 @@ class LinearMPC:
         m = self.m
         self._plan_du, self._plan_u_prev, self._plan_s, self._plan_age = du, up, s, 0
         if self._qp is not None or self._daqp is not None:
-            self._plan_y = y if y is not None else np.zeros(self.n_rows)
+            self._plan_y = y if y is not None else self._zero_rows
         self._consecutive = 0
         return Solution(self._clip_first(up, up + du[:m]), du.reshape(self.hu, m), s, source, status, it)
 
@@ -1230,8 +1248,8 @@ class LinearMPC:
         """u0 with its move clipped into the slew box, then u0 into the range box."""
         if self._clip_du0:
             u0 = up + np.minimum(np.maximum(u0 - up, self._du0_lo), self._du0_hi)
-        if self._clip_u0:  # range last: it is the safety limit
-            u0 = np.minimum(np.maximum(u0, self._u0_lo), self._u0_hi)
+        if self._clip_u0:  # range last: it is the safety limit (u0 is this step's own array)
+            np.minimum(np.maximum(u0, self._u0_lo, out=u0), self._u0_hi, out=u0)
         return u0
 
     def _fallback(self, up: np.ndarray, reason: str, status: str, it: int, t: float | None) -> Solution:
