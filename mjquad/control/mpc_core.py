@@ -31,7 +31,10 @@ Only components with a finite bound get a row.
 - Unconstrained: min ‖M·ΔU − b‖² by QR. M = Q₁·R₁ is factored once at construction;
   each step computes c = Q₁ᵀ·b (b is zero below S_Q·ε, so only Q₁'s top block is used) and
   solves R₁·ΔU = c by back substitution. H = MᵀM is never inverted (its condition number is
-  the square of M's).
+  the square of M's). c is linear in the step's data, c = K_T·T + K_xu·(x, u(k−1)); K_T, the
+  reference's block, is most of K (Hp·p of its columns against n + m), so its product is kept
+  and reused while T is the same as at the last step (a set-point, a waypoint held over the
+  whole preview): such a step costs an (Hu·m) × (n + m) product and the back substitution.
 - Constrained: the same cost as the QP ½zᵀPz + qᵀz, P = 2·MᵀM, q = −2·Mᵀb, set up once and
   updated each step (``SolverSettings.qp_solver``). By default DAQP, a dual active-set method,
   on the QP's least-distance form: with L = √2·R₁ (P = LᵀL, the factor above) and z* the
@@ -694,9 +697,13 @@ class LinearMPC:
         self._R1 = np.asfortranarray(R1)
         self._trtrs = scipy.linalg.get_lapack_funcs("trtrs", (self._R1,))
         # c = Q1ᵀ b = G ε with G = Q1[:ny]ᵀ S_Q (b is zero below S_Q ε); ε = T − Ψ_y x − Υ_y u,
-        # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y]: one matrix-vector product per step
+        # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y], split into its reference block K_T
+        # (nd, ny) and its (x, u) block K_xu; K_T·T is reused while T is unchanged
         G = Q1[:ny].T @ SQ
-        self._K = np.hstack([G, -G @ self.Psi_y, -G @ self.Upsilon_y])
+        self._K_T = np.ascontiguousarray(G)
+        self._K_xu = np.hstack([-G @ self.Psi_y, -G @ self.Upsilon_y])
+        self._T_last = np.full(ny, np.nan)  # the reference K_T·T was last computed for (NaN: none)
+        self._KT_last = np.zeros(nd)
         # QP gradient q = −2 Θ_yᵀ Q ε = K_q (T, x, u)
         W2 = 2.0 * self.Theta_y.T @ Qblk
         self._Kq = np.hstack([-W2, W2 @ self.Psi_y, W2 @ self.Upsilon_y])
@@ -975,7 +982,14 @@ class LinearMPC:
         return v
 
     def _lsq(self, v: np.ndarray, q_du: np.ndarray | None) -> np.ndarray:
-        c = self._K @ v
+        """ΔU*: R₁·ΔU = c − R₁⁻ᵀ·q_du/2, c = K_T·T + K_xu·(x, u) (K_T·T reused while T is unchanged)."""
+        ny = self.n_y
+        T = v[:ny]
+        if not (T == self._T_last).all():  # a NaN never compares equal: never reused
+            np.matmul(self._K_T, T, out=self._KT_last)
+            self._T_last[:] = T
+        c = self._K_xu @ v[ny:]
+        c += self._KT_last
         if q_du is not None:
             w, _ = self._trtrs(self._R1, 0.5 * q_du, trans=1)
             c -= w
