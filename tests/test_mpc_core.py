@@ -104,6 +104,31 @@ def test_qr_solution_equals_normal_equations_on_a_well_conditioned_problem():
     np.testing.assert_allclose(du_qr, du_ne, rtol=0, atol=1e-10 * np.abs(du_ne).max())
 
 
+@pytest.mark.parametrize("hp, hu, reused", [(15, 5, False), (100, 60, True)])
+def test_least_squares_reusing_the_reference_product_equals_a_fresh_solve(hp, hu, reused):
+    """The reference's product K_T·T is reused while T is unchanged (large K_T only): a step
+    with the same T, a T changed in place in the caller's array, and T back again give the
+    minimiser a fresh core computes (the same arithmetic, so equal to rounding: 1e-12 of ΔU).
+    Both sizes: one below the reuse threshold (K applied whole), one above it.
+    """
+    model = random_model(11, radius=0.9)
+    mk = lambda: LinearMPC(model, hp, hu, 1, Q=1.0, R=0.1)  # noqa: E731
+    mpc = mk()
+    assert mpc._reuse_T == reused == (hu * model.n_inputs * hp * model.n_outputs >= mpc_core.REUSE_MIN_ENTRIES)
+    rng = np.random.default_rng(4)
+    T = rng.standard_normal((hp, 2))
+    T0 = T.copy()
+    for k in range(4):
+        x, u = rng.standard_normal(4), rng.standard_normal(2)
+        if k == 2:
+            T[3, 1] += 0.5  # the same array, changed in place
+        if k == 3:
+            T[:] = T0
+        du = mpc.solve(x, u, T).du.reshape(-1)
+        ref = mk().least_squares(x, u, T)
+        np.testing.assert_allclose(du, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
 def test_qr_stays_accurate_where_inverting_H_does_not():
     """Nearly collinear inputs, R = 0: cond(M) ≈ 6e7, so cond(H) = cond(M)² ≈ 3e15.
 

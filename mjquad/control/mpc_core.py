@@ -32,9 +32,10 @@ Only components with a finite bound get a row.
   each step computes c = Q₁ᵀ·b (b is zero below S_Q·ε, so only Q₁'s top block is used) and
   solves R₁·ΔU = c by back substitution. H = MᵀM is never inverted (its condition number is
   the square of M's). c is linear in the step's data, c = K_T·T + K_xu·(x, u(k−1)); K_T, the
-  reference's block, is most of K (Hp·p of its columns against n + m), so its product is kept
-  and reused while T is the same as at the last step (a set-point, a waypoint held over the
-  whole preview): such a step costs an (Hu·m) × (n + m) product and the back substitution.
+  reference's block, is most of K (Hp·p of its columns against n + m), so where it is large
+  (:data:`REUSE_MIN_ENTRIES`) its product is kept and reused while T is the same as at the last
+  step (a set-point, a waypoint held over the whole preview): such a step costs an
+  (Hu·m) × (n + m) product and the back substitution. A smaller K is applied whole each step.
 - Constrained: the same cost as the QP ½zᵀPz + qᵀz, P = 2·MᵀM, q = −2·Mᵀb, set up once and
   updated each step (``SolverSettings.qp_solver``). By default DAQP, a dual active-set method,
   on the QP's least-distance form: with L = √2·R₁ (P = LᵀL, the factor above) and z* the
@@ -153,6 +154,12 @@ _DAQP_USABLE = {1, 2, -4, -7}
 _DAQP_ACTIVE, _DAQP_LOWER = 1, 2
 #: Status names of a solve that ran out of its budget (counted as ``qp_overruns``).
 _OVERRUN = {"max_iter_reached", "time_limit_reached"}
+#: Entries of the reference block K_T (Hu·m × (Hp − Hw + 1)·p) from which its product K_T·T is
+#: kept and reused while T is unchanged [-]. Reusing costs a comparison of T with the last one and
+#: a second product call (a few µs of numpy calls), which a product of fewer multiply-adds does not
+#: repay; measured here, a 15 × 300 block (the position MPC) is faster whole, 200 × 800 (the
+#: 12-state hover MPC at N = 50) about 4× faster reused (``bench/bench_qp.py``).
+REUSE_MIN_ENTRIES = 20_000
 #: Relative tolerance of the rank check on the least-squares factor R₁.
 RANK_RTOL = 1e-12
 #: Tolerance of the symmetry and positive-semidefiniteness checks on Q and R (relative).
@@ -700,8 +707,10 @@ class LinearMPC:
         # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y], split into its reference block K_T
         # (nd, ny) and its (x, u) block K_xu; K_T·T is reused while T is unchanged
         G = Q1[:ny].T @ SQ
-        self._K_T = np.ascontiguousarray(G)
         self._K_xu = np.hstack([-G @ self.Psi_y, -G @ self.Upsilon_y])
+        self._reuse_T = G.size >= REUSE_MIN_ENTRIES
+        self._K_T = np.ascontiguousarray(G) if self._reuse_T else None
+        self._K = None if self._reuse_T else np.hstack([G, self._K_xu])
         self._T_last = np.full(ny, np.nan)  # the reference K_T·T was last computed for (NaN: none)
         self._KT_last = np.zeros(nd)
         # QP gradient q = −2 Θ_yᵀ Q ε = K_q (T, x, u)
@@ -982,14 +991,17 @@ class LinearMPC:
         return v
 
     def _lsq(self, v: np.ndarray, q_du: np.ndarray | None) -> np.ndarray:
-        """ΔU*: R₁·ΔU = c − R₁⁻ᵀ·q_du/2, c = K_T·T + K_xu·(x, u) (K_T·T reused while T is unchanged)."""
-        ny = self.n_y
-        T = v[:ny]
-        if not (T == self._T_last).all():  # a NaN never compares equal: never reused
-            np.matmul(self._K_T, T, out=self._KT_last)
-            self._T_last[:] = T
-        c = self._K_xu @ v[ny:]
-        c += self._KT_last
+        """ΔU*: R₁·ΔU = c − R₁⁻ᵀ·q_du/2, c = K·(T, x, u) (or K_T·T, reused, + K_xu·(x, u))."""
+        if self._reuse_T:
+            ny = self.n_y
+            T = v[:ny]
+            if not (T == self._T_last).all():  # a NaN never compares equal: never reused
+                np.matmul(self._K_T, T, out=self._KT_last)
+                self._T_last[:] = T
+            c = self._K_xu @ v[ny:]
+            c += self._KT_last
+        else:
+            c = self._K @ v
         if q_du is not None:
             w, _ = self._trtrs(self._R1, 0.5 * q_du, trans=1)
             c -= w
