@@ -382,6 +382,30 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
     return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 
 
+# Reductions of the per-step paths. ndarray.all/any/min/max go through numpy's Python-level
+# reduction wrapper, several times the cost of the ufunc that made their small argument; these
+# give the same answers (a NaN compares false in a mask, and argmin/argmax point at the first NaN
+# as min/max return it) through count_nonzero and argmin/argmax.
+def all_true(mask: np.ndarray) -> bool:
+    """``mask.all()`` for a boolean array."""
+    return bool(np.count_nonzero(mask) == mask.size)
+
+
+def any_true(mask: np.ndarray) -> bool:
+    """``mask.any()`` for a boolean array."""
+    return bool(np.count_nonzero(mask) > 0)
+
+
+def min_of(a: np.ndarray) -> float:
+    """``float(a.min())`` for a non-empty real array (NaN if it holds one)."""
+    return float(a[a.argmin()])
+
+
+def max_of(a: np.ndarray) -> float:
+    """``float(a.max())`` for a non-empty real array (NaN if it holds one)."""
+    return float(a[a.argmax()])
+
+
 def _psd_sqrt(M: np.ndarray, field: str) -> np.ndarray:
     """S with SᵀS = M for a symmetric positive-semidefinite M (ConfigError otherwise)."""
     if not np.isfinite(M).all():
@@ -821,6 +845,7 @@ class LinearMPC:
         # fixed per spec, so not recomputed each step: 2w, which variables have a weight, and the
         # off-pattern masks the row values given at a step are checked against
         self._s_2w = 2.0 * w
+        self._s_neg2w = -self._s_2w  # −q/(2w) = q/(−2w) exactly: one division, no negation
         self._s_pos = w > 0
         self._s_all_weighted = bool(self._s_pos.all())
         self._pat = np.hstack([pd_, ps])
@@ -956,12 +981,22 @@ class LinearMPC:
         du = np.asarray(du, dtype=float).reshape(-1)
         return (self.Psi_y @ np.asarray(x, dtype=float) + self.Upsilon_y @ np.asarray(u_prev, dtype=float) + self.Theta_y @ du).reshape(-1, self.p)
 
-    def shifted_plan(self) -> np.ndarray | None:
+    def shifted_plan(self, out: np.ndarray | None = None) -> np.ndarray | None:
         """The last good plan's moves shifted to this tick, (Hu, m), zeros appended; None if none.
 
         With the input applied at the last tick as u(k−1), this continues the last plan's
         input sequence from this tick on: the trajectory a composer may linearise about.
+        ``out``: a flat (Hu·m,) array to write the moves into (zeros without a plan) and
+        return, instead of a new (Hu, m) array or None.
         """
+        if out is not None:
+            if self._plan_du is None:
+                out.fill(0.0)
+            else:
+                k = min(self._plan_age + 1, self.hu) * self.m
+                out[: self.n_du - k] = self._plan_du[k:]
+                out[self.n_du - k :] = 0.0
+            return out
         if self._plan_du is None:
             return None
         du = self._plan_du.reshape(self.hu, self.m)
@@ -995,7 +1030,7 @@ class LinearMPC:
         if self._reuse_T:
             ny = self.n_y
             T = v[:ny]
-            if not (T == self._T_last).all():  # a NaN never compares equal: never reused
+            if not all_true(T == self._T_last):  # a NaN never compares equal: never reused
                 np.matmul(self._K_T, T, out=self._KT_last)
                 self._T_last[:] = T
             c = self._K_xu @ v[ny:]
@@ -1009,7 +1044,8 @@ class LinearMPC:
         return du
 
     # ------------------------------------------------------------------ the step
-    def solve(self, x, u_prev, ref, extra: ExtraStep | None = None, t: float | None = None) -> Solution:
+    def solve(self, x, u_prev, ref, extra: ExtraStep | None = None, t: float | None = None, *,
+              try_shortcut: bool = True) -> Solution:
         """One MPC step; a solver failure never raises (see the module docstring).
 
         Args:
@@ -1018,6 +1054,10 @@ class LinearMPC:
             ref: (Hp − Hw + 1, p) or flat: the reference r(k+i|k) for i = Hw…Hp.
             extra: this step's values for the :class:`ExtraSpec` (if the MPC has one).
             t: time [s], only for the log messages and fallback events.
+            try_shortcut: False sends a step with constraint rows straight to the QP solver,
+                without the shortcut's test (a composer that expects a row to be active, e.g.
+                because one was at its last step, saves the test; the answer is the same
+                minimiser either way, to the solver's tolerance).
 
         Returns:
             The :class:`Solution`; ``u`` is what to apply.
@@ -1050,15 +1090,16 @@ class LinearMPC:
         du = self._lsq(v, q_du)
         if not math.isfinite(du @ du):  # NaN/inf anywhere (cheaper than isfinite().all())
             raise ValueError("non-finite state, previous input, reference or extra cost")
-        s = self._s_relaxed(q_s) if self.n_s else self._plan_s
+        shortcut = self.n_rows == 0 or (try_shortcut and self.settings.shortcut)
+        s = (self._s_relaxed(q_s) if self.n_s else self._plan_s) if shortcut else None
         if self.n_rows == 0:
             return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
         l, u = self._step_bounds(v, up)
         Az = None
-        if s is not None and self.settings.shortcut:
+        if s is not None:
             z = np.concatenate([du, s]) if self.n_s else du
             Az = self.A_con @ z
-            if (Az >= l).all() and (Az <= u).all():
+            if all_true(Az >= l) and all_true(Az <= u):
                 self.row_values = Az
                 self.counts["unconstrained_shortcut"] += 1
                 return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
@@ -1112,7 +1153,7 @@ class LinearMPC:
         nd, ne = self.n_du, self.extra.n_rows
         q_du = _extra_vector(e.q_du, nd, "q_du")
         q_s = _extra_vector(e.q_s, self.n_s, "q_s")
-        if q_s is not None and not np.isfinite(q_s).all():
+        if q_s is not None and not all_true(np.isfinite(q_s)):
             raise ValueError("extra.q_s: non-finite")
         if e.rows_du is not None or e.rows_s is not None:
             given = []
@@ -1123,9 +1164,9 @@ class LinearMPC:
                 if r.shape != off.shape:
                     raise ValueError(f"extra.{name}: expected shape {off.shape}, got {r.shape}")
                 given.append((r, cols, off))
-            if not all(np.isfinite(r).all() for r, _, _ in given):
+            if not all(all_true(np.isfinite(r)) for r, _, _ in given):
                 raise ValueError("extra rows: non-finite values")
-            if any((r[off] != 0.0).any() for r, _, off in given):
+            if any(any_true(r[off] != 0.0) for r, _, off in given):
                 raise ValueError("extra rows: a non-zero outside the declared pattern (OSQP's structure is fixed)")
             for r, cols, _ in given:
                 self._A_ex[:, cols] = r
@@ -1140,7 +1181,7 @@ class LinearMPC:
             hi.fill(OSQP_INFTY)
         else:
             np.minimum(_extra_vector(e.upper, ne, "upper"), OSQP_INFTY, out=hi)
-        if not (lo <= hi).all():  # false for a NaN too
+        if not all_true(lo <= hi):  # false for a NaN too
             raise ValueError("extra rows: NaN bound or lower bound above upper bound")
         return q_du, q_s
 
@@ -1157,7 +1198,7 @@ class LinearMPC:
     def _s_min(self, q: np.ndarray) -> np.ndarray | None:
         lo, hi = self._s_lower, self._s_upper
         if self._s_all_weighted:  # finite: q is (checked by the caller), every w > 0
-            s = -q / self._s_2w
+            s = q / self._s_neg2w
             np.minimum(np.maximum(s, lo, out=s), hi, out=s)
             return s
         else:
@@ -1167,7 +1208,7 @@ class LinearMPC:
         # clip into the box: the same values as np.clip(s, lo, hi), signed zeros included,
         # without its Python-level wrapper
         np.minimum(np.maximum(s, lo, out=s), hi, out=s)
-        return s if np.isfinite(s).all() else None
+        return s if all_true(np.isfinite(s)) else None
 
     def _solve_qp(self, v: np.ndarray, up: np.ndarray, q_du, q_s, t: float | None) -> Solution:
         nd, ns = self.n_du, self.n_s
@@ -1207,7 +1248,10 @@ class LinearMPC:
         if ns:
             zs = np.empty(self.n_z)
             zs[: self.n_du] = du
-            zs[self.n_du :] = 0.0 if q_s is None else -q_s / self._s_2w
+            if q_s is None:
+                zs[self.n_du :] = 0.0
+            else:
+                np.divide(q_s, self._s_neg2w, out=zs[self.n_du :])
             Az = self.A_con @ zs
         else:
             zs = du
@@ -1245,12 +1289,12 @@ class LinearMPC:
         reason = ""
         if not usable:
             reason = name
-        elif z.shape != (self.n_z,) or not np.isfinite(z).all():
+        elif z.shape != (self.n_z,) or not math.isfinite(z @ z):  # NaN/inf (or |z| > 1e154: rejected too)
             reason = f"{name} with a non-finite solution"
         else:
             Az = self.A_con @ z
             b = self._row_buf
-            viol = max(float(np.subtract(l, Az, out=b).max()), float(np.subtract(Az, u, out=b).max()))
+            viol = max(max_of(np.subtract(l, Az, out=b)), max_of(np.subtract(Az, u, out=b)))
             if viol > self.settings.violation_tol:
                 reason = f"{name}, but a constraint is violated by {viol:.3g}"
             elif viol > self.max_violation:

@@ -111,7 +111,7 @@ from mjquad.config import DEFAULT_CONTROL_DT_S, Obstacle
 from mjquad.control import register
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPCController, MPCParams
-from mjquad.control.mpc_core import ExtraSpec, ExtraStep, LinearMPC, Solution
+from mjquad.control.mpc_core import SOURCE_QP, ExtraSpec, ExtraStep, LinearMPC, Solution, any_true, max_of, min_of
 from mjquad.control.params import knob, knob_like
 from mjquad.errors import ConfigError
 from mjquad.plant import VehicleState
@@ -372,16 +372,26 @@ class ObstacleMPCController(MPCController):
         hp, n, nd = core.hp, core.n, core.n_du
         # the x, y rows of the prediction with the current position as point 0: (Hp + 1)·2 rows
         sel = (np.arange(hp)[:, None] * n + np.arange(2)[None, :]).ravel()
-        self._Psi_xy = np.vstack([np.eye(2, n), core.Psi[sel]])
-        self._Ups_xy = np.vstack([np.zeros((2, core.m)), core.Upsilon[sel]])
-        self._Th_xy = np.vstack([np.zeros((2, nd)), core.Theta[sel]])
+        Psi_xy = np.vstack([np.eye(2, n), core.Psi[sel]])
+        Ups_xy = np.vstack([np.zeros((2, core.m)), core.Upsilon[sel]])
+        Th_xy = np.vstack([np.zeros((2, nd)), core.Theta[sel]])
         self._check_steps(ctx.control_dt_s)
         self._np = self._npen
-        self._ThT_pen = np.ascontiguousarray(self._Th_xy[2 : 2 * self._np + 2].T)  # (nd, 2·Np)
+        # the penalty's Θᵀ over the points s = 1…Np, with the weight −a folded in: (nd, 2·Np)
+        self._ThT_pen_a = np.ascontiguousarray(Th_xy[2 : 2 * self._np + 2].T) * -float(o.weight_a)
         self._cpts = np.asarray(self._steps, dtype=int)  # point index = step s
-        self._Th_c = np.ascontiguousarray(self._Th_xy.reshape(hp + 1, 2, nd)[self._cpts])  # (nc, 2, nd)
+        self._Th_c = np.ascontiguousarray(Th_xy.reshape(hp + 1, 2, nd)[self._cpts])  # (nc, 2, nd)
+        # one product per tick, W·(x, u(k−1), ΔU̅): the linearisation points p̄ (Hp + 1 of them,
+        # point 0 the current position) and the free response at the rows' steps
+        cp_rows = (2 * self._cpts[:, None] + np.arange(2)[None, :]).ravel()
+        self._W = np.vstack([np.hstack([Psi_xy, Ups_xy, Th_xy]),
+                             np.hstack([Psi_xy[cp_rows], Ups_xy[cp_rows], np.zeros((len(cp_rows), nd))])])
+        self._n_pts = 2 * (hp + 1)
+        self._xud = np.zeros(n + core.m + nd)  # (x, u(k−1), shifted plan), written each tick
+        self._xud_x, self._xud_u, self._xud_du = self._xud[:n], self._xud[n : n + core.m], self._xud[n + core.m :]
         g0 = math.radians(o.tie_break_deg)
         self._g0, self._s0, self._c0 = g0, math.sin(g0), math.cos(g0)
+        self._ns0 = -self._s0
         # the cone's edges relative to u1 = −t: front e^{∓iγ_min}, back e^{∓i(π − γ_min)}
         ef, eb = complex(self._c0, self._s0), complex(-self._c0, self._s0)
         self._edges = {1: (ef.conjugate(), eb.conjugate()), -1: (ef, eb)}
@@ -408,6 +418,7 @@ class ObstacleMPCController(MPCController):
         self._max_slack = 0.0
         self._side_log: list[list[int]] = [[] for _ in range(nob)]
         self._any_rows = False
+        self._qp_last = False  # the last tick's answer came from the QP solver
 
     # ------------------------------------------------------------------ geometry
     def danger_radius_m(self, obstacle: Obstacle) -> float:
@@ -431,7 +442,7 @@ class ObstacleMPCController(MPCController):
         """
         dc = np.ascontiguousarray(d, dtype=float).reshape(-1, 2).view(complex)[:, 0]
         dist = np.abs(dc)
-        nc = self._normals_c(dc, dist, float(dist.min()), complex(t[0], t[1]), side)
+        nc = self._normals_c(dc, dist, min_of(dist), complex(t[0], t[1]), side)
         return np.column_stack([nc.real, nc.imag])
 
     def _normals_c(self, d: np.ndarray, dist: np.ndarray, dmin: float, t: complex, side: int) -> np.ndarray:
@@ -445,14 +456,15 @@ class ObstacleMPCController(MPCController):
             return n
         # v = d·conj(u1) = |d|·e^{∓iγ}: γ from u1 towards the held side (u2 = ∓i·u1 for side ±1)
         v = d * u1.conjugate()
-        lim = self._s0 * dist
-        near = v.imag > -lim if side > 0 else v.imag < lim  # within γ_min of the line, or beyond
-        if near.any():
+        # within γ_min of the line, or beyond (−(s0·|d|) = (−s0)·|d| exactly: one product)
+        near = v.imag > dist * self._ns0 if side > 0 else v.imag < dist * self._s0
+        if any_true(near):
             edge_f, edge_b = self._edges[side]
-            n = np.where(near, u1 * np.where(v.real >= 0.0, edge_f, edge_b), n)
+            n = np.where(near, np.where(v.real >= 0.0, u1 * edge_f, u1 * edge_b), n)
             wrong = v.imag > 0.0 if side > 0 else v.imag < 0.0
-            if wrong.any():  # γ ∈ (−π, 0) ↦ γ_min + |γ|/π·(π − 2γ_min), continuous at 0 and ±π
-                gam = -side * np.angle(v[wrong])  # γ < 0 on the other side
+            if any_true(wrong):  # γ ∈ (−π, 0) ↦ γ_min + |γ|/π·(π − 2γ_min), continuous at 0 and ±π
+                vw = v[wrong]
+                gam = -side * np.arctan2(vw.imag, vw.real)  # γ < 0 on the other side (np.angle's own formula)
                 g = self._g0 + (-gam / math.pi) * (math.pi - 2.0 * self._g0)
                 n[wrong] = u1 * np.exp(-side * 1j * g)
         return n
@@ -466,9 +478,12 @@ class ObstacleMPCController(MPCController):
         psi = float(state.euler[2])
         rot = complex(math.cos(psi), -math.sin(psi))  # world → the MPC's frame: times e^{−iψ}
         cen = self._cen if psi == 0.0 else self._cen * rot
-        du_bar = self.core.shifted_plan()
-        free = self._Psi_xy @ x + self._Ups_xy @ u_prev  # point 0 = the current position
-        pbar = (free if du_bar is None else free + self._Th_xy @ du_bar.reshape(-1)).view(complex)
+        self._xud_x[:] = x
+        self._xud_u[:] = u_prev
+        self.core.shifted_plan(out=self._xud_du)  # zeros before the first plan: the held input
+        pf = (self._W @ self._xud).view(complex)
+        pbar = pf[: self._n_pts // 2]  # point 0 = the current position
+        freec = pf[self._n_pts // 2 :]  # the free response (ΔU = 0) at the rows' steps
         sides = self.sides
         first = not self._rows_sent
         self._rows_sent = True
@@ -476,7 +491,7 @@ class ObstacleMPCController(MPCController):
         for j in range(nob):
             d = pbar - cen[j]
             dist = np.abs(d)
-            dmin = float(dist.min())
+            dmin = min_of(dist)
             sj = sides[j]
             if sj != 0 and dmin > self._rrel[j]:
                 sides[j] = 0  # released: the whole prediction is clear of the zone (hysteresis)
@@ -500,29 +515,26 @@ class ObstacleMPCController(MPCController):
             self.last_extra = ex
             return ex
         self._ocounts["obstacle_engaged_steps"] += 1
-        o = self.obstacle
         lower = self._lower
         if len(eng) < nob:  # the rows of an engaged obstacle are all written below
             lower.fill(-np.inf)
         q_du = None
         rows_changed = False
         nc, npen, cp = len(self._cpts), self._np, self._cpts
-        freec = free.view(complex)[cp]
-        neg_a = -o.weight_a
         for j, d, dist, dmin in eng:
             tj = self._t_world[j] * rot
             nrm = self._normals_c(d, dist, dmin, tj, int(sides[j]) if sides[j] != PASSED else 0)
             # penalty: the predicted points s = 1…Np inside the zone (membership at p̄)
             zone = dist[1 : npen + 1] < self._rz[j]
-            if zone.any():
-                g = nrm[1 : npen + 1] * (zone * neg_a)
-                qj = self._ThT_pen @ g.view(float)
+            if any_true(zone):
+                g = nrm[1 : npen + 1] * zone
+                qj = self._ThT_pen_a @ g.view(float)
                 q_du = qj if q_du is None else q_du + qj
             # clearance rows: n_sᵀ(p_free,s + Θ_s·ΔU − c) + σ_j ≥ ρ, with the normals OSQP holds
             rs = slice(j * nc, (j + 1) * nc)
             nr = nrm[cp]
             hc = self._held_c[j]  # conj(held normals)
-            if not self._held_ok[j] or float((nr * hc).real.min()) < self._cos_refresh:
+            if not self._held_ok[j] or min_of((nr * hc).real) < self._cos_refresh:
                 hc[:] = np.conj(nr)
                 self._held_ok[j] = True
                 self._rows_du[rs] = np.einsum("ck,ckd->cd", nr.view(float).reshape(nc, 2), self._Th_c)
@@ -561,13 +573,17 @@ class ObstacleMPCController(MPCController):
         return self._t_last, reach
 
     def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
-        sol = super().solve_step(t, x, u_prev, T, state)
+        ex = self.extra_step(t, x, u_prev, T, state)
+        # while an obstacle stays engaged and the last answer was the QP's, the next is too (its
+        # rows move little in a tick): the shortcut's test would be work thrown away
+        sol = self.core.solve(x, u_prev, T, ex, t=t, try_shortcut=not (self._any_rows and self._qp_last))
+        self._qp_last = sol.source == SOURCE_QP
         if self._any_rows and not sol.fallback:
-            smax = float(sol.s.max())
+            smax = max_of(sol.s)
             # the rows' values at this answer, as the core checked them (its last block of rows);
             # rows of obstacles not engaged have lower = −inf: val − lower = +inf never binds
             val = self.core.row_values[-self._n_rows :]
-            binding = bool((val - self._lower <= ACTIVE_TOL_M).any()) or smax > SLACK_TOL_M
+            binding = any_true(val - self._lower <= ACTIVE_TOL_M) or smax > SLACK_TOL_M
             self._ocounts["obstacle_constraint_active_steps"] += binding
             if smax > SLACK_TOL_M:
                 self._ocounts["obstacle_slack_steps"] += 1
