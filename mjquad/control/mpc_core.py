@@ -588,12 +588,11 @@ class _DAQP:
         m = self.model
         m.update(bupper=np.subtract(u, Az, out=self._bu), blower=np.subtract(l, Az, out=self._bl))
         w, _, flag, info = m.solve()
-        z = z_star.copy()
         if math.isfinite(w @ w):
             dz, _ = self._trtrs(self.L, w)
-            z += dz
+            z = z_star + dz
         else:
-            z.fill(np.nan)
+            z = np.full_like(z_star, np.nan)
         return int(flag), int(info["iterations"]), z, info["lam"]
 
     def clear_working_set(self) -> None:

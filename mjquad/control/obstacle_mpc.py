@@ -56,7 +56,9 @@ controller is the plain MPC, the shortcut included. A row keeps the normal OSQP 
 fresh one has turned by more than :data:`ROW_REFRESH_DEG` (only its bound is updated each tick:
 any unit normal gives a valid half-plane, and new row values cost OSQP a KKT refactorisation).
 ``backoff_m`` tightens the rows by what the model does not see: the inner attitude loop's lag
-and the path between control ticks.
+and the path between control ticks. While an obstacle stays engaged and the last tick's answer
+was the QP's, the core is asked to skip the shortcut's test (``try_shortcut``): it would almost
+always fail, and the QP's answer is the same minimiser.
 
 **Head-on tie-break.** When start, obstacle and goal are on one line, n_s points straight back
 along the path, the half-plane is a wall across it and both L and V pull along the line: the
@@ -101,6 +103,7 @@ so the vehicle settles where that push and the tracking cost balance.
 
 from __future__ import annotations
 
+import cmath
 import dataclasses
 import math
 from typing import Any
@@ -395,6 +398,7 @@ class ObstacleMPCController(MPCController):
         # the cone's edges relative to u1 = −t: front e^{∓iγ_min}, back e^{∓i(π − γ_min)}
         ef, eb = complex(self._c0, self._s0), complex(-self._c0, self._s0)
         self._edges = {1: (ef.conjugate(), eb.conjugate()), -1: (ef, eb)}
+        self._k_wrong = (math.pi - 2.0 * g0) / math.pi  # the other side's angles onto [γ_min, π − γ_min]
         self._cos_refresh = math.cos(math.radians(ROW_REFRESH_DEG))
         nr, nc = self._n_rows, len(self._cpts)
         self.sides = np.zeros(nob, dtype=int)
@@ -463,10 +467,11 @@ class ObstacleMPCController(MPCController):
             n = np.where(near, np.where(v.real >= 0.0, u1 * edge_f, u1 * edge_b), n)
             wrong = v.imag > 0.0 if side > 0 else v.imag < 0.0
             if any_true(wrong):  # γ ∈ (−π, 0) ↦ γ_min + |γ|/π·(π − 2γ_min), continuous at 0 and ±π
+                # γ = −side·arg v < 0 here, so the mapped angle is g = γ_min + side·k·arg v with
+                # k = (π − 2γ_min)/π, and the normal u1·e^{−i·side·g} = e^{i(arg u1 − side·γ_min − k·arg v)}
                 vw = v[wrong]
-                gam = -side * np.arctan2(vw.imag, vw.real)  # γ < 0 on the other side (np.angle's own formula)
-                g = self._g0 + (-gam / math.pi) * (math.pi - 2.0 * self._g0)
-                n[wrong] = u1 * np.exp(-side * 1j * g)
+                phase = (cmath.phase(u1) - side * self._g0) - self._k_wrong * np.arctan2(vw.imag, vw.real)
+                n[wrong] = np.exp(1j * phase)
         return n
 
     # ------------------------------------------------------------------ the obstacle step
