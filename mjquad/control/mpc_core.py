@@ -31,7 +31,11 @@ Only components with a finite bound get a row.
 - Unconstrained: min ‖M·ΔU − b‖² by QR. M = Q₁·R₁ is factored once at construction;
   each step computes c = Q₁ᵀ·b (b is zero below S_Q·ε, so only Q₁'s top block is used) and
   solves R₁·ΔU = c by back substitution. H = MᵀM is never inverted (its condition number is
-  the square of M's).
+  the square of M's). c is linear in the step's data, c = K_T·T + K_xu·(x, u(k−1)); K_T, the
+  reference's block, is most of K (Hp·p of its columns against n + m), so where it is large
+  (:data:`REUSE_MIN_ENTRIES`) its product is kept and reused while T is the same as at the last
+  step (a set-point, a waypoint held over the whole preview): such a step costs an
+  (Hu·m) × (n + m) product and the back substitution. A smaller K is applied whole each step.
 - Constrained: the same cost as the QP ½zᵀPz + qᵀz, P = 2·MᵀM, q = −2·Mᵀb, set up once and
   updated each step (``SolverSettings.qp_solver``). By default DAQP, a dual active-set method,
   on the QP's least-distance form: with L = √2·R₁ (P = LᵀL, the factor above) and z* the
@@ -150,6 +154,12 @@ _DAQP_USABLE = {1, 2, -4, -7}
 _DAQP_ACTIVE, _DAQP_LOWER = 1, 2
 #: Status names of a solve that ran out of its budget (counted as ``qp_overruns``).
 _OVERRUN = {"max_iter_reached", "time_limit_reached"}
+#: Entries of the reference block K_T (Hu·m × (Hp − Hw + 1)·p) from which its product K_T·T is
+#: kept and reused while T is unchanged [-]. Reusing costs a comparison of T with the last one and
+#: a second product call (a few µs of numpy calls), which a product of fewer multiply-adds does not
+#: repay; measured here, a 15 × 300 block (the position MPC) is faster whole, 200 × 800 (the
+#: 12-state hover MPC at N = 50) about 4× faster reused (``bench/bench_qp.py``).
+REUSE_MIN_ENTRIES = 20_000
 #: Relative tolerance of the rank check on the least-squares factor R₁.
 RANK_RTOL = 1e-12
 #: Tolerance of the symmetry and positive-semidefiniteness checks on Q and R (relative).
@@ -372,6 +382,30 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
     return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 
 
+# Reductions of the per-step paths. ndarray.all/any/min/max go through numpy's Python-level
+# reduction wrapper, several times the cost of the ufunc that made their small argument; these
+# give the same answers (a NaN compares false in a mask, and argmin/argmax point at the first NaN
+# as min/max return it) through count_nonzero and argmin/argmax.
+def all_true(mask: np.ndarray) -> bool:
+    """``mask.all()`` for a boolean array."""
+    return bool(np.count_nonzero(mask) == mask.size)
+
+
+def any_true(mask: np.ndarray) -> bool:
+    """``mask.any()`` for a boolean array."""
+    return bool(np.count_nonzero(mask) > 0)
+
+
+def min_of(a: np.ndarray) -> float:
+    """``float(a.min())`` for a non-empty real array (NaN if it holds one)."""
+    return float(a[a.argmin()])
+
+
+def max_of(a: np.ndarray) -> float:
+    """``float(a.max())`` for a non-empty real array (NaN if it holds one)."""
+    return float(a[a.argmax()])
+
+
 def _psd_sqrt(M: np.ndarray, field: str) -> np.ndarray:
     """S with SᵀS = M for a symmetric positive-semidefinite M (ConfigError otherwise)."""
     if not np.isfinite(M).all():
@@ -521,8 +555,8 @@ class _DAQP:
         self._trtrs = scipy.linalg.get_lapack_funcs("trtrs", (self.L,))
         n_z, n_rows = L.shape[0], A.shape[0]
         self.M = np.ascontiguousarray(self.linv_rows(A))
-        self._w = np.zeros(n_z)
         self._sense0 = np.zeros(n_rows, dtype=np.intc)
+        self._bu, self._bl = np.empty(n_rows), np.empty(n_rows)  # this step's bounds on M·w (DAQP copies them)
         self.model = daqp.Model()
         flag, _ = self.model.setup(np.eye(n_z), None, self.M, np.array(u, dtype=float), np.array(l, dtype=float))
         if flag < 0:
@@ -552,14 +586,13 @@ class _DAQP:
               ) -> tuple[int, int, np.ndarray, np.ndarray]:
         """(exit flag, iterations, z, multipliers) from the unconstrained minimiser z* and A·z*."""
         m = self.model
-        m.update(bupper=u - Az, blower=l - Az)
+        m.update(bupper=np.subtract(u, Az, out=self._bu), blower=np.subtract(l, Az, out=self._bl))
         w, _, flag, info = m.solve()
-        z = z_star.copy()
         if math.isfinite(w @ w):
             dz, _ = self._trtrs(self.L, w)
-            z += dz
+            z = z_star + dz
         else:
-            z.fill(np.nan)
+            z = np.full_like(z_star, np.nan)
         return int(flag), int(info["iterations"]), z, info["lam"]
 
     def clear_working_set(self) -> None:
@@ -694,9 +727,15 @@ class LinearMPC:
         self._R1 = np.asfortranarray(R1)
         self._trtrs = scipy.linalg.get_lapack_funcs("trtrs", (self._R1,))
         # c = Q1ᵀ b = G ε with G = Q1[:ny]ᵀ S_Q (b is zero below S_Q ε); ε = T − Ψ_y x − Υ_y u,
-        # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y]: one matrix-vector product per step
+        # so c = K (T, x, u) with K = [G, −G Ψ_y, −G Υ_y], split into its reference block K_T
+        # (nd, ny) and its (x, u) block K_xu; K_T·T is reused while T is unchanged
         G = Q1[:ny].T @ SQ
-        self._K = np.hstack([G, -G @ self.Psi_y, -G @ self.Upsilon_y])
+        self._K_xu = np.hstack([-G @ self.Psi_y, -G @ self.Upsilon_y])
+        self._reuse_T = G.size >= REUSE_MIN_ENTRIES
+        self._K_T = np.ascontiguousarray(G) if self._reuse_T else None
+        self._K = None if self._reuse_T else np.hstack([G, self._K_xu])
+        self._T_last = np.full(ny, np.nan)  # the reference K_T·T was last computed for (NaN: none)
+        self._KT_last = np.zeros(nd)
         # QP gradient q = −2 Θ_yᵀ Q ε = K_q (T, x, u)
         W2 = 2.0 * self.Theta_y.T @ Qblk
         self._Kq = np.hstack([-W2, W2 @ self.Psi_y, W2 @ self.Upsilon_y])
@@ -805,6 +844,7 @@ class LinearMPC:
         # fixed per spec, so not recomputed each step: 2w, which variables have a weight, and the
         # off-pattern masks the row values given at a step are checked against
         self._s_2w = 2.0 * w
+        self._s_neg2w = -self._s_2w  # −q/(2w) = q/(−2w) exactly: one division, no negation
         self._s_pos = w > 0
         self._s_all_weighted = bool(self._s_pos.all())
         self._pat = np.hstack([pd_, ps])
@@ -845,7 +885,9 @@ class LinearMPC:
         E = np.zeros((len(rg), nz))
         E[:, :nd] = np.kron(np.tril(np.ones((hu, hu))), np.eye(m))[rg]
         self._r_rg = add(E, shifted(rg, m, base))
-        self._rg_sel = np.eye(m)[rg % m]  # (rows, m): picks the component each row bounds
+        self._rg_comp = rg % m  # the component of u(k−1) each range row is shifted by
+        # every step and component bounded: the rows are (Hu, m) and u(k−1) broadcasts over them
+        self._rg_full = len(rg) == hu * m
         self._rg_lo = np.maximum(self.u_min.ravel()[rg], -OSQP_INFTY)
         self._rg_hi = np.minimum(self.u_max.ravel()[rg], OSQP_INFTY)
         # outputs: C_c x̂(k+i) = C_c Ψ_i x + C_c Υ_i u + C_c Θ_i ΔU, i = 1..Hp
@@ -883,6 +925,13 @@ class LinearMPC:
         if self.n_s:
             self._l[self._r_sb] = np.maximum(self._s_lower[sb], -OSQP_INFTY)
             self._u[self._r_sb] = np.minimum(self._s_upper[sb], OSQP_INFTY)
+        if self._rg_full:
+            self._rg_lo2, self._rg_hi2 = self._rg_lo.reshape(hu, m), self._rg_hi.reshape(hu, m)
+            self._l_rg2, self._u_rg2 = self._l[self._r_rg].reshape(hu, m), self._u[self._r_rg].reshape(hu, m)
+        # per-step work buffers (the solver and the acceptance test copy what they keep)
+        self._zero_rows = np.zeros(self.n_rows)  # the multipliers of an answer without a solver (read only)
+        self._zero_rows.setflags(write=False)
+        self._row_buf = np.empty(self.n_rows)
         # the applied first move is clipped into these boxes (rounding-level clean-up)
         self._du0_lo, self._du0_hi = self.du_min[0].copy(), self.du_max[0].copy()
         self._u0_lo, self._u0_hi = self.u_min[0].copy(), self.u_max[0].copy()
@@ -931,12 +980,22 @@ class LinearMPC:
         du = np.asarray(du, dtype=float).reshape(-1)
         return (self.Psi_y @ np.asarray(x, dtype=float) + self.Upsilon_y @ np.asarray(u_prev, dtype=float) + self.Theta_y @ du).reshape(-1, self.p)
 
-    def shifted_plan(self) -> np.ndarray | None:
+    def shifted_plan(self, out: np.ndarray | None = None) -> np.ndarray | None:
         """The last good plan's moves shifted to this tick, (Hu, m), zeros appended; None if none.
 
         With the input applied at the last tick as u(k−1), this continues the last plan's
         input sequence from this tick on: the trajectory a composer may linearise about.
+        ``out``: a flat (Hu·m,) array to write the moves into (zeros without a plan) and
+        return, instead of a new (Hu, m) array or None.
         """
+        if out is not None:
+            if self._plan_du is None:
+                out.fill(0.0)
+            else:
+                k = min(self._plan_age + 1, self.hu) * self.m
+                out[: self.n_du - k] = self._plan_du[k:]
+                out[self.n_du - k :] = 0.0
+            return out
         if self._plan_du is None:
             return None
         du = self._plan_du.reshape(self.hu, self.m)
@@ -966,7 +1025,17 @@ class LinearMPC:
         return v
 
     def _lsq(self, v: np.ndarray, q_du: np.ndarray | None) -> np.ndarray:
-        c = self._K @ v
+        """ΔU*: R₁·ΔU = c − R₁⁻ᵀ·q_du/2, c = K·(T, x, u) (or K_T·T, reused, + K_xu·(x, u))."""
+        if self._reuse_T:
+            ny = self.n_y
+            T = v[:ny]
+            if not all_true(T == self._T_last):  # a NaN never compares equal: never reused
+                np.matmul(self._K_T, T, out=self._KT_last)
+                self._T_last[:] = T
+            c = self._K_xu @ v[ny:]
+            c += self._KT_last
+        else:
+            c = self._K @ v
         if q_du is not None:
             w, _ = self._trtrs(self._R1, 0.5 * q_du, trans=1)
             c -= w
@@ -974,7 +1043,8 @@ class LinearMPC:
         return du
 
     # ------------------------------------------------------------------ the step
-    def solve(self, x, u_prev, ref, extra: ExtraStep | None = None, t: float | None = None) -> Solution:
+    def solve(self, x, u_prev, ref, extra: ExtraStep | None = None, t: float | None = None, *,
+              try_shortcut: bool = True) -> Solution:
         """One MPC step; a solver failure never raises (see the module docstring).
 
         Args:
@@ -983,6 +1053,10 @@ class LinearMPC:
             ref: (Hp − Hw + 1, p) or flat: the reference r(k+i|k) for i = Hw…Hp.
             extra: this step's values for the :class:`ExtraSpec` (if the MPC has one).
             t: time [s], only for the log messages and fallback events.
+            try_shortcut: False sends a step with constraint rows straight to the QP solver,
+                without the shortcut's test (a composer that expects a row to be active, e.g.
+                because one was at its last step, saves the test; the answer is the same
+                minimiser either way, to the solver's tolerance).
 
         Returns:
             The :class:`Solution`; ``u`` is what to apply.
@@ -1015,15 +1089,16 @@ class LinearMPC:
         du = self._lsq(v, q_du)
         if not math.isfinite(du @ du):  # NaN/inf anywhere (cheaper than isfinite().all())
             raise ValueError("non-finite state, previous input, reference or extra cost")
-        s = self._s_relaxed(q_s) if self.n_s else self._plan_s
+        shortcut = self.n_rows == 0 or (try_shortcut and self.settings.shortcut)
+        s = (self._s_relaxed(q_s) if self.n_s else self._plan_s) if shortcut else None
         if self.n_rows == 0:
             return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
         l, u = self._step_bounds(v, up)
         Az = None
-        if s is not None and self.settings.shortcut:
+        if s is not None:
             z = np.concatenate([du, s]) if self.n_s else du
             Az = self.A_con @ z
-            if (Az >= l).all() and (Az <= u).all():
+            if all_true(Az >= l) and all_true(Az <= u):
                 self.row_values = Az
                 self.counts["unconstrained_shortcut"] += 1
                 return self._accept(du, s, up, None, SOURCE_UNCONSTRAINED, "shortcut", 0)
@@ -1032,16 +1107,24 @@ class LinearMPC:
         return self._solve_qp(v, up, q_du, q_s, t)
 
     def _step_bounds(self, v: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """This step's l, u (written in place into the problem's): range and output rows move."""
+        """This step's l, u (written in place into the problem's): range and output rows move.
+
+        Range row (i, j) is shifted by u_j(k−1) itself (an element, not a product: the same
+        value as a selection matrix times u(k−1)), output rows by their free response.
+        """
         l, u = self._l, self._u
         if self._has_rg:
-            upc = self._rg_sel @ up  # u(k−1) of each range row's component
-            np.subtract(self._rg_lo, upc, out=l[self._r_rg])
-            np.subtract(self._rg_hi, upc, out=u[self._r_rg])
+            if self._rg_full:  # (Hu, m) views: u(k−1) broadcasts over the steps
+                np.subtract(self._rg_lo2, up, out=self._l_rg2)
+                np.subtract(self._rg_hi2, up, out=self._u_rg2)
+            else:
+                upc = up[self._rg_comp]
+                np.subtract(self._rg_lo, upc, out=l[self._r_rg])
+                np.subtract(self._rg_hi, upc, out=u[self._r_rg])
         if self._has_yc:
             free = self._Kc @ v[self.n_y :]
-            l[self._r_yc] = self._yc_lo - free
-            u[self._r_yc] = self._yc_hi - free
+            np.subtract(self._yc_lo, free, out=l[self._r_yc])
+            np.subtract(self._yc_hi, free, out=u[self._r_yc])
         return l, u
 
     def condensed_qp(self, x, u_prev, ref) -> tuple[np.ndarray, ...]:
@@ -1069,7 +1152,7 @@ class LinearMPC:
         nd, ne = self.n_du, self.extra.n_rows
         q_du = _extra_vector(e.q_du, nd, "q_du")
         q_s = _extra_vector(e.q_s, self.n_s, "q_s")
-        if q_s is not None and not np.isfinite(q_s).all():
+        if q_s is not None and not all_true(np.isfinite(q_s)):
             raise ValueError("extra.q_s: non-finite")
         if e.rows_du is not None or e.rows_s is not None:
             given = []
@@ -1080,9 +1163,9 @@ class LinearMPC:
                 if r.shape != off.shape:
                     raise ValueError(f"extra.{name}: expected shape {off.shape}, got {r.shape}")
                 given.append((r, cols, off))
-            if not all(np.isfinite(r).all() for r, _, _ in given):
+            if not all(all_true(np.isfinite(r)) for r, _, _ in given):
                 raise ValueError("extra rows: non-finite values")
-            if any((r[off] != 0.0).any() for r, _, off in given):
+            if any(any_true(r[off] != 0.0) for r, _, off in given):
                 raise ValueError("extra rows: a non-zero outside the declared pattern (OSQP's structure is fixed)")
             for r, cols, _ in given:
                 self._A_ex[:, cols] = r
@@ -1097,7 +1180,7 @@ class LinearMPC:
             hi.fill(OSQP_INFTY)
         else:
             np.minimum(_extra_vector(e.upper, ne, "upper"), OSQP_INFTY, out=hi)
-        if not (lo <= hi).all():  # false for a NaN too
+        if not all_true(lo <= hi):  # false for a NaN too
             raise ValueError("extra rows: NaN bound or lower bound above upper bound")
         return q_du, q_s
 
@@ -1114,7 +1197,7 @@ class LinearMPC:
     def _s_min(self, q: np.ndarray) -> np.ndarray | None:
         lo, hi = self._s_lower, self._s_upper
         if self._s_all_weighted:  # finite: q is (checked by the caller), every w > 0
-            s = -q / self._s_2w
+            s = q / self._s_neg2w
             np.minimum(np.maximum(s, lo, out=s), hi, out=s)
             return s
         else:
@@ -1124,7 +1207,7 @@ class LinearMPC:
         # clip into the box: the same values as np.clip(s, lo, hi), signed zeros included,
         # without its Python-level wrapper
         np.minimum(np.maximum(s, lo, out=s), hi, out=s)
-        return s if np.isfinite(s).all() else None
+        return s if all_true(np.isfinite(s)) else None
 
     def _solve_qp(self, v: np.ndarray, up: np.ndarray, q_du, q_s, t: float | None) -> Solution:
         nd, ns = self.n_du, self.n_s
@@ -1164,7 +1247,10 @@ class LinearMPC:
         if ns:
             zs = np.empty(self.n_z)
             zs[: self.n_du] = du
-            zs[self.n_du :] = 0.0 if q_s is None else -q_s / self._s_2w
+            if q_s is None:
+                zs[self.n_du :] = 0.0
+            else:
+                np.divide(q_s, self._s_neg2w, out=zs[self.n_du :])
             Az = self.A_con @ zs
         else:
             zs = du
@@ -1202,11 +1288,12 @@ class LinearMPC:
         reason = ""
         if not usable:
             reason = name
-        elif z.shape != (self.n_z,) or not np.isfinite(z).all():
+        elif z.shape != (self.n_z,) or not math.isfinite(z @ z):  # NaN/inf (or |z| > 1e154: rejected too)
             reason = f"{name} with a non-finite solution"
         else:
             Az = self.A_con @ z
-            viol = max(float((l - Az).max()), float((Az - u).max()))
+            b = self._row_buf
+            viol = max(max_of(np.subtract(l, Az, out=b)), max_of(np.subtract(Az, u, out=b)))
             if viol > self.settings.violation_tol:
                 reason = f"{name}, but a constraint is violated by {viol:.3g}"
             elif viol > self.max_violation:
@@ -1222,7 +1309,7 @@ class LinearMPC:
         m = self.m
         self._plan_du, self._plan_u_prev, self._plan_s, self._plan_age = du, up, s, 0
         if self._qp is not None or self._daqp is not None:
-            self._plan_y = y if y is not None else np.zeros(self.n_rows)
+            self._plan_y = y if y is not None else self._zero_rows
         self._consecutive = 0
         return Solution(self._clip_first(up, up + du[:m]), du.reshape(self.hu, m), s, source, status, it)
 
@@ -1230,8 +1317,8 @@ class LinearMPC:
         """u0 with its move clipped into the slew box, then u0 into the range box."""
         if self._clip_du0:
             u0 = up + np.minimum(np.maximum(u0 - up, self._du0_lo), self._du0_hi)
-        if self._clip_u0:  # range last: it is the safety limit
-            u0 = np.minimum(np.maximum(u0, self._u0_lo), self._u0_hi)
+        if self._clip_u0:  # range last: it is the safety limit (u0 is this step's own array)
+            np.minimum(np.maximum(u0, self._u0_lo, out=u0), self._u0_hi, out=u0)
         return u0
 
     def _fallback(self, up: np.ndarray, reason: str, status: str, it: int, t: float | None) -> Solution:
