@@ -387,26 +387,42 @@ class MinimumSnap(Trajectory):
         u = np.linspace(0.0, 1.0, PEAK_SEARCH_POINTS_PER_SEGMENT + 1)
         return (tk[:-1, None] + self.segment_times_s[:, None] * u[None, :]).ravel()
 
-    def derivative(self, times, order: int) -> np.ndarray:
-        """d^order r/dt^order at ``times`` [m/s^order], (N, 3); zero outside [0, span_s] for order ≥ 1."""
+    def _locate(self, times) -> tuple:
+        """The segment of each time: (times, segment durations T_i [s], normalised times τ,
+        coefficients (n, 8, 3), times outside [0, span_s]), computed once for every order asked.
+        """
         ts = np.asarray(times, dtype=float).reshape(-1)
         tk = self.knot_times_s
         tc = np.clip(ts, 0.0, tk[-1])
         i = np.clip(np.searchsorted(tk, tc, side="right") - 1, 0, len(self.segment_times_s) - 1)
         Ti = self.segment_times_s[i]
-        tau = (tc - tk[i]) / Ti
-        d = MIN_SNAP_DEGREE + 1
-        c = self.coeffs[i]  # (n, 8, 3)
+        return ts, Ti, (tc - tk[i]) / Ti, self.coeffs[i], (ts < 0.0) | (ts > tk[-1])
+
+    @staticmethod
+    def _evaluate(located: tuple, order: int) -> np.ndarray:
+        """d^order r/dt^order at the times of :meth:`_locate` [m/s^order], (n, 3)."""
+        ts, Ti, tau, c, outside = located
         out = np.zeros((len(ts), 3))
-        for j in range(d - 1, order - 1, -1):  # Horner on the order-th derivative's coefficients
+        for j in range(MIN_SNAP_DEGREE, order - 1, -1):  # Horner on the order-th derivative's coefficients
             out = out * tau[:, None] + math.perm(j, order) * c[:, j, :]
         out /= (Ti ** order)[:, None]
         if order >= 1:
-            out[(ts < 0.0) | (ts > tk[-1])] = 0.0
+            out[outside] = 0.0
         return out
 
+    def derivative(self, times, order: int) -> np.ndarray:
+        """d^order r/dt^order at ``times`` [m/s^order], (N, 3); zero outside [0, span_s] for order ≥ 1."""
+        return self._evaluate(self._locate(times), order)
+
     def sample(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.derivative(times, 0), self.derivative(times, 1), self.derivative(times, 2)
+        loc = self._locate(times)
+        return self._evaluate(loc, 0), self._evaluate(loc, 1), self._evaluate(loc, 2)
+
+    def position(self, t: float) -> np.ndarray:
+        return self.derivative(np.array([t]), 0)[0]
+
+    def preview(self, t: float, dt: float, n: int) -> np.ndarray:
+        return self.derivative(t + dt * np.arange(1, n + 1), 0)
 
 
 #: Degree of the spline through a CSV file's samples: quintic, so that velocity and

@@ -407,9 +407,14 @@ class MPCController(Controller):
         self._ff_steps = np.arange(hp + 1, dtype=float)
         return True
 
-    def feed_forward_inputs(self, t: float, ref: Reference, psi: float) -> np.ndarray:
-        """u_ff(k+i), i = 0…Hp−1, (Hp, 3) in the yaw-aligned frame of ψ, clipped to its share."""
-        v = ref.sample(t + self.dt * self._ff_steps)[1]
+    def feed_forward_inputs(self, t: float, ref: Reference, psi: float, v: np.ndarray | None = None) -> np.ndarray:
+        """u_ff(k+i), i = 0…Hp−1, (Hp, 3) in the yaw-aligned frame of ψ, clipped to its share.
+
+        ``v``: the reference's velocities ṙ(t + i·T), i = 0…Hp [m/s], when the caller has
+        sampled them already (:meth:`compute` does, once per tick, with the positions).
+        """
+        if v is None:
+            v = ref.sample(t + self.dt * self._ff_steps)[1]
         a = np.diff(v, axis=0) / self.dt  # mean acceleration over each held period [m/s²]
         c, s = math.cos(psi), math.sin(psi)
         u = np.empty((self.hp, 3))
@@ -423,12 +428,17 @@ class MPCController(Controller):
         return u
 
     # ------------------------------------------------------------------ outer loop
-    def mpc_inputs(self, t: float, state: VehicleState, ref: Reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """x(k), u(k−1) and the reference stack r(k+i|k), i = Hw…Hp, in the yaw-aligned frame."""
+    def mpc_inputs(self, t: float, state: VehicleState, ref: Reference,
+                   preview: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x(k), u(k−1) and the reference stack r(k+i|k), i = Hw…Hp, in the yaw-aligned frame.
+
+        ``preview``: r(t + i·T), i = 1…Hp [m], when the caller has sampled it already; else
+        ``ref.preview``.
+        """
         psi = float(state.euler[2])
         px, py, pz = state.pos.tolist()
         vx, vy, vz = state.vel.tolist()
-        r = ref.preview(t, self.dt, self.hp)[self._ref_idx]
+        r = (ref.preview(t, self.dt, self.hp) if preview is None else preview)[self._ref_idx]
         lam = self.params.disturbance_gain
         if lam > 0.0:
             self.observe(state)
@@ -490,10 +500,12 @@ class MPCController(Controller):
     def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
         if self._ff is None:
             self._ff = self.start_feed_forward(ref)
+        if self._ff:  # one evaluation of the trajectory per tick: r(t + i·T) and ṙ(t + i·T), i = 0…Hp
+            p, v, _ = ref.sample(t + self.dt * self._ff_steps)
+            x, u_prev, T = self.mpc_inputs(t, state, ref, preview=p[1:])
+            return self._compute_feed_forward(t, state, ref, x, u_prev, T, float(state.euler[2]), v)
         x, u_prev, T = self.mpc_inputs(t, state, ref)
         psi = float(state.euler[2])
-        if self._ff:
-            return self._compute_feed_forward(t, state, ref, x, u_prev, T, psi)
         sol = self.solve_step(t, x, u_prev, T, state)
         u = sol.u
         if sol.source == SOURCE_SAFE:
@@ -506,11 +518,12 @@ class MPCController(Controller):
         self._sources[sol.source] = self._sources.get(sol.source, 0) + 1
         return None
 
-    def _compute_feed_forward(self, t, state, ref, x, u_prev, T, psi) -> None:
+    def _compute_feed_forward(self, t, state, ref, x, u_prev, T, psi, v=None) -> None:
         """One tick with the trajectory feed-forward: the core decides ũ = u − u_ff against the
-        reference less the feed-forward's own response (see the module docstring).
+        reference less the feed-forward's own response (see the module docstring); ``v`` as
+        for :meth:`feed_forward_inputs`.
         """
-        U = self.feed_forward_inputs(t, ref, psi)
+        U = self.feed_forward_inputs(t, ref, psi, v)
         resp = (self._ff_G @ U.reshape(-1)).reshape(self.hp, 3)
         ff_prev = _rotate_input(self._ff_prev, self._psi_cmd - psi)
         du_prev = u_prev - ff_prev
