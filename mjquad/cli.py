@@ -269,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
             from mjquad.files import remove_leftovers
 
             prep, log = runner.load_run(args.run_dir)
+            if args.camera is not None:
+                runner.check_camera(prep.world.model, args.camera)
             try:
                 desc = runner.write_video(prep, log, args.run_dir, gif=args.gif, size=args.video_size, fps=args.fps,
                                           full_look=args.full_look, camera=args.camera)

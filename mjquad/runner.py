@@ -294,6 +294,20 @@ def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("
                              out, formats, compute_time_s, standard=figures == "all")
 
 
+def check_camera(model, camera: str) -> None:
+    """Raise a one-line ConfigError (``--camera``) unless ``camera`` is one of the video's views
+    (:data:`mjquad.video.VIEWS`) or a camera of the compiled ``model``.
+    """
+    import mujoco
+
+    from mjquad.video import VIEWS
+
+    if camera in VIEWS or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) >= 0:
+        return
+    names = list(dict.fromkeys([*VIEWS, *(model.camera(i).name for i in range(model.ncam))]))
+    raise ConfigError("--camera", f"no camera named {camera!r} in the model; expected one of {names}")
+
+
 def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(640, 480), fps: float = 30.0,
                 full_look: bool = False, camera: str | None = None) -> str:
     """Render the video of a saved run into ``out``; returns a description for metrics.json.
@@ -457,6 +471,8 @@ def run(
     ``metrics.json`` (``controllers``).
     """
     prep = prepare(s, controller, seed, render_size=video_size, params=params)
+    if camera is not None:  # bad input: refused before anything is flown or written
+        check_camera(prep.world.model, camera)
     out = prepare_out_dir(out_dir or default_out_dir(s, prep.controller_names))
     try:
         resolved = dataclasses.replace(

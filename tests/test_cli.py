@@ -73,6 +73,19 @@ def test_unknown_controller_lists_valid_names(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_unknown_camera_is_refused_before_the_flight(tmp_path, capsys):
+    """``--camera`` names a view or a camera of the compiled scene, which is known before the
+    flight: a bad one is bad input like any other (one line, exit 2, no run directory), not an
+    error after the log, the metrics and the figures are written."""
+    out = tmp_path / "o"
+    code, err = run_cli(["run", write(tmp_path, GOOD), "--camera", "nope", "--out", out, "--quiet"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith("mjquad: error: --camera: no camera named 'nope' in the model; expected one of ")
+    names = err.split("expected one of ")[1]
+    assert "'overview'" in names and "'uav1/chase'" in names and names.count("'overview'") == 1, err
+    assert not out.exists()
+
+
 def test_unknown_scenario(tmp_path, capsys):
     code, err = run_cli(["run", "spiral", "--out", tmp_path / "o"], capsys)
     assert code == 2 and "scenario: unknown scenario 'spiral'; expected one of" in err and "square" in err
