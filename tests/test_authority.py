@@ -102,20 +102,35 @@ def _cascade(g: PDGains, t_end: float, dt: float) -> tuple[np.ndarray, np.ndarra
     return np.arange(n + 1) * dt, out
 
 
+#: RK4 step of the cascade [s]: 0.02 of the attitude loop's period 2π/ω_a (ω_a = 8 rad/s), and
+#: its fastest rate k_dθ = 11 1/s times the step is 0.02, far inside RK4's stability region.
+CASCADE_DT_S = 2e-3
+#: Agreement of the scaled and the original run, relative to the 1 m step (see the test): both
+#: are the same discrete map, so only rounding separates them, a few ε per step that the stable
+#: loop does not amplify: 4000 steps × 1e-16 ≤ 1e-12.
+RESCALING_ATOL = 1e-12
+
+
 def test_the_rescaled_law_is_the_original_law_on_a_stretched_time_axis():
     """x'(t) = x(λ t) and θ'(t) = λ² θ(λ t): the claim the rescaling rests on, on the law's own
-    model with its saturations active (a 1 m step saturates σ_px). The scaled run uses the step
-    dt/λ so that both sample the same points of the original time axis; RK4 through the
-    saturation kinks is first order there, so they agree to O(dt) = 1e-4 of the 1 m step."""
+    model with its saturations active (a 1 m step saturates σ_px).
+
+    The scaled run takes the step dt/λ, so both sample the same points of the original time axis.
+    If the gains and bounds are scaled right, every RK4 stage of the scaled run is the
+    original's stage with time stretched by 1/λ and θ scaled by λ² (the saturations included:
+    each σ's argument and bound scale alike), so the two discrete runs are the same map, not
+    only two approximations of the same curve: they agree to rounding (:data:`RESCALING_ATOL`),
+    whatever the step. A wrong power of λ on any gain or bound is an error of order one.
+    """
     g = PDGains()
     lam = 0.3
     gs = authority.scale_gains(g, lam, 1.0)
-    dt = 1e-4
-    _, ref = _cascade(g, 8.0, dt)
-    _, sc = _cascade(gs, 8.0 / lam, dt / lam)
+    _, ref = _cascade(g, 8.0, CASCADE_DT_S)
+    _, sc = _cascade(gs, 8.0 / lam, CASCADE_DT_S / lam)
+    assert len(sc) == len(ref)
     assert np.max(np.abs(ref[:, 0])) > 0.5  # it flew the step
-    assert np.allclose(sc[:, 0], ref[:, 0], atol=1e-4)
-    assert np.allclose(sc[:, 1], lam**2 * ref[:, 1], atol=1e-4 * lam**2)
+    assert np.abs(sc[:, 0] - ref[:, 0]).max() <= RESCALING_ATOL
+    assert np.abs(sc[:, 1] - lam**2 * ref[:, 1]).max() <= RESCALING_ATOL * lam**2
     assert gs.max_tilt_rad == pytest.approx(lam**2 * g.max_tilt_rad, rel=1e-12)
 
 
