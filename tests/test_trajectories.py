@@ -295,7 +295,9 @@ def test_scenario_toml_round_trips_every_kind(tmp_path):
     """
     s = load(tmp_path, text)
     assert scenario_from_dict(__import__("tomllib").loads(to_toml(s.to_dict()))) == s  # the format alone
-    res = runner.run(s, "pd", tmp_path / "run", video=False, progress=False)
+    # the thesis' figures only: the standard ones (two per vehicle, about half a second each)
+    # are not what this test is about
+    res = runner.run(s, "pd", tmp_path / "run", video=False, progress=False, figures="seed")
     copy = tmp_path / "run" / "trajectories" / "uav3" / "track.csv"
     assert copy.read_bytes() == (tmp_path / "track.csv").read_bytes()
     assert 'file = "trajectories/uav3/track.csv"' in (tmp_path / "run" / "scenario.toml").read_text()
