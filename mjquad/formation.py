@@ -76,9 +76,9 @@ class VirtualPointReference(Reference):
         return self._vel.copy()
 
     def preview(self, t: float, dt: float, n: int) -> np.ndarray:
-        steps = (t - self._t) + dt * np.arange(1, n + 1)
         plan = self.plan() if self.plan is not None else None
         if plan is None:
+            steps = (t - self._t) + dt * np.arange(1, n + 1)
             return self._pos + steps[:, None] * self._vel
         t0, pdt, pts = plan
         if t == t0 and dt == pdt and n <= len(pts):  # planned this tick at this period
