@@ -61,8 +61,8 @@ def test_every_run_writes_the_documented_figures_in_png_and_pdf(hop_run):
 
 def test_seed_scenarios_get_their_figure_numbers(tmp_path):
     s = dataclasses.replace(scenarios.get("square"), duration_s=1.0)
-    for ctrl, first in (("pd", 1), ("mpc", 5)):
-        res = runner.run(s, ctrl, out_dir=tmp_path / ctrl, video=False, progress=False)
+    for ctrl, first in (("pd", 1), ("mpc", 5)):  # the thesis' figures only: the numbered ones
+        res = runner.run(s, ctrl, out_dir=tmp_path / ctrl, video=False, progress=False, figures="seed")
         figs = res.metrics["figures"]
         assert [figs[f"fig8.{first + j}"] for j in range(4)] == ["xy_path.png", "x_t.png", "y_t.png", "angles.png"]
 
