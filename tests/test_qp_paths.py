@@ -211,14 +211,27 @@ def test_a_forced_overrun_engages_the_fallback_and_is_counted(solver):
     assert starved.stats()["qp_overruns"] == 2 and starved.stats()["fallback_shifted"] == 1
 
 
+#: DAQP reads its clock once every this many iterations (DAQP 0.11): a budget shorter than any
+#: solve stops a solve that needs more iterations at the first reading, and never one that
+#: needs fewer.
+DAQP_CLOCK_EVERY = 32
+
+
 def test_a_solve_past_its_time_budget_is_an_overrun_and_falls_back():
-    """A 1 ns budget: DAQP reads its clock every 32 iterations, so the saturated N = 20 step
-    (about 40 iterations from cold) stops at 32, while the N = 10 one (10) completes."""
+    """A 1 ns budget: the saturated N = 20 step needs more than :data:`DAQP_CLOCK_EVERY`
+    iterations from cold, so it stops at the first clock reading; the N = 10 one needs fewer and
+    completes. The iteration counts are checked first (without a budget), so the test says so
+    if a solver version changes them rather than failing on the status."""
     T20 = np.zeros((20, 16))
     T20[:, :3] = 1.0
+    for n, more in ((20, True), (10, False)):
+        free, _ = hover_tracking(n, "daqp", shortcut=False)
+        it = free.solve(np.zeros(16), np.zeros(4), T20[:n]).iterations
+        assert (it > DAQP_CLOCK_EVERY) == more, (n, it)
     mpc, _ = hover_tracking(20, "daqp", time_limit_s=1e-9, shortcut=False)
     sol = mpc.solve(np.zeros(16), np.zeros(4), T20)
     assert sol.status == "time_limit_reached" and sol.fallback
+    assert sol.iterations == DAQP_CLOCK_EVERY  # stopped at the first reading of the clock
     assert mpc.stats()["qp_overruns"] == 1 and mpc.stats()["fallbacks"] == 1
     small, _ = hover_tracking(10, "daqp", time_limit_s=1e-9, shortcut=False)
     assert small.solve(np.zeros(16), np.zeros(4), T20[:10]).status == "solved"
