@@ -185,3 +185,19 @@ def test_grouped_statistics_match_each_cell_computed_alone():
         assert st.mean == pytest.approx(a.mean(), rel=1e-14) and st.std == pytest.approx(a.std(ddof=1), rel=1e-12)
         assert (st.min, st.max) == (a.min(), a.max())
     assert agg.cell("hop2", "mpc").runs == 3 and not agg.cell("hop2", "mpc").identical
+
+
+def test_equal_values_have_their_own_mean_and_no_spread():
+    """Three seeds that give the same value (0.1, whose sum 0.30000000000000004 divided by 3 is
+    not 0.1): the mean is the value and the standard deviation exactly 0, as min = max says."""
+    from mjquad.campaign.aggregate import Row, aggregate
+    from mjquad.errors import RunState
+
+    spec = CampaignSpec((short_scenario(),), ("pd",), (0, 1, 2))
+    rows = [Row("hop", "hop", "ardrone", "pd", seed, RunState.FINISHED, "completed", "", True,
+                {"rmse_m": 0.1, "max_tilt_deg": [3.0, 4.0, 5.0][seed]}, {}) for seed in spec.seeds]
+    agg = aggregate(rows, spec)
+    st = agg.stats[("hop", "pd", "rmse_m")]
+    assert (st.mean, st.std, st.min, st.max) == (0.1, 0.0, 0.1, 0.1)
+    spread = agg.stats[("hop", "pd", "max_tilt_deg")]  # and a metric that differs keeps its spread
+    assert (spread.mean, spread.std) == (4.0, 1.0)

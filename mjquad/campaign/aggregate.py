@@ -307,6 +307,12 @@ def aggregate(rows: Sequence[Row], spec: CampaignSpec) -> Aggregate:
         starts = np.concatenate(([0], np.cumsum(n)[:-1]))
         lo = np.minimum.reduceat(value[order], starts)
         hi = np.maximum.reduceat(value[order], starts)
+        # a group of equal values: its mean is that value and its spread none, exactly (sum / n
+        # may miss the value by an ulp, (0.1 + 0.1 + 0.1) / 3 = 0.10000000000000002, and leave a
+        # standard deviation of 1e-17 in the tables)
+        same = lo == hi
+        mean = np.where(same, lo, mean)
+        std = np.where(same, 0.0, std)
         gcell = keys // K
         differs = (lo != hi) | (n != completed[gcell])
         spread = np.bincount(gcell, weights=differs, minlength=C) > 0
