@@ -672,7 +672,8 @@ class Simulation:
                 try:
                     out = c.compute(t, meas, references[i])
                 except Exception as e:  # a controller bug must not lose the flight's log
-                    failed = f"{names[i]}: {type(e).__name__}: {e}"
+                    # one line (the message is printed as one and fills a table cell): the first
+                    failed = f"{names[i]}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
                     break
                 compute_time[k, i] = perf() - tc
                 if plan_log is not None and i in plan_idx:

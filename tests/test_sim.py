@@ -147,6 +147,22 @@ def test_controller_exception_is_recorded_not_raised():
     assert log.exit_status is ExitStatus.CONTROLLER_FAILED and "RuntimeError: boom" in log.message
 
 
+class RaisesLines(Controller):
+    def reset(self, ctx):
+        pass
+
+    def compute(self, t, state, ref):
+        raise ValueError("first line\nsecond line")
+
+
+def test_a_controller_exception_of_several_lines_is_recorded_in_one():
+    """The stop message is printed as one line (``mjquad run``, a campaign's progress) and
+    fills one table cell: the exception's first line."""
+    log = make_sim(short_scenario(0.5), [RaisesLines()]).run()
+    assert log.exit_status is ExitStatus.CONTROLLER_FAILED
+    assert log.message == "t = 0.000 s: uav1: ValueError: first line"
+
+
 def test_interrupt_keeps_whole_ticks():
     sim = make_sim(short_scenario(1.0))
 
