@@ -223,6 +223,13 @@ def percentiles_us(samples_s: np.ndarray) -> dict[str, float | None]:
     }
 
 
+def overrun_ticks(samples_s: np.ndarray, period_s: float) -> int:
+    """How many compute-time samples [s] exceed the control period ``period_s`` [s]: ticks whose
+    controller would not have kept up in real time.
+    """
+    return int(np.count_nonzero(np.asarray(samples_s, dtype=float) > period_s))
+
+
 #: Formation errors are measured after this settling time [s]: the followers start on their
 #: virtual points, and the first 2 s cover the start-up transient of the leader's first move
 #: (about one closed-loop time constant 1/(ζ ω_p) of the position loops).

@@ -38,7 +38,7 @@ from mjquad.config import Scenario, check_geometry, scenario_from_dict, to_toml,
 from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
 from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
 from mjquad.formation import VirtualPointReference
-from mjquad.metrics import finite_or_none, merge_solver_stats, percentiles_us, success, vehicle_metrics
+from mjquad.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
 from mjquad.model.world import World, build_scenario_world
 from mjquad.reference import Reference, Trajectory, reference_for
 from mjquad.sim import Log, Simulator, check_log_size
@@ -249,6 +249,7 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
         st = dict(prep.controllers[i].stats())
         # wall time of the controller's compute per control tick (time.perf_counter, monotonic)
         st.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
+        st["solve_time_overrun_ticks"] = overrun_ticks(times, log.control_dt_s)
         vm["solver"] = st
         all_times.append(times)
         out["vehicles"][v.name] = vm
@@ -260,6 +261,7 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     solver = merge_solver_stats([{k: x for k, x in vm["solver"].items() if not k.startswith("solve_time")}
                                  for vm in out["vehicles"].values()])
     solver.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(cat).items()})
+    solver["solve_time_overrun_ticks"] = overrun_ticks(cat, log.control_dt_s)
     out["solver"] = solver
     if s.formation is not None:
         from mjquad.metrics import formation_metrics

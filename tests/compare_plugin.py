@@ -64,3 +64,26 @@ class SlowPD(SaturatedPD):
     def compute(self, t, state, ref):
         time.sleep(0.01)
         return super().compute(t, state, ref)
+
+
+#: Every OVERRUN_EVERY-th control tick of ``overrun-pd`` sleeps OVERRUN_FACTOR control periods.
+OVERRUN_EVERY, OVERRUN_FACTOR = 10, 1.5
+
+
+@control.register("overrun-pd")
+class OverrunPD(SaturatedPD):
+    """The PD, but every OVERRUN_EVERY-th tick (from the fifth) takes OVERRUN_FACTOR control
+    periods of wall time: ``time.sleep`` sleeps at least as long as asked, so each of those ticks
+    overruns the control period; the commands, hence the flight, are the PD's.
+    """
+
+    def reset(self, ctx):
+        super().reset(ctx)
+        self.overrun_sleep_s = OVERRUN_FACTOR * ctx.control_dt_s
+        self.overrun_tick = 0
+
+    def compute(self, t, state, ref):
+        if self.overrun_tick % OVERRUN_EVERY == OVERRUN_EVERY // 2:
+            time.sleep(self.overrun_sleep_s)
+        self.overrun_tick += 1
+        return super().compute(t, state, ref)

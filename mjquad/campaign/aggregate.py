@@ -334,3 +334,35 @@ def aggregate(rows: Sequence[Row], spec: CampaignSpec) -> Aggregate:
 def seeds_matter(s: Scenario) -> bool:
     """The scenario draws random numbers from the seed (gusts or sensor noise)."""
     return s.disturbances.gust_std_mps > 0.0 or s.disturbances.noise_on
+
+
+# =========================================================================== headline metrics
+# What the report leads with, per run, from its values (:func:`run_values`): the tracking error
+# and the clearance of the worst vehicle, so that one number stands for a multi-vehicle flight.
+
+#: Headline metric → (the per-vehicle metric it is made of, how the vehicles are combined).
+HEADLINE_METRICS = {"tracking_error_m": ("rmse_m", max), "clearance_m": ("min_clearance_m", min)}
+
+
+def headline_values(values: dict[str, float]) -> dict[str, float]:
+    """A completed run's headline metrics (:data:`HEADLINE_METRICS`): the largest of its
+    vehicles' RMS distances to the reference [m] and the smallest of their clearances to an
+    obstacle [m] (absent without obstacles); empty for a run that did not complete.
+    """
+    out = {}
+    for name, (metric, combine) in HEADLINE_METRICS.items():
+        # a vehicle's own metric: "rmse_m" (one vehicle) or "<vehicle>.rmse_m", not formation.* or solver.*
+        xs = [v for k, v in values.items() if k.rsplit(".", 1)[-1] == metric and k.count(".") <= 1 and not k.startswith("formation.")]
+        if xs:
+            out[name] = float(combine(xs))
+    return out
+
+
+def headline_stats(rows: Sequence[Row], spec: CampaignSpec, agg: Aggregate) -> dict[tuple[str, str, str], Stat]:
+    """Statistics over the seeds of :func:`headline_values`, keyed (scenario, controller,
+    headline metric), by the same rule as :func:`aggregate` (completed runs; a cell whose seeds
+    gave identical runs marked so).
+    """
+    derived = [dataclasses.replace(r, values=headline_values(r.values)) for r in rows]
+    stats = aggregate(derived, spec).stats
+    return {k: dataclasses.replace(st, identical=agg.cell(k[0], k[1]).identical) for k, st in stats.items()}

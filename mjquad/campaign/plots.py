@@ -90,3 +90,19 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
         _save_fig(fig, p, plt, DPI)
         out[f"plot {s.name} error"] = str(p)
     return out
+
+
+def plot_captions(spec: CampaignSpec, seed: int | None) -> dict[str, str]:
+    """What each of :func:`write_overlay_plots`' figures shows, by file stem (the report's captions)."""
+    seeds = f"seed {seed} bold, the other seeds faint" if len(spec.seeds) > 1 else f"seed {spec.seeds[0]}"
+    ctrls = ", ".join(spec.labels)
+    out = {}
+    for s in spec.scenarios:
+        label = "{} (vehicle {})".format(*spec.origin(s))
+        extra = ", the obstacles" if s.obstacles else ""
+        out[f"{s.name}_xy"] = (f"{label}: the xy paths [m] of every controller ({ctrls}; {seeds}), over the reference, "
+                               f"the waypoints{extra}; the first controller drawn widest so that no path hides another.")
+        per = "one panel per vehicle" if len(s.vehicles) > 1 else "one vehicle"
+        out[f"{s.name}_error"] = (f"{label}: distance to the reference ‖p − r‖ [m] against time [s] ({per}), every controller "
+                                  f"({ctrls}; {seeds}).")
+    return out

@@ -1,12 +1,20 @@
 """The campaign report: one self-contained static HTML page (``report.html``), rendered from
 the jinja2 template ``templates/report.html.j2``.
 
-It shows what a campaign asked for (scenarios with their disturbances, controllers, seeds),
-the results and timing tables (the same :class:`~mjquad.campaign.tables.Document` objects that
-``table.md`` and ``timing.md`` are written from), the overlay plots and the side-by-side
-videos. Images and videos are embedded as base64 ``data:`` URIs and the style sheet is inline,
-so the file reads offline, alone, in any browser: no script, no external asset, no network
-access. A video larger than ``max_video_mb`` is linked (relative path) instead of embedded.
+It leads with what a reader wants (:func:`~mjquad.campaign.tables.headline_document`): one
+table with a row per scenario × vehicle × controller — success rate, tracking error [m],
+clearance [m] where there are obstacles, compute time per tick [µs] (median, p95, max) — the
+rows in which some tick's compute took longer than the control period marked (the ``overrun``
+style and :data:`~mjquad.campaign.tables.OVERRUN_MARK`), a sentence saying what the mark means,
+and those runs listed. Then what was flown, the overlay plots and the side-by-side videos, each
+with a caption saying what it shows; then, collapsed (``<details>``), every other metric and
+counter (the results and timing documents that ``table.md`` and ``timing.md`` are written from:
+the same :class:`~mjquad.campaign.tables.Document` objects). Every number goes through
+:func:`~mjquad.campaign.tables.cell_text`.
+
+Images and videos are embedded as base64 ``data:`` URIs and the style sheet is inline, so the
+file reads offline, alone, in any browser: no script, no external asset, no network access. A
+video larger than ``max_video_mb`` is linked (relative path) instead of embedded.
 """
 
 from __future__ import annotations
@@ -64,23 +72,29 @@ def _flown(spec: CampaignSpec) -> Table:
     return Table(cols, tuple(rows))
 
 
-def write_report(root: Path, spec: CampaignSpec, results: Document, timing: Document, out: Path | None = None,
-                 max_video_mb: float = MAX_VIDEO_MB) -> Path:
-    """Write ``report.html`` for a campaign directory from its documents; returns its path."""
+def write_report(root: Path, spec: CampaignSpec, headline: Document, results: Document, timing: Document,
+                 out: Path | None = None, max_video_mb: float = MAX_VIDEO_MB, video_seed: int | None = None) -> Path:
+    """Write ``report.html`` for a campaign directory from its documents (``video_seed``: the
+    seed its plots and videos show, default the first); returns its path.
+    """
     from mjquad import __version__
+    from mjquad.campaign.plots import plot_captions
+    from mjquad.campaign.video import video_captions
 
     root = Path(root)
     out = Path(out) if out is not None else root / "report.html"
+    seed = spec.seeds[0] if video_seed is None else video_seed
+    vcap, pcap = video_captions(spec, seed), plot_captions(spec, seed)
     videos: list[dict[str, Any]] = []
     for v in sorted((root / "video").glob("*.mp4")) if (root / "video").is_dir() else []:
         mb = v.stat().st_size / 1e6
-        videos.append({"name": v.stem, "mb": mb, "rel": v.relative_to(root).as_posix(),
+        videos.append({"name": v.stem, "caption": vcap.get(v.stem, v.stem), "mb": mb, "rel": v.relative_to(root).as_posix(),
                        "data_uri": _data_uri(v, "video/mp4") if mb <= max_video_mb else ""})
-    plots = [{"name": p.stem, "data_uri": _data_uri(p, "image/png")}
+    plots = [{"name": p.stem, "caption": pcap.get(p.stem, p.stem), "data_uri": _data_uri(p, "image/png")}
              for p in (sorted((root / "plots").glob("*.png")) if (root / "plots").is_dir() else [])]
     page = _environment().get_template(TEMPLATE).render(
         name=root.resolve().name, version=__version__, flown=_flown(spec), controllers=spec.labels, seeds=spec.seeds,
-        plugins=spec.plugins, results=results, timing=timing, videos=videos, plots=plots)
+        plugins=spec.plugins, headline=headline, results=results, timing=timing, videos=videos, plots=plots)
     atomic_write_text(out, page)
     return out
 
@@ -92,13 +106,13 @@ def rebuild_report(campaign_dir: Path, out: Path | None = None, max_video_mb: fl
     from mjquad.campaign.aggregate import aggregate, collect
     from mjquad.campaign.physics import physics_paragraph
     from mjquad.campaign.rundir import read_campaign
-    from mjquad.campaign.tables import results_document, timing_document, timing_table
+    from mjquad.campaign.tables import headline_document, results_document, timing_document, timing_table
 
     root = Path(campaign_dir)
-    spec, _ = read_campaign(root)
+    spec, video_seed = read_campaign(root)
     rows = collect(root, spec)
     agg = aggregate(rows, spec)
     results = results_document(spec, agg, rows, physics_paragraph(root, spec))
     timing = timing_document(timing_table(rows, agg), ("Rebuilt from the run directories: the throughput of the call "
                                                        "that ran them is in ", Code("timing.md"), "."))
-    return write_report(root, spec, results, timing, out, max_video_mb)
+    return write_report(root, spec, headline_document(spec, agg, rows), results, timing, out, max_video_mb, video_seed)

@@ -53,6 +53,7 @@ from mjquad.campaign.spec import CampaignSpec, Job
 from mjquad.campaign.tables import (
     Paragraph,
     Strong,
+    headline_document,
     results_document,
     results_table,
     runs_table,
@@ -166,7 +167,8 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, ex: An
         result.outputs.update(make_videos(root, spec, video_seed, video_size, video_fps, workers))
     if report:
         phase[0] = "report"
-        result.outputs["report"] = str(report_mod.write_report(root, spec, results, timing))
+        result.outputs["report"] = str(report_mod.write_report(root, spec, headline_document(spec, agg, rows), results, timing,
+                                                               video_seed=video_seed))
 
 
 def run_campaign(

@@ -5,7 +5,8 @@ A :class:`Table` is columns (each with its title and SI unit) and rows of plain 
 numbers, None, or a :class:`~mjquad.campaign.aggregate.Stat`); a :class:`Document` is a title,
 paragraphs and sections of tables. Text in paragraphs is a sequence of fragments: plain text,
 :class:`Code` and :class:`Strong`, which each renderer writes in its own syntax. Every number
-a reader sees is formatted by :func:`cell_text` (Markdown and HTML alike) or :func:`csv_text`.
+a reader sees is formatted by :func:`cell_text` (Markdown and HTML alike: :func:`number_text`,
+four significant digits) or :func:`csv_text`.
 
 ``table.*`` and ``runs.csv`` hold no wall-clock number (the same campaign twice gives
 byte-identical files); everything timed is in ``timing.*``.
@@ -28,6 +29,7 @@ from mjquad.campaign.aggregate import (
     Aggregate,
     Row,
     Stat,
+    headline_stats,
     metric_unit,
     miss_reason,
     schedule_cuts,
@@ -40,6 +42,10 @@ from mjquad.config import Scenario
 CSV_DIGITS = 10
 #: Significant digits of a mean in the readable tables, and of a standard deviation.
 MEAN_DIGITS, STD_DIGITS = 4, 2
+#: The mark of a row in which some control tick's compute took longer than the control period,
+#: and the timing column that counts such ticks.
+OVERRUN_MARK = "⚠"
+OVERRUN_KEY = "overrun_ticks"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +71,9 @@ class Column:
     """A column: ``key`` heads it in CSV, ``title`` (with ``[unit]``) in Markdown and HTML.
 
     ``kind``: ``text``, ``code`` (names), ``int``, ``num`` (a number), ``stat`` (a
-    :class:`Stat`), ``percent`` (a fraction shown in per cent) or ``fraction`` (``k/n``).
+    :class:`Stat`), ``percent`` (a fraction shown in per cent), ``fraction`` (``k/n``) or
+    ``overrun`` (a count of ticks over the control period: :data:`OVERRUN_MARK` before it when
+    it is not zero).
     """
 
     key: str
@@ -79,7 +87,7 @@ class Column:
 
     @property
     def numeric(self) -> bool:
-        return self.kind in ("int", "num", "stat", "percent", "fraction")
+        return self.kind in ("int", "num", "stat", "percent", "fraction", "overrun")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +96,11 @@ class Table:
 
     columns: tuple[Column, ...]
     rows: tuple[tuple[Any, ...], ...]
+    #: Rows to flag (the report marks them with the ``overrun`` style), one per row, or empty.
+    flagged: tuple[bool, ...] = ()
+
+    def is_flagged(self, i: int) -> bool:
+        return bool(self.flagged) and self.flagged[i]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,11 +128,28 @@ def _g(x: float, digits: int) -> str:
     return format(x, f".{digits}g")
 
 
+#: Numbers at least this large in magnitude, or nonzero and below READABLE_MIN, are written with
+#: an exponent in the readable tables; the others in positional notation.
+READABLE_MAX, READABLE_MIN = 1e6, 1e-3
+
+
+def number_text(x: float, digits: int = MEAN_DIGITS) -> str:
+    """A number as the readable tables write it: ``digits`` significant digits, in positional
+    notation from READABLE_MIN up to READABLE_MAX (70060, not 7.006e+04; 0.003654), else with an
+    exponent; no trailing zeros.
+    """
+    if not math.isfinite(x) or x == 0 or not READABLE_MIN <= abs(x) < READABLE_MAX:
+        return _g(x, digits)
+    decimals = digits - 1 - math.floor(math.log10(abs(float(_g(x, digits)))))
+    text = f"{round(x, decimals):.{max(decimals, 0)}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
 def stat_text(s: Stat) -> str:
     """``mean ± std`` (one value when the seeds were identical or there is one run), ``(n)``
     when fewer runs completed than the cell has.
     """
-    text = _g(s.mean, MEAN_DIGITS) + (f" ± {_g(s.std, STD_DIGITS)}" if s.std is not None and not s.identical else "")
+    text = number_text(s.mean) + (f" ± {number_text(s.std, STD_DIGITS)}" if s.std is not None and not s.identical else "")
     return text + (f" ({s.n})" if s.n < s.total else "")
 
 
@@ -135,8 +165,10 @@ def cell_text(value: Any, column: Column) -> Inline:
         return f"{100.0 * value:.0f}"
     if column.kind == "fraction":
         return f"{value[0]}/{value[1]}"
+    if column.kind == "overrun":
+        return f"{OVERRUN_MARK} {value:.0f}" if value else "0"
     if isinstance(value, float):
-        return _g(value, MEAN_DIGITS)
+        return number_text(value)
     return str(value)
 
 
@@ -326,36 +358,126 @@ def _field(m: dict[str, Any], *path: str) -> float:
     return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else math.nan
 
 
+#: The timing table's columns: (key, title, unit, path in metrics.json, reduction over a cell's
+#: runs, kind).
 TIMING_COLUMNS = (
-    ("solve_time_median_us", "median", "µs", ("solver", "solve_time_median_us"), np.median),
-    ("solve_time_p95_us", "p95", "µs", ("solver", "solve_time_p95_us"), np.median),
-    ("solve_time_max_us", "max", "µs", ("solver", "solve_time_max_us"), np.max),
-    ("wall_time_s_mean", "run wall time", "s", ("wall_time_s",), np.mean),
-    ("realtime_factor_mean", "real-time factor", "1", ("realtime_factor",), np.mean),
+    ("solve_time_median_us", "median", "µs", ("solver", "solve_time_median_us"), np.median, "num"),
+    ("solve_time_p95_us", "p95", "µs", ("solver", "solve_time_p95_us"), np.median, "num"),
+    ("solve_time_max_us", "max", "µs", ("solver", "solve_time_max_us"), np.max, "num"),
+    (OVERRUN_KEY, "ticks over the control period", "", ("solver", "solve_time_overrun_ticks"), np.sum, "overrun"),
+    ("wall_time_s_mean", "run wall time", "s", ("wall_time_s",), np.mean, "num"),
+    ("realtime_factor_mean", "real-time factor", "1", ("realtime_factor",), np.mean, "num"),
 )
 
 
-def timing_table(rows: Sequence[Row], agg: Aggregate) -> Table:
-    """Per scenario × controller over its runs (any exit status): the controllers' compute time
-    per control tick (median over the runs of the run medians and of the run p95s, the largest
-    run max) [µs], the run's wall time [s] and real-time factor, means.
+def timing_values(rows: Sequence[Row], agg: Aggregate) -> dict[str, list[float | None]]:
+    """Each :data:`TIMING_COLUMNS` key → its value per cell of ``agg`` (in the cells' order),
+    over the cell's runs of any exit status.
     """
     cells = [(c.scenario.name, c.controller) for c in agg.cells]
     index = {k: i for i, k in enumerate(cells)}
     g = np.array([index[(r.scenario, r.controller)] for r in rows], dtype=np.intp)
     order = np.argsort(g, kind="stable")
     splits = np.cumsum(np.bincount(g, minlength=len(cells)))[:-1]
-    columns = []
-    for _, _, _, path, fn in TIMING_COLUMNS:
+    out = {}
+    for key, _, _, path, fn, _ in TIMING_COLUMNS:
         v = np.array([_field(r.metrics, *path) for r in rows], dtype=float)
-        columns.append(_reduce(np.split(v[order], splits), fn))
-    cols = _cell_columns() + (Column("runs", "runs", kind="int"),) + tuple(Column(k, t, u, kind="num") for k, t, u, _, _ in TIMING_COLUMNS)
-    return Table(cols, tuple((c.label, c.vehicle, c.controller, c.runs, *(col[i] for col in columns)) for i, c in enumerate(agg.cells)))
+        out[key] = _reduce(np.split(v[order], splits), fn)
+    return out
+
+
+def _overrun_flags(values: Sequence[float | None]) -> tuple[bool, ...]:
+    return tuple(bool(v) for v in values)
+
+
+def timing_table(rows: Sequence[Row], agg: Aggregate) -> Table:
+    """Per scenario × controller over its runs (any exit status): the controllers' compute time
+    per control tick (median over the runs of the run medians and of the run p95s, the largest
+    run max) [µs], the ticks whose compute took longer than the control period (summed over the
+    runs; such rows are flagged), the run's wall time [s] and real-time factor, means.
+    """
+    vals = timing_values(rows, agg)
+    cols = _cell_columns() + (Column("runs", "runs", kind="int"),) + tuple(Column(k, t, u, kind=kind)
+                                                                            for k, t, u, _, _, kind in TIMING_COLUMNS)
+    body = tuple((c.label, c.vehicle, c.controller, c.runs, *(vals[k][i] for k, *_ in TIMING_COLUMNS)) for i, c in enumerate(agg.cells))
+    return Table(cols, body, _overrun_flags(vals[OVERRUN_KEY]))
+
+
+def overrun_sentence(spec: CampaignSpec) -> Paragraph:
+    """What the overrun mark means (the control periods of the campaign's scenarios named)."""
+    periods = ", ".join(f"{1e3 * p:g} ms" for p in dict.fromkeys(s.control_dt_s for s in spec.scenarios))
+    return (Strong(OVERRUN_MARK), f" marks a row in which at least one control tick's compute took longer than the control "
+            f"period ({periods}): on this machine that controller would not have kept up in real time. The number after "
+            "the mark counts such ticks, summed over the row's runs.")
 
 
 def timing_document(table: Table, call: Paragraph) -> Document:
     """The timing document: the per-cell timing table and a paragraph on this call."""
     intro = (("Controller compute time per control tick [µs]: median over the runs of each run's median and p95, and "
-              "the largest run maximum; run wall time [s] and real-time factor (simulated / wall seconds), means over "
-              "the runs."),)
+              "the largest run maximum; ticks over the control period: the control ticks whose compute took longer "
+              f"than the control period, summed over the runs ({OVERRUN_MARK}: at least one); run wall time [s] and "
+              "real-time factor (simulated / wall seconds), means over the runs."),)
     return Document("Campaign timing (wall clock)", intro, (Section(("Per cell",), (), (table,)), Section(("This call",), (call,))))
+
+
+# =========================================================================== the headline
+
+
+def headline_table(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row]) -> Table:
+    """One row per scenario × vehicle × controller: success, tracking error [m], clearance [m]
+    (a column only when some scenario has obstacles), compute time per tick [µs] (median, p95,
+    max) and the ticks over the control period; rows with such ticks flagged.
+    """
+    hs = headline_stats(rows, spec, agg)
+    tv = timing_values(rows, agg)
+    obstacles = any(s.obstacles for s in spec.scenarios)
+    metrics = (("tracking_error_m", "tracking error (RMS)"),) + ((("clearance_m", "clearance (min)"),) if obstacles else ())
+    timing = (("solve_time_median_us", "compute per tick: median"), ("solve_time_p95_us", "p95"), ("solve_time_max_us", "max"))
+    cols = (_cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), Column("rate", "success rate", "%", kind="percent"))
+            + tuple(Column(k, t, "m", kind="stat") for k, t in metrics) + tuple(Column(k, t, "µs", kind="num") for k, t in timing)
+            + (Column(OVERRUN_KEY, "ticks over the control period", kind="overrun"),))
+    body = tuple((c.label, c.vehicle, c.controller, (c.succeeded, c.runs), c.succeeded / c.runs,
+                  *(hs.get((c.scenario.name, c.controller, k)) for k, _ in metrics), *(tv[k][i] for k, _ in timing), tv[OVERRUN_KEY][i])
+                 for i, c in enumerate(agg.cells))
+    return Table(cols, body, _overrun_flags(tv[OVERRUN_KEY]))
+
+
+def overrun_runs_table(rows: Sequence[Row], spec: CampaignSpec) -> Table:
+    """The runs in which some control tick's compute took longer than the control period."""
+    period = {s.name: s.control_dt_s for s in spec.scenarios}
+    cols = _cell_columns() + (Column("seed", "seed", kind="int"), Column(OVERRUN_KEY, "ticks over the control period", kind="overrun"),
+                              Column("ticks", "control ticks", kind="int"), Column("solve_time_max_us", "longest compute", "µs", kind="num"),
+                              Column("control_dt_ms", "control period", "ms", kind="num"))
+    body = []
+    for r in rows:
+        n = _field(r.metrics, "solver", "solve_time_overrun_ticks")
+        if n > 0:
+            ticks = _field(r.metrics, "sim_time_s") / period[r.scenario]
+            body.append((r.label, r.vehicle, r.controller, r.seed, n, round(ticks) if math.isfinite(ticks) else None,
+                         _field(r.metrics, "solver", "solve_time_max_us"), 1e3 * period[r.scenario]))
+    return Table(cols, tuple(body), (True,) * len(body))
+
+
+def headline_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row]) -> Document:
+    """What the report leads with: :func:`headline_table`, what its columns mean, what the
+    overrun mark means, and the runs that overran the control period.
+    """
+    table = headline_table(spec, agg, rows)
+    over = overrun_runs_table(rows, spec)
+    obstacles = any(s.obstacles for s in spec.scenarios)
+    intro: list[Paragraph] = [
+        ("Success: exit status ", Code("completed"), ", every waypoint whose turn began within the flight reached (a "
+         "trajectory: tracked within tolerance), no collision; over all seeds. Tracking error: the RMS distance to the "
+         "reference over the flight [m], the worst vehicle's where there are several" +
+         ("; clearance: the smallest distance between a vehicle's hull and an obstacle's surface [m] (— without obstacles)"
+          if obstacles else "") +
+         ". Both are mean ± sample standard deviation over the seeds of the completed runs (their number in brackets when "
+         "some did not complete; one value when the seeds gave identical runs)."),
+        ("Compute per tick [µs]: the controllers' wall time per control tick on the machine that ran the campaign; "
+         "median over the runs of each run's median and p95, and the largest run maximum.",),
+        overrun_sentence(spec),
+    ]
+    sections = [Section(("Per scenario and controller",), (), (table,))]
+    if over.rows:
+        sections.append(Section(("Runs over the control period",), (), (over,)))
+    return Document("Results at a glance", tuple(intro), tuple(sections))

@@ -160,3 +160,12 @@ def make_videos(root: Path, spec: CampaignSpec, seed: int, tile_size=DEFAULT_TIL
         ex.close(cancel=not ok)
         sweep(vdir, frame_dirs=True)
     return out
+
+
+def video_captions(spec: CampaignSpec, seed: int) -> dict[str, str]:
+    """What each of :func:`make_videos`' videos shows, by file stem (the report's captions)."""
+    cols = ", ".join(spec.labels)
+    return {f"{s.name}_seed{seed}": "{} (vehicle {}): ".format(*spec.origin(s)) + (
+        f"every controller's run of seed {seed} side by side ({cols}), one tile each, at the same time; each tile's band "
+        "gives the run's verdict (success green, collision red, diverged amber, controller failed purple, else grey)")
+        for s in spec.scenarios}
