@@ -12,3 +12,8 @@ import os as _os
 # read once, when mujoco is first imported, so it is set here, before any submodule imports
 # mujoco; a value the user set wins. See mjquad/video.py for the OSMesa fallback.
 _os.environ.setdefault("MUJOCO_GL", "egl")
+
+#: The OpenGL backend of MuJoCo's interactive viewer (``mjquad view``): its window is a GLFW
+#: window, and under MUJOCO_GL=egl its buffer swaps fail on an X display and it hangs, so
+#: ``mjquad view`` sets MUJOCO_GL to this before mujoco is imported.
+VIEWER_GL = "glfw"

@@ -111,6 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="import a module or .py file first, e.g. one that registers your controllers (repeatable)")
     vw = sub.add_parser("view", help="replay a saved run in MuJoCo's interactive viewer (needs a display)")
     vw.add_argument("run_dir", type=Path)
+    vw.add_argument("--once", action="store_true",
+                    help="play the replay once, from the start to the end at real time, then close the viewer (scripts, tests)")
     vw.add_argument("--plugin", action="append", default=[], metavar="MODULE|FILE.py",
                     help="import a module or .py file first, e.g. one that registers your controllers (repeatable)")
     # `mjquad compare`: see mjquad/campaign/ and the README
@@ -195,12 +197,23 @@ def _mujoco_importable() -> str:
     return ""
 
 
+def _viewer_backend() -> None:
+    """``mjquad view``: MuJoCo's viewer draws with GLFW whatever off-screen backend videos use,
+    so MUJOCO_GL is set to :data:`mjquad.VIEWER_GL` while mujoco is not imported yet (otherwise
+    :func:`mjquad.video.view_run` says why it cannot open the viewer).
+    """
+    if "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = mjquad.VIEWER_GL
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``mjquad`` command line (``argv`` default: ``sys.argv[1:]``); returns the exit status."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # usage errors (exit 2) and --help (exit 0)
         return int(e.code or 0)
+    if args.cmd == "view":
+        _viewer_backend()
     why = _mujoco_importable()
     if why:
         print(f"mjquad: error: {why}", file=sys.stderr)
@@ -262,7 +275,9 @@ def main(argv: list[str] | None = None) -> int:
             if not video.has_display():  # before loading anything: one line, exit 2
                 video.view_run(None, None, args.run_dir)
             prep, log = runner.load_run(args.run_dir)
-            video.view_run(prep.world.model, log, args.run_dir)
+            rp = video.view_run(prep.world.model, log, args.run_dir, once=args.once)
+            if args.once:
+                print(f"mjquad view: played to t = {rp.t:.3f} s, physics step {rp.index + 1} of {len(log.qpos)}", file=sys.stderr)
             return 0
         if args.cmd == "render":
             from mjquad import runner

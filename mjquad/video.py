@@ -1239,23 +1239,38 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def view_run(model: mujoco.MjModel, log, run_dir: Path) -> None:
+#: How long to wait for the viewer's own thread to close its window [s] (it takes a few frames;
+#: a process that exits while GLFW tears the window down can crash).
+VIEW_CLOSE_TIMEOUT_S = 10.0
+
+
+def view_run(model: mujoco.MjModel, log, run_dir: Path, once: bool = False) -> Replay:
     """Replay a saved run in MuJoCo's interactive viewer (``mujoco.viewer.launch_passive``)
-    until its window is closed; keys as :data:`VIEW_HELP`. Raises ConfigError (one line) when
-    there is no display.
+    until its window is closed; keys as :data:`VIEW_HELP`. ``once``: play it once from the
+    start to the end at real time, then close the viewer. Returns the replay as it ended (the
+    physics step last shown: ``index``). Raises ConfigError (one line) when there is no
+    display, or when mujoco was imported with another backend than :data:`mjquad.VIEWER_GL`.
     """
+    from mjquad import VIEWER_GL
+
     if not has_display():
         raise ConfigError(
             "DISPLAY",
             "no display to open the viewer on (DISPLAY and WAYLAND_DISPLAY are unset); "
             f"run it on a desktop or under `xvfb-run`, or make a video with `mjquad render {run_dir}`",
         )
+    if os.environ.get("MUJOCO_GL") != VIEWER_GL:
+        raise ConfigError("MUJOCO_GL", f"the viewer needs MUJOCO_GL={VIEWER_GL}, but mujoco was imported in this process with "
+                                       f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}; run `mjquad view` in a process of its own")
+    import threading
+
     import mujoco.viewer
 
     data = mujoco.MjData(model)
     rp = Replay(log)
     rp.apply(model, data)
     print(f"mjquad view: {run_dir} ({len(log.qpos) * log.physics_dt_s:.1f} s); {VIEW_HELP}", file=sys.stderr)
+    before = set(threading.enumerate())
     with mujoco.viewer.launch_passive(model, data, key_callback=rp.key) as v:
         last = time.perf_counter()
         while v.is_running():
@@ -1265,4 +1280,10 @@ def view_run(model: mujoco.MjModel, log, run_dir: Path) -> None:
             with v.lock():
                 rp.apply(model, data)
             v.sync()
+            if once and rp.index >= rp.last:
+                break
             time.sleep(VIEW_PERIOD_S)
+    # leaving the block closes the window in the viewer's own thread: wait for it to finish
+    for t in set(threading.enumerate()) - before:
+        t.join(timeout=VIEW_CLOSE_TIMEOUT_S)
+    return rp

@@ -9,6 +9,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import types
 
 import mjquad  # noqa: F401  (MUJOCO_GL before mujoco)
@@ -469,6 +470,49 @@ def test_view_without_a_display_is_one_line_and_exit_2(flown):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "no display" in lines[0] and "xvfb-run" in lines[0] and "mjquad render" in lines[0]
+
+
+#: How long Xvfb may take to open its display [s] (it answers in well under a second).
+XVFB_START_S = 30.0
+
+
+@pytest.fixture
+def xvfb_display():
+    """A virtual X display of Debian's ``xvfb`` (the first free one: ``-displayfd``), its name."""
+    import select
+
+    exe = shutil.which("Xvfb")
+    if exe is None:
+        pytest.skip("no Xvfb binary (Debian: apt-get install xvfb; .ci/run installs it): the viewer needs an X display")
+    r, w = os.pipe()
+    proc = subprocess.Popen([exe, "-displayfd", str(w), "-screen", "0", "1024x768x24", "-nolisten", "tcp"], pass_fds=(w,),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    try:
+        ready, _, _ = select.select([r], [], [], XVFB_START_S)
+        number = os.read(r, 64).decode().strip() if ready else ""
+        assert number.isdigit(), f"Xvfb did not open a display within {XVFB_START_S} s"
+        yield f":{number}"
+    finally:
+        os.close(r)
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+@pytest.mark.slow
+def test_view_replays_a_run_to_its_last_frame_under_xvfb(flown, xvfb_display):
+    """`mjquad view RUN_DIR --once` in MuJoCo's viewer on a virtual display: it plays the 1.5 s
+    replay at real time, shows the last physics step, closes the window and exits 0; MUJOCO_GL=egl
+    (the video backend) in the environment is replaced by the viewer's GLFW."""
+    env = _clean_env(MUJOCO_GL="egl", DISPLAY=xvfb_display)
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "mjquad.cli", "view", str(flown.out_dir), "--once"], env=env,
+                       capture_output=True, text=True, timeout=300)
+    wall_s = time.perf_counter() - t0
+    assert p.returncode == 0, p.stderr
+    n = len(runner.load_run(flown.out_dir)[1].qpos)
+    assert f"played to t = {DURATION_S:.3f} s, physics step {n} of {n}" in p.stderr.splitlines()[-1]
+    assert wall_s >= DURATION_S  # played at real time, not jumped to the end
 
 
 def test_replay_steps_set_the_logged_state(flown):
