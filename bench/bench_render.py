@@ -59,8 +59,9 @@ def _frames(args, n, **kw):
     return video.render_frames(*args, size=SIZE, fps=FPS, max_frames=n, **{"chase": "uav1/chase", **LOOK, **kw})
 
 
-def _edited(args, n, edit) -> float:
-    """Frames-only rate of the default look with ``edit(model)`` applied after look_model."""
+def _edited(args, n, edit, measure=None) -> float:
+    """Rate of the default look with ``edit(model)`` applied after look_model: frames only, or
+    ``measure(args, n)`` (e.g. end to end)."""
     real = video.look_model
 
     def look(model, size=video.DEFAULT_SIZE, full_look=False):
@@ -70,9 +71,14 @@ def _edited(args, n, edit) -> float:
 
     video.look_model = look
     try:
-        return _render_only(args, n)
+        return (measure or _render_only)(args, n)
     finally:
         video.look_model = real
+
+
+def _shadows_and_msaa(m) -> None:
+    _shadows(m)
+    m.vis.quality.offsamples = 2
 
 
 def _shadows(m) -> None:
@@ -178,6 +184,8 @@ def run() -> str:
         fps_msaa2 = _edited(args, N_SMALL, lambda m: setattr(m.vis.quality, "offsamples", 2))
         fps_msaa = _edited(args, N_SMALL, lambda m: setattr(m.vis.quality, "offsamples", 4))
         fps_shadow = _edited(args, N_SMALL, _shadows)
+        fps_e2e_same, _ = _end_to_end(args, N_SMALL, tmp)
+        fps_e2e_both = _edited(args, N_SMALL, _shadows_and_msaa, lambda a, n: _end_to_end(a, n, tmp)[0])
         fps_fine = _edited(
             args, N_SMALL, lambda m: (setattr(m.vis.quality, "numslices", 28), setattr(m.vis.quality, "numstacks", 16))
         )
@@ -200,6 +208,8 @@ def run() -> str:
             fps_shadow,
             f"{N_SMALL} frames",
         ),
+        ("default look, end to end (reference for the next row)", fps_e2e_same, f"{N_SMALL} frames"),
+        (f"default look with shadow maps ({SHADOW_PX}²) and 2× MSAA, end to end", fps_e2e_both, f"{N_SMALL} frames"),
         ("default look but MuJoCo's 28×16 tessellation, frames only", fps_fine, f"{N_SMALL} frames"),
         ("default look without the chase inset, frames only", fps_noinset, f"{N_SMALL} frames"),
         (
@@ -232,9 +242,11 @@ def run() -> str:
         f"virtual points, blob shadows, key, text. Load average {load0:.2f} before, {load1:.2f} after "
         "(the machine may be shared: frames per second are wall-clock; compare rows of one run).",
         "",
-        f"Shadow maps cost {fps_same / fps_shadow:.1f}× and 2× MSAA {fps_same / fps_msaa2:.1f}× the default "
-        "look's frame time here, so they stay off by default (`--full-look` turns them on); the blob shadows "
-        "under the vehicles give the depth cue at no measurable cost.",
+        f"The default look (no shadow maps, no anti-aliasing) runs at **{fps_default:.1f} frames/s end to end**. Shadow "
+        f"maps cost {fps_same / fps_shadow:.1f}× and 2× MSAA {fps_same / fps_msaa2:.1f}× the default look's frame time "
+        f"here (frames only), both together {fps_e2e_same / fps_e2e_both:.1f}× end to end "
+        f"({fps_e2e_both:.1f} instead of {fps_e2e_same:.1f} frames/s), so they stay off by default (`--full-look` turns "
+        "them on); the blob shadows under the vehicles give the depth cue at no measurable cost.",
         "",
         "| configuration | frames/s | measured on |",
         "|---|---:|---|",
