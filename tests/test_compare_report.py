@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mjquad import control
-from mjquad.campaign import run_dir
+from mjquad.campaign import rebuild_report, run_dir
 from mjquad.campaign.tables import OVERRUN_MARK, number_text
 from mjquad.cli import main
 
@@ -111,10 +111,14 @@ def report(tmp_path_factory):
         for name in [m for m in sys.modules if m.startswith("mjquad_plugin_compare_plugin")]:
             del sys.modules[name]
     assert code == 0
-    page = Page()
-    page.feed((out / "report.html").read_text(encoding="utf-8"))
     metrics = {c: json.loads((run_dir(out, "hop", c, 0) / "metrics.json").read_text()) for c in ("pd", "overrun-pd")}
-    return page, metrics
+    return parse(out / "report.html"), metrics, out
+
+
+def parse(path: Path) -> "Page":
+    page = Page()
+    page.feed(path.read_text(encoding="utf-8"))
+    return page
 
 
 def headline(page: Page) -> tuple[list[str], dict[str, tuple[str, dict[str, str]]]]:
@@ -125,7 +129,7 @@ def headline(page: Page) -> tuple[list[str], dict[str, tuple[str, dict[str, str]
 
 @pytest.mark.slow
 def test_the_headline_table_comes_first_with_units(report):
-    page, metrics = report
+    page, metrics, _ = report
     head, rows = headline(page)
     for h in ("success rate [%]", "tracking error (RMS) [m]", "clearance (min) [m]", "compute per tick: median [µs]",
               "p95 [µs]", "max [µs]", "ticks over the control period"):
@@ -143,7 +147,7 @@ def test_the_headline_table_comes_first_with_units(report):
 
 @pytest.mark.slow
 def test_the_other_counters_are_in_the_details(report):
-    page, _ = report
+    page, _, _ = report
     lo, hi = page.details
     head, _ = headline(page)
     for counter in ("saturation_fraction", "max_tilt_deg", "waypoints_reached", "collisions"):
@@ -156,7 +160,7 @@ def test_the_other_counters_are_in_the_details(report):
 
 @pytest.mark.slow
 def test_a_run_over_the_control_period_is_flagged_and_one_within_it_is_not(report):
-    page, metrics = report
+    page, metrics, _ = report
     _, rows = headline(page)
     over = metrics["overrun-pd"]["solver"]["solve_time_overrun_ticks"]
     assert over >= SLEEPING_TICKS  # each sleep lasts 1.5 control periods
@@ -181,9 +185,17 @@ def test_a_run_over_the_control_period_is_flagged_and_one_within_it_is_not(repor
 
 @pytest.mark.slow
 def test_every_plot_has_a_caption_that_says_what_it_shows(report):
-    page, _ = report
+    page, _, _ = report
     assert len(page.captions) == 2
     xy, err = sorted(page.captions, key=lambda c: "distance" in c)
     assert "xy paths [m]" in xy and "pd, overrun-pd" in xy and "obstacles" in xy
     assert "distance to the reference" in err and "[m]" in err and "time [s]" in err
     assert not any(c in ("hop_xy", "hop_error") for c in page.captions)
+
+
+@pytest.mark.slow
+def test_a_rebuilt_report_has_the_same_headline(report, tmp_path):
+    """rebuild_report (from the run directories alone) flags the same rows with the same counts."""
+    page, _, out = report
+    again = parse(rebuild_report(out, tmp_path / "again.html"))
+    assert headline(again) == headline(page)
