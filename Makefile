@@ -20,10 +20,11 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/mjquad run formation --controller mpc --out runs/demo
 
-# The linter (configuration in pyproject.toml), then the whole test suite, headless (rendering included).
+# The linter (configuration in pyproject.toml), then the whole test suite, headless (rendering included),
+# on every core (pytest-xdist; a test file's tests stay on one worker, so its module fixtures fly once).
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # Speed, measured (never asserted in tests); writes BENCHMARKS.md.
 bench: $(STAMP)
