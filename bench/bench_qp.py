@@ -15,6 +15,8 @@ penalises moves, so the input is carried as four extra states w(k+1) = u(k) cost
 time budget included; OSQP on the same condensed QP (``LinearMPC.condensed_qp``), set up once,
 updated and warm-started through its public API at the core's tolerances and iteration limit
 (no time budget, no acceptance test: its x is applied whatever its status), called at every tick;
+DAQP alone on the same condensed QP, hot-started, its update and solve timed (what the core adds
+around its solver is the difference);
 and the exact reference, the same problem written from the model equations (not condensed) and
 solved by Clarabel (interior point, tolerances 1e-10), whose
 closed-loop trajectory the others are compared with (max |position − exact| over the run).
@@ -54,6 +56,8 @@ REPEATS = 5
 #: The targets [µs] per horizon: (median, p95), and the obstacle flight's p95 / median.
 TARGETS_US = {20: (20.0, 40.0), 50: (60.0, 120.0)}
 TARGET_OBSTACLE_RATIO = 2.0
+#: The row of DAQP by itself (the solver's share of the core's time).
+DAQP_ALONE = "DAQP alone on the same condensed QP (hot-started; update + solve timed)"
 
 
 def hover_problem(params: VehicleParams, n_steps: int, settings: SolverSettings | None = None) -> tuple[LinearMPC, LinearModel]:
@@ -103,6 +107,32 @@ class _CondensedOSQP:
         return np.clip(u + r.x[:4], self.mpc.u_min[0], self.mpc.u_max[0])
 
 
+class _DaqpAlone:
+    """DAQP by itself on ``condensed_qp``'s problem: set up at the first tick, then updated
+    (linear term, bounds) and hot-started from its previous active set. Only the update and
+    the solve are timed (``t_us``): building the condensed QP is the bench's work, not the
+    solver's, so the core's time over this one is what the core adds around its solver.
+    """
+
+    def __init__(self, mpc: LinearMPC):
+        import daqp
+
+        self.mpc, self.daqp, self.model, self.t_us = mpc, daqp, None, 0.0
+
+    def __call__(self, x, u, T) -> np.ndarray:
+        P, q, A, l, uu = self.mpc.condensed_qp(x, u, T)
+        t0 = time.perf_counter()
+        if self.model is None:
+            self.model = self.daqp.Model()
+            self.model.setup(P, q, A, uu, l)
+            self.model.settings = {"primal_tol": self.mpc.settings.eps_abs, "iter_limit": self.mpc.settings.max_iter}
+        else:
+            self.model.update(f=q, bupper=uu, blower=l)
+        xs, _, _, _ = self.model.solve()
+        self.t_us = (time.perf_counter() - t0) * 1e6
+        return np.clip(u + xs[:4], self.mpc.u_min[0], self.mpc.u_max[0])
+
+
 class _Exact:
     """The same problem from the model equations (states and inputs as variables, no
     condensing), by Clarabel through CVXPY parameters x(k), u(k−1) (compiled once)."""
@@ -139,10 +169,11 @@ def _closed_loop(step, model: LinearModel, n_steps: int) -> tuple[np.ndarray, np
     x, u = np.zeros(16), np.zeros(4)
     us, pos = np.empty(TICKS), np.empty((TICKS, 3))
     perf = time.perf_counter
+    inner = hasattr(step, "t_us")  # a step that times its own solver call
     for k in range(TICKS):
         t0 = perf()
         u = step(x, u, T)
-        us[k] = (perf() - t0) * 1e6
+        us[k] = step.t_us if inner else (perf() - t0) * 1e6
         x = model.A @ x + model.B @ u
         pos[k] = x[:3]
     return us, pos
@@ -192,8 +223,14 @@ def run() -> str:
                 runs.append(_closed_loop(step, model, N))
                 failures += step.failures
             contenders["OSQP on the same condensed QP (every tick)"] = (runs, {"qp_solves": TICKS * REPEATS, "fallbacks": failures})
+            runs = []
+            for _ in range(REPEATS):
+                mpc, _ = hover_problem(vp, N)
+                runs.append(_closed_loop(_DaqpAlone(mpc), model, N))
+            contenders[DAQP_ALONE] = (runs, {})
             runs = [_closed_loop(_Exact(exact_mpc), model, N)]
             contenders["exact reference (Clarabel, 1e-10)"] = (runs, {})
+            per_tick_min: dict[str, float] = {}
             for name, (rr, st) in contenders.items():
                 us = np.concatenate([r[0] for r in rr])
                 # each run does the same work tick by tick (deterministic): the per-tick minimum
@@ -206,6 +243,7 @@ def run() -> str:
                              f"{st['qp_overruns']} overruns, {st['fallbacks']} fallbacks")
                 rows.append(f"| {N} | {name} | {np.median(us):.1f} | {np.percentile(us, 95):.1f} | {us.max():.0f} | "
                             f"{np.median(us_min):.1f} / {np.percentile(us_min, 95):.1f} | {dev:.1e} | {split} |")
+                per_tick_min[name] = float(np.median(us_min))
                 if name.startswith("mjquad core") and "daqp" in name:
                     tm, tp = TARGETS_US[N]
                     med, p95 = float(np.median(us)), float(np.percentile(us, 95))
@@ -213,6 +251,10 @@ def run() -> str:
                     verdicts.append(f"N = {N}: median ≤ {tm:.0f} µs **{'met' if med <= tm else 'not met'}** ({med:.1f} µs; "
                                     f"per-tick minimum {fmed:.1f} µs), p95 ≤ {tp:.0f} µs **{'met' if p95 <= tp else 'not met'}** "
                                     f"({p95:.1f} µs; per-tick minimum {fp95:.1f} µs)")
+            core = per_tick_min['mjquad core, `qp_solver = "daqp"`']
+            verdicts.append(f"N = {N}: the core's DAQP path takes {core / per_tick_min[DAQP_ALONE]:.2f}× DAQP alone on the same "
+                            f"condensed QP (medians of the per-tick minimum, {core:.1f} / {per_tick_min[DAQP_ALONE]:.1f} µs): what "
+                            "the core adds is the shortcut's least squares, the acceptance test and the bookkeeping")
     o_us, o_min, m = _obstacle_ratio()
     v = m["vehicles"]["uav1"]
     ratio = float(np.percentile(o_us, 95) / np.median(o_us))
