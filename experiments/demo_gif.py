@@ -41,7 +41,9 @@ def demo_scenario():
     leader = s.vehicles[0]
     wps = leader.waypoints[1 : 1 + DEMO_WAYPOINTS]
     lead = dataclasses.replace(leader, waypoints=wps, dwell_s=DEMO_DWELL_S)
-    return dataclasses.replace(s, name="formation-demo", duration_s=DEMO_DURATION_S, vehicles=(lead, *s.vehicles[1:]))
+    # not the thesis' flight (its pace differs), so its figures are not numbered as the thesis' are
+    return dataclasses.replace(s, name="formation-demo", duration_s=DEMO_DURATION_S, vehicles=(lead, *s.vehicles[1:]),
+                               seed_figures=())
 
 
 def main(argv: list[str] | None = None) -> int:
