@@ -1,4 +1,4 @@
-"""Exceptions and the status vocabulary of mjquad.
+"""Exceptions, the status vocabulary of mjquad, and one-line descriptions of exceptions.
 
 Every run ends with one :class:`ExitStatus`; it is written to ``metrics.json`` as
 ``exit_status`` and becomes the process exit code of ``mjquad run``. A campaign adds the two
@@ -87,3 +87,17 @@ class ControllerError(MjquadError):
 
 class RenderUnavailable(MjquadError):
     """No off-screen OpenGL backend could be started; the message says what to install."""
+
+
+#: A message shown in one line is cut to this many characters.
+MAX_LINE_CHARS = 500
+
+
+def one_line(text: str, limit: int = MAX_LINE_CHARS) -> str:
+    """The first line of ``text``, at most ``limit`` characters."""
+    return (str(text).splitlines() or [""])[0][:limit]
+
+
+def describe(e: BaseException) -> str:
+    """``Type: message`` of an exception in one line (the type alone without a message)."""
+    return one_line(f"{type(e).__name__}: {e}" if str(e) else type(e).__name__)

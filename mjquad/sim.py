@@ -39,7 +39,7 @@ from mjquad.config import ARENA_HALF_EXTENT_M
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.mpc_core import single_threaded_blas
 from mjquad.disturbances import Disturbances, Realisation, realise
-from mjquad.errors import ConfigError, ExitStatus
+from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.mixer import make_mixer
 from mjquad.model.world import World
 from mjquad.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
@@ -673,7 +673,7 @@ class Simulation:
                     out = c.compute(t, meas, references[i])
                 except Exception as e:  # a controller bug must not lose the flight's log
                     # one line (the message is printed as one and fills a table cell): the first
-                    failed = f"{names[i]}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+                    failed = f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
                     break
                 compute_time[k, i] = perf() - tc
                 if plan_log is not None and i in plan_idx:

@@ -45,9 +45,11 @@ def short_scenario(duration_s=2.0, **kw) -> Scenario:
     return Scenario(name="hop", duration_s=duration_s, vehicles=(v,), **kw)
 
 
-def hop_toml(name: str = "hop", duration_s: float = 2.0, dwell_s: float = 2.0) -> str:
-    """A scenario file of one vehicle hopping 0.5 m along x: the shortest real flight."""
-    return (f'name = "{name}"\nduration_s = {duration_s}\n[[vehicles]]\nname = "uav1"\nstart = [0.0, 0.0, 1.0]\n'
+def hop_toml(name: str = "hop", duration_s: float = 2.0, dwell_s: float = 2.0, control_dt_s: float | None = None) -> str:
+    """A scenario file of one vehicle hopping 0.5 m along x: the shortest real flight (tables such
+    as ``[[obstacles]]`` or ``[disturbances]`` may be appended to it)."""
+    rate = "" if control_dt_s is None else f"control_dt_s = {control_dt_s}\n"
+    return (f'name = "{name}"\nduration_s = {duration_s}\n{rate}[[vehicles]]\nname = "uav1"\nstart = [0.0, 0.0, 1.0]\n'
             f"waypoints = [[0.5, 0.0, 1.0]]\ndwell_s = {dwell_s}\n")
 
 

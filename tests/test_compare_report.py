@@ -11,6 +11,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
+from conftest import hop_toml
 
 from mjquad import control
 from mjquad.campaign import rebuild_report, run_dir
@@ -22,21 +23,8 @@ PLUGIN = str(Path(__file__).resolve().with_name("compare_plugin.py"))
 #: cylinder 1 m off the path (a clearance to report). At 40 ms a PD tick (tens of µs of compute)
 #: overruns only if the scheduler stops it for 40 ms within those µs; overrun-pd sleeps 60 ms on
 #: every tenth tick (tests/compare_plugin.py), so it overruns on those ticks whatever the load.
-HOP = """
-name = "hop"
-duration_s = 2.0
-control_dt_s = 0.04
-[[vehicles]]
-name = "uav1"
-start = [0.0, 0.0, 1.0]
-waypoints = [[0.5, 0.0, 1.0]]
-dwell_s = 2.0
-[[obstacles]]
-center = [0.25, 1.0]
-radius = 0.15
-height = 2.0
-"""
 CONTROL_DT_S, DURATION_S = 0.04, 2.0
+HOP = hop_toml("hop", DURATION_S, DURATION_S, CONTROL_DT_S) + "[[obstacles]]\ncenter = [0.25, 1.0]\nradius = 0.15\nheight = 2.0\n"
 #: The ticks on which overrun-pd sleeps: k % 10 == 5 for k < 50 control ticks.
 SLEEPING_TICKS = sum(1 for k in range(round(DURATION_S / CONTROL_DT_S)) if k % 10 == 5)
 

@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from conftest import short_scenario
+from conftest import hop_toml, short_scenario
 
 from mjquad.campaign import CampaignSpec, run_campaign, run_dir
 from mjquad.campaign.aggregate import run_success, schedule_cuts, scheduled_waypoints
@@ -32,17 +32,7 @@ waypoints = [[0.5, 0.0, 1.0], [1.0, 0.0, 1.0]]
 dwell_s = 2.0
 """
 #: The same single hop under position noise: the realisation, hence the flight, depends on the seed.
-NOISY = """
-name = "noisy"
-duration_s = 2.0
-[[vehicles]]
-name = "uav1"
-start = [0.0, 0.0, 1.0]
-waypoints = [[0.5, 0.0, 1.0]]
-dwell_s = 2.0
-[disturbances]
-noise_pos_m = 0.01
-"""
+NOISY = hop_toml("noisy") + "[disturbances]\nnoise_pos_m = 0.01\n"
 VEHICLES = ("ardrone", "micro-x")
 
 

@@ -30,8 +30,7 @@ from collections import deque
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from mjquad.campaign import worker
-from mjquad.campaign.messages import one_line
-from mjquad.errors import ConfigError, MjquadError
+from mjquad.errors import ConfigError, MjquadError, one_line
 
 #: Jobs kept in flight per local worker (a bounded queue: an interrupt or a crash has little to undo).
 INFLIGHT_PER_WORKER = 2

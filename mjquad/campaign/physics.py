@@ -11,11 +11,10 @@ from typing import Sequence
 
 import numpy as np
 
-from mjquad.campaign.messages import describe
 from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.campaign.tables import Code, Paragraph, Strong, inline_md
-from mjquad.errors import ExitStatus, RunState
+from mjquad.errors import ExitStatus, RunState, describe
 from mjquad.files import read_metrics
 
 #: The arrays of log.npz compared across the controllers of a cell.

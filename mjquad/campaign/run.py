@@ -34,7 +34,6 @@ from mjquad.campaign.executors import (
     check_executor,
     make_executor,
 )
-from mjquad.campaign.messages import describe
 from mjquad.campaign.physics import physics_paragraph
 from mjquad.campaign.plots import write_overlay_plots
 from mjquad.campaign.rundir import (
@@ -69,7 +68,7 @@ from mjquad.campaign.worker import (
     check_not_bootstrapping,
     execute,
 )
-from mjquad.errors import ConfigError, ExitStatus
+from mjquad.errors import ConfigError, ExitStatus, describe
 from mjquad.files import atomic_write_text
 from mjquad.plugins import load_plugins
 

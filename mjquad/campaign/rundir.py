@@ -22,9 +22,8 @@ import zipfile
 from pathlib import Path
 from typing import Any, Sequence
 
-from mjquad.campaign.messages import describe
 from mjquad.campaign.spec import CampaignSpec, ControllerEntry, Job, run_dir
-from mjquad.errors import ConfigError, ExitStatus, RunState
+from mjquad.errors import ConfigError, ExitStatus, RunState, describe
 from mjquad.files import TMP_MARK, atomic_write_bytes, atomic_write_text
 
 #: Format version of campaign.json.

@@ -25,10 +25,9 @@ from mjquad.campaign.executors import (
     WorkersCouldNotStart,
     default_workers,
 )
-from mjquad.campaign.messages import one_line
 from mjquad.campaign.rundir import sweep
 from mjquad.campaign.spec import CampaignSpec, run_dir
-from mjquad.errors import ConfigError, ExitStatus
+from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.files import fsync_replace, read_metrics
 from mjquad.plugins import load_plugins
 

@@ -15,10 +15,9 @@ import time
 import traceback
 from pathlib import Path
 
-from mjquad.campaign.messages import describe
 from mjquad.campaign.rundir import clear_partial, is_io_error, write_failure_record
 from mjquad.campaign.spec import Job
-from mjquad.errors import ConfigError, ExitStatus
+from mjquad.errors import ConfigError, ExitStatus, describe
 from mjquad.plugins import load_plugins
 
 #: A worker checks this often [s] that the campaign's process is still alive (besides waiting on it).

@@ -467,9 +467,16 @@ class MPCController(Controller):
         """This tick's :class:`~mjquad.control.mpc_core.ExtraStep` (None here; composers override)."""
         return None
 
+    def try_shortcut(self) -> bool:
+        """Whether this tick's solve tries the unconstrained shortcut first (asked after
+        :meth:`extra_step`; True here; a composer that expects its rows active says False).
+        """
+        return True
+
     def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
         """One MPC step: the core's solve with this tick's extra values (override to swap solvers)."""
-        return self.core.solve(x, u_prev, T, self.extra_step(t, x, u_prev, T, state), t=t)
+        ex = self.extra_step(t, x, u_prev, T, state)
+        return self.core.solve(x, u_prev, T, ex, t=t, try_shortcut=self.try_shortcut())
 
     def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
         if self._ff is None:

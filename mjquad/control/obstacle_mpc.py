@@ -560,11 +560,14 @@ class ObstacleMPCController(MPCController):
             self._t_last = complex(vx / nv, vy / nv) / rot  # MPC frame → world
         return self._t_last, reach
 
+    def try_shortcut(self) -> bool:
+        """False while an obstacle stays engaged and the last answer was the QP's: the next is
+        too (its rows move little in a tick), so the shortcut's test would be work thrown away.
+        """
+        return not (self._any_rows and self._qp_last)
+
     def solve_step(self, t: float, x: np.ndarray, u_prev: np.ndarray, T: np.ndarray, state: VehicleState) -> Solution:
-        ex = self.extra_step(t, x, u_prev, T, state)
-        # while an obstacle stays engaged and the last answer was the QP's, the next is too (its
-        # rows move little in a tick): the shortcut's test would be work thrown away
-        sol = self.core.solve(x, u_prev, T, ex, t=t, try_shortcut=not (self._any_rows and self._qp_last))
+        sol = super().solve_step(t, x, u_prev, T, state)
         self._qp_last = sol.source == SOURCE_QP
         if self._any_rows and not sol.fallback:
             smax = max_of(sol.s)
