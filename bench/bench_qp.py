@@ -56,6 +56,10 @@ REPEATS = 5
 #: The targets [µs] per horizon: (median, p95), and the obstacle flight's p95 / median.
 TARGETS_US = {20: (20.0, 40.0), 50: (60.0, 120.0)}
 TARGET_OBSTACLE_RATIO = 2.0
+#: Bounded ticks on the 12-state problem (core, DAQP path, both horizons): p95 at most this × the
+#: median, and the longest tick below this fraction of the control period.
+TARGET_TAIL_RATIO = 2.0
+TARGET_MAX_FRACTION_OF_PERIOD = 0.25
 #: The row of DAQP by itself (the solver's share of the core's time).
 DAQP_ALONE = "DAQP alone on the same condensed QP (hot-started; update + solve timed)"
 
@@ -231,6 +235,7 @@ def run() -> str:
             runs = [_closed_loop(_Exact(exact_mpc), model, N)]
             contenders["exact reference (Clarabel, 1e-10)"] = (runs, {})
             per_tick_min: dict[str, float] = {}
+            tails: dict[str, tuple[float, float]] = {}  # p95 / median, max [µs]
             for name, (rr, st) in contenders.items():
                 us = np.concatenate([r[0] for r in rr])
                 # each run does the same work tick by tick (deterministic): the per-tick minimum
@@ -244,6 +249,7 @@ def run() -> str:
                 rows.append(f"| {N} | {name} | {np.median(us):.1f} | {np.percentile(us, 95):.1f} | {us.max():.0f} | "
                             f"{np.median(us_min):.1f} / {np.percentile(us_min, 95):.1f} | {dev:.1e} | {split} |")
                 per_tick_min[name] = float(np.median(us_min))
+                tails[name] = (float(np.percentile(us, 95) / np.median(us)), float(us.max()))
                 if name.startswith("mjquad core") and "daqp" in name:
                     tm, tp = TARGETS_US[N]
                     med, p95 = float(np.median(us)), float(np.percentile(us, 95))
@@ -251,6 +257,12 @@ def run() -> str:
                     verdicts.append(f"N = {N}: median ≤ {tm:.0f} µs **{'met' if med <= tm else 'not met'}** ({med:.1f} µs; "
                                     f"per-tick minimum {fmed:.1f} µs), p95 ≤ {tp:.0f} µs **{'met' if p95 <= tp else 'not met'}** "
                                     f"({p95:.1f} µs; per-tick minimum {fp95:.1f} µs)")
+            ratio, worst = tails['mjquad core, `qp_solver = "daqp"`']
+            cap = TARGET_MAX_FRACTION_OF_PERIOD * DT_S * 1e6
+            verdicts.append(f"N = {N}: bounded ticks: p95 ≤ {TARGET_TAIL_RATIO:g}× median **{'met' if ratio <= TARGET_TAIL_RATIO else 'not met'}** "
+                            f"({ratio:.2f}×; DAQP alone on the same QP: {tails[DAQP_ALONE][0]:.2f}×, the ticks where the active set "
+                            f"changes), max < {TARGET_MAX_FRACTION_OF_PERIOD:g} of the control period ({cap:.0f} µs) "
+                            f"**{'met' if worst < cap else 'not met'}** ({worst:.0f} µs)")
             core = per_tick_min['mjquad core, `qp_solver = "daqp"`']
             verdicts.append(f"N = {N}: the core's DAQP path takes {core / per_tick_min[DAQP_ALONE]:.2f}× DAQP alone on the same "
                             f"condensed QP (medians of the per-tick minimum, {core:.1f} / {per_tick_min[DAQP_ALONE]:.1f} µs): what "

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import mjquad  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable
+from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe
 
 
 class _Parser(argparse.ArgumentParser):
@@ -189,9 +189,8 @@ def _mujoco_importable() -> str:
         import mujoco  # noqa: F401
     except Exception as e:  # AttributeError (osmesa without libOSMesa), RuntimeError (bad value)...
         gl = os.environ.get("MUJOCO_GL", "")
-        detail = str(e).splitlines()[0] if str(e) else ""
         return (
-            f"MUJOCO_GL={gl!r}: cannot import mujoco ({type(e).__name__}: {detail}); set MUJOCO_GL=egl "
+            f"MUJOCO_GL={gl!r}: cannot import mujoco ({describe(e)}); set MUJOCO_GL=egl "
             "(Mesa's EGL works headless) or install the backend (osmesa: apt-get install libosmesa6)"
         )
     return ""

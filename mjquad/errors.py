@@ -94,10 +94,13 @@ MAX_LINE_CHARS = 500
 
 
 def one_line(text: str, limit: int = MAX_LINE_CHARS) -> str:
-    """The first line of ``text``, at most ``limit`` characters."""
-    return (str(text).splitlines() or [""])[0][:limit]
+    """The first non-blank line of ``text``, stripped, at most ``limit`` characters ('' if none)."""
+    return next((line.strip() for line in str(text).splitlines() if line.strip()), "")[:limit]
 
 
-def describe(e: BaseException) -> str:
-    """``Type: message`` of an exception in one line (the type alone without a message)."""
-    return one_line(f"{type(e).__name__}: {e}" if str(e) else type(e).__name__)
+def describe(e: BaseException, limit: int = MAX_LINE_CHARS) -> str:
+    """``Type: message`` of an exception in one line of at most ``limit`` characters (the type
+    alone when the message is blank).
+    """
+    text = one_line(str(e), limit)
+    return (f"{type(e).__name__}: {text}" if text else type(e).__name__)[:limit]

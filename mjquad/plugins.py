@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Iterable
 
-from mjquad.errors import ConfigError
+from mjquad.errors import ConfigError, describe
 
 
 def _is_file(spec: str) -> bool:
@@ -26,8 +26,7 @@ def _is_file(spec: str) -> bool:
 def _why(e: BaseException) -> str:
     if isinstance(e, SystemExit):
         return f"it called sys.exit({e.code!r})"
-    text = str(e).splitlines()[0] if str(e) else ""
-    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+    return describe(e)
 
 
 def load_plugins(specs: Iterable[str], field: str = "--plugin") -> None:

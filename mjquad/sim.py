@@ -156,8 +156,7 @@ class Log:
             raise
         except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
             size = path.stat().st_size if path.exists() else 0
-            detail = str(e).splitlines()[0] if str(e) else type(e).__name__
-            raise ConfigError(str(path), f"unreadable log ({size} bytes; truncated or corrupt: {detail})") from None
+            raise ConfigError(str(path), f"unreadable log ({size} bytes; truncated or corrupt: {one_line(str(e)) or type(e).__name__})") from None
 
 
 class _WarningSink:

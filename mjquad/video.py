@@ -77,7 +77,7 @@ from typing import Iterable, Iterator, Sequence
 import mujoco
 import numpy as np
 
-from mjquad.errors import ConfigError, RenderUnavailable
+from mjquad.errors import ConfigError, RenderUnavailable, describe
 from mjquad.files import tmp_name
 
 #: Default video size (width, height) [px] and rate [frames/s].
@@ -213,11 +213,6 @@ STAGES = ("replay", "scene", "overlay", "render_main", "render_inset", "text", "
 # --------------------------------------------------------------------------- backends
 
 
-def _first_line(e: BaseException) -> str:
-    text = str(e).strip()
-    return f"{type(e).__name__}: {text.splitlines()[0]}" if text else type(e).__name__
-
-
 def unavailable_message(backend: str, cause: str, fallback: str = "") -> str:
     """The one-line reason that no video can be made, with what to install.
 
@@ -247,7 +242,7 @@ def check_backend() -> str:
                 r.update_scene(mujoco.MjData(m))
                 r.render()
     except Exception as e:  # FatalError, ImportError, AttributeError... (no usable GL backend)
-        raise _unavailable(backend, _first_line(e)) from None
+        raise _unavailable(backend, describe(e)) from None
     return backend
 
 
@@ -721,7 +716,7 @@ class FrameRenderer:
                 mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         except Exception as e:
             self.close()
-            raise _unavailable(os.environ.get("MUJOCO_GL", ""), _first_line(e)) from None
+            raise _unavailable(os.environ.get("MUJOCO_GL", ""), describe(e)) from None
         self._opt = mujoco.MjvOption()
         self._scene = mujoco.MjvScene(model, MAX_SCENE_GEOMS)
         self._inset_scene = mujoco.MjvScene(model, MAX_SCENE_GEOMS) if chase else None

@@ -328,7 +328,9 @@ def test_plugin_option_on_run_and_render(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("body,expect", [("import sys\nsys.exit(3)\n", "it called sys.exit(3)"),
-                                         ("raise RuntimeError('licence server down')\n", "RuntimeError: licence server down")])
+                                         ("raise RuntimeError('licence server down')\n", "RuntimeError: licence server down"),
+                                         # a message that opens with a blank line: its first line with text is shown
+                                         ("raise RuntimeError('\\n  licence server down\\nretry')\n", "RuntimeError: licence server down")])
 def test_a_failing_plugin_on_run_is_one_line_exit_2(tmp_path, capsys, body, expect):
     plugin = _write(tmp_path, "bad.py", body)
     out = tmp_path / "o"

@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping, Sequence
 from mjquad.control import params as _params
 from mjquad.control.base import Command, Controller, ControllerContext, DangerZone
 from mjquad.control.params import Variant, format_spec, parse_param, parse_spec, split_specs
-from mjquad.errors import ConfigError
+from mjquad.errors import ConfigError, describe
 
 ENTRY_POINT_GROUP = "mjquad.controllers"
 #: Modules of the built-in controllers (imported on first use of the registry).
@@ -81,9 +81,8 @@ def _load() -> None:
         try:
             _add(ep.name, ep.load())
         except (Exception, SystemExit) as e:
-            why = (f"it called sys.exit({e.code!r})" if isinstance(e, SystemExit)
-                   else f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
-            _BROKEN[ep.name] = f"{where} failed to load ({why.rstrip(': ')})"
+            why = f"it called sys.exit({e.code!r})" if isinstance(e, SystemExit) else describe(e)
+            _BROKEN[ep.name] = f"{where} failed to load ({why})"
             _warn(f"{_BROKEN[ep.name]}; skipped")
 
 

@@ -42,7 +42,7 @@ def _import_mjcf():
 mjcf = _import_mjcf()
 
 from mjquad.config import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
-from mjquad.errors import ConfigError
+from mjquad.errors import ConfigError, describe, one_line
 from mjquad.model.vehicle import GRAVITY_MPS2, VehicleHandles, VehicleParams, read_vehicle  # noqa: F401  (re-exported)
 from mjquad.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, is_builtin_path, resolve_path
 
@@ -51,6 +51,8 @@ ARENA_XML = ASSETS_DIR / "arena.xml"
 #: Chase camera of a vehicle that has none: behind and above it, this many hull radii away
 #: (the ardrone's own chase camera sits 2.2 m behind its 0.26 m hull: about 8.5 radii).
 CHASE_DISTANCE_RADII = 8.5
+#: An MJCF parser's or compiler's message quoted in an error is cut to this many characters.
+MJCF_ERROR_CHARS = 200
 #: Elements of a vehicle file that belong to the scene, not the vehicle (removed, and reported).
 _SCENE_ELEMENTS = ("option", "size", "visual", "statistic")
 #: chase cameras added by make_vehicle whose position is still in hull radii (mjcf elements take
@@ -100,8 +102,7 @@ def make_vehicle(name: str, path: Path | str = VEHICLE_XML, field: str = "vehicl
     try:
         v = mjcf.from_path(str(path))
     except Exception as e:  # lxml's XMLSyntaxError, dm_control's ValueError/KeyError on a non-MJCF file
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ConfigError(field, f"{path}: not a usable MJCF file ({type(e).__name__}: {first[:200]})") from None
+        raise ConfigError(field, f"{path}: not a usable MJCF file ({describe(e, MJCF_ERROR_CHARS)})") from None
     notes: list[str] = []
     v.model = name
     tops = list(v.worldbody.body)
@@ -208,7 +209,7 @@ def build_world(
         try:
             frame = arena.attach(v)
         except Exception as e:  # dm_control: conflicting <compiler> attributes, name clashes
-            raise ConfigError(field, f"{f}: cannot be composed into the scene ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+            raise ConfigError(field, f"{f}: cannot be composed into the scene ({describe(e, MJCF_ERROR_CHARS)})") from None
         frame.pos = [float(c) for c in start]
         frame.add("freejoint")  # MuJoCo names it "<vehicle>/"
         frames.append((name, v, frame))
@@ -259,7 +260,7 @@ def _compile(arena: mjcf.RootElement, files: Sequence[Path]) -> mujoco.MjModel:
         user = [str(f) for f in files if not is_builtin_path(f)]
         if not user:
             raise
-        raise ConfigError("vehicle", f"{', '.join(user)}: MuJoCo cannot compile the scene ({str(e).splitlines()[0][:200]})") from None
+        raise ConfigError("vehicle", f"{', '.join(user)}: MuJoCo cannot compile the scene ({one_line(str(e), MJCF_ERROR_CHARS)})") from None
 
 
 def _read_all(model: mujoco.MjModel, frames, labels) -> tuple[list[VehicleParams], list[VehicleHandles]]:
