@@ -297,17 +297,12 @@ def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("
 
 
 def check_camera(model, camera: str) -> None:
-    """Raise a one-line ConfigError (``--camera``) unless ``camera`` is one of the video's views
-    (:data:`mjquad.video.VIEWS`) or a camera of the compiled ``model``.
+    """:func:`mjquad.video.check_camera`, before anything is flown or written (the video module,
+    and its renderer, are imported only when asked for).
     """
-    import mujoco
+    from mjquad import video
 
-    from mjquad.video import VIEWS
-
-    if camera in VIEWS or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) >= 0:
-        return
-    names = list(dict.fromkeys([*VIEWS, *(model.camera(i).name for i in range(model.ncam))]))
-    raise ConfigError("--camera", f"no camera named {camera!r} in the model; expected one of {names}")
+    video.check_camera(model, camera)
 
 
 def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(640, 480), fps: float = 30.0,

@@ -341,32 +341,20 @@ class Overlay:
             self._ref_paths.append(np.ascontiguousarray(r))
 
     @staticmethod
-    def _sphere(scene, radius: float, pos, rgba) -> None:
+    def _geom(scene, kind: int, size, pos, rgba) -> None:
+        """Append one decorative geom (``mjtGeom`` ``kind``, ``size`` [m]) unless the scene is full."""
         if scene.ngeom >= scene.maxgeom:
             return
-        mujoco.mjv_initGeom(
-            scene.geoms[scene.ngeom],
-            mujoco.mjtGeom.mjGEOM_SPHERE,
-            np.array([radius, 0.0, 0.0]),
-            np.asarray(pos, float),
-            _EYE9,
-            rgba,
-        )
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], kind, np.asarray(size, float), np.asarray(pos, float), _EYE9, rgba)
         scene.ngeom += 1
 
-    @staticmethod
-    def _disc(scene, radius: float, pos, rgba) -> None:
-        if scene.ngeom >= scene.maxgeom:
-            return
-        mujoco.mjv_initGeom(
-            scene.geoms[scene.ngeom],
-            mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-            np.array([radius, radius, BLOB_SHADOW_THICKNESS_M]),
-            np.asarray(pos, float),
-            _EYE9,
-            rgba,
-        )
-        scene.ngeom += 1
+    @classmethod
+    def _sphere(cls, scene, radius: float, pos, rgba) -> None:
+        cls._geom(scene, mujoco.mjtGeom.mjGEOM_SPHERE, (radius, 0.0, 0.0), pos, rgba)
+
+    @classmethod
+    def _disc(cls, scene, radius: float, pos, rgba) -> None:
+        cls._geom(scene, mujoco.mjtGeom.mjGEOM_ELLIPSOID, (radius, radius, BLOB_SHADOW_THICKNESS_M), pos, rgba)
 
     @staticmethod
     def _polyline(scene, pts: np.ndarray, rgba, width: float) -> None:
@@ -898,6 +886,16 @@ def verdict_region(shape: tuple[int, ...]) -> tuple[slice, slice]:
     return slice(0, bh), slice(int(W * 0.75), W)
 
 
+def check_camera(model: mujoco.MjModel, camera: str, views: Sequence[str] = VIEWS) -> None:
+    """Raise a one-line ConfigError (``--camera``) unless ``camera`` is one of ``views`` (by
+    default the framed views :data:`VIEWS`) or a camera of the compiled ``model``.
+    """
+    if camera in views or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) >= 0:
+        return
+    names = list(dict.fromkeys([*views, *(model.camera(i).name for i in range(model.ncam))]))
+    raise ConfigError("--camera", f"no camera named {camera!r} in the model; expected one of {names}")
+
+
 def make_views(
     model: mujoco.MjModel,
     log,
@@ -921,18 +919,13 @@ def make_views(
     hull = list(hull_radius_m) if hull_radius_m is not None else [DEFAULT_HULL_RADIUS_M] * len(qpos_adr)
     names = list(log.vehicle_names)
 
-    def check(name: str) -> None:
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name) < 0:
-            cams = [model.camera(i).name for i in range(model.ncam)]
-            raise ConfigError("--camera", f"no camera named {name!r} in the model; expected one of {[*VIEWS, *cams]}")
-
     def chase_view(name: str | None):
         if name is None:
             return None
         who = name.rsplit("/", 1)[0] if name.endswith("/chase") else None
         if who in names:
             return ChaseView(model, qpos_adr[names.index(who)], name, obstacles, fps)
-        check(name)
+        check_camera(model, name, views=())  # an inset is a model camera, not one of the framed views
         return name
 
     if camera in ("overview", "top"):
@@ -940,7 +933,7 @@ def make_views(
         return AutoView(model, log, qpos_adr, waypoints, hull, size, elev), chase_view(chase)
     if camera == "chase":
         return chase_view(f"{names[0]}/chase"), None
-    check(camera)
+    check_camera(model, camera)
     return camera, chase_view(chase)
 
 
