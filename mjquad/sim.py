@@ -409,9 +409,13 @@ class Simulation:
         N = K * S
         hover_state(world, d, self.starts)
         self.qpos_initial = d.qpos.copy()
-        for c, p in zip(self.controllers, world.vehicles):
-            if c is not None:
-                c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng))
+        # the controllers build their matrices single-threaded too: a BLAS call split over worker
+        # threads here leaves them spinning for a while after it, and the first ticks of the
+        # flight would wait for a core (a stall of one scheduler slice, ≈ 4 ms, seen on 2 cores)
+        with single_threaded_blas():
+            for c, p in zip(self.controllers, world.vehicles):
+                if c is not None:
+                    c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng))
         plan_h = [int(c.plan_steps(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles))) if c is not None else 0
                   for c, p in zip(self.controllers, world.vehicles)]
         H = max(plan_h, default=0)

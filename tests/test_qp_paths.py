@@ -280,12 +280,21 @@ def test_every_accepted_tick_of_a_constrained_flight_holds_the_bounds(solver):
 
 
 # ---------------------------------------------------------------------- threads
+def _blas_threads() -> list[int]:
+    return [lib["num_threads"] for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"]
+
+
 class _ThreadSpy(MPCController):
-    """``mpc`` that records the BLAS libraries' thread counts while it computes."""
+    """``mpc`` that records the BLAS libraries' thread counts while it builds its matrices
+    (reset) and while it computes."""
+
+    def reset(self, ctx):
+        self.seen_at_reset = _blas_threads()
+        super().reset(ctx)
 
     def compute(self, t, state, ref):
         if not hasattr(self, "seen"):
-            self.seen = [lib["num_threads"] for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"]
+            self.seen = _blas_threads()
         return super().compute(t, state, ref)
 
 
@@ -294,13 +303,12 @@ def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_
     prep = runner.prepare(s, "mpc")
     spy = _ThreadSpy()
     prep.controllers[0] = spy
-    def blas():
-        return [lib["num_threads"] for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"]
-
     with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # the user's setting
-        before = blas()
+        before = _blas_threads()
         runner.simulate(prep, progress=False)
-        after = blas()
+        after = _blas_threads()
     assert 2 in before  # (a library built single-threaded reports 1 whatever it is told)
+    # worker threads woken while the matrices are built would still spin in the first ticks
+    assert spy.seen_at_reset == [1] * len(before)
     assert spy.seen == [1] * len(before)
     assert after == before
