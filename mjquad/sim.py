@@ -23,6 +23,7 @@ never renders: videos are made by replaying ``Log.qpos`` (see :mod:`mjquad.video
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import math
@@ -514,10 +515,13 @@ class Simulation:
                              "no controller; give a command for each")
         else:
             cmds = None
+        # a controller computes in this tick: on single-threaded BLAS, as in fly (a few µs)
+        blas = single_threaded_blas() if cmds is None or None in cmds else contextlib.nullcontext()
         t0 = time.perf_counter()
         mujoco.set_mju_user_warning(self._sink)
         try:
-            self._act(cmds)
+            with blas:
+                self._act(cmds)
             if not self._over:
                 self._observe()
         except KeyboardInterrupt:

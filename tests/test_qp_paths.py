@@ -32,6 +32,7 @@ from mjquad.control.mpc_core import (
 )
 from mjquad.model.vehicle import VehicleParams
 from mjquad.model.world import build_world
+from mjquad.sim import Simulation
 
 _spec = importlib.util.spec_from_file_location("bench_qp", Path(__file__).resolve().parents[1] / "bench" / "bench_qp.py")
 bench_qp = importlib.util.module_from_spec(_spec)
@@ -207,7 +208,8 @@ def test_a_forced_overrun_engages_the_fallback_and_is_counted(solver):
     x1 = model.A @ x + model.B @ first.u
     s2 = starved.solve(x1, first.u, T)
     assert s2.source == SOURCE_SHIFTED
-    np.testing.assert_allclose(s2.u, first.u + first.du[1], rtol=0, atol=1e-15)
+    # the plan's next input, held in the range (the plan may sit on a bound to within rounding)
+    np.testing.assert_allclose(s2.u, np.clip(first.u + first.du[1], starved.u_min[0], starved.u_max[0]), rtol=0, atol=1e-15)
     assert starved.stats()["qp_overruns"] == 2 and starved.stats()["fallback_shifted"] == 1
 
 
@@ -312,3 +314,20 @@ def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_
     assert spy.seen_at_reset == [1] * len(before)
     assert spy.seen == [1] * len(before)
     assert after == before
+
+
+def test_a_tick_of_the_step_api_computes_on_single_threaded_blas_and_restores_the_users_setting():
+    """``Simulation.step`` (a Gymnasium user's loop) as ``fly``: one thread while a controller
+    builds its matrices and computes, the user's count again between the ticks."""
+    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), "mpc")
+    spy = _ThreadSpy()
+    prep.controllers[0] = spy
+    sim = Simulation.from_prepared(prep)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        sim.reset()
+        sim.step()
+        between = _blas_threads()
+    assert 2 in before
+    assert spy.seen_at_reset == [1] * len(before) and spy.seen == [1] * len(before)
+    assert between == before

@@ -363,7 +363,29 @@ class Solution:
         return self.source in (SOURCE_SHIFTED, SOURCE_SAFE)
 
 
-_BLAS_CONTROLLER: threadpoolctl.ThreadpoolController | None = None
+_BLAS_LIBRARIES: list | None = None  # threadpoolctl's controllers of the BLAS libraries, found once
+
+
+class _OneBlasThread(contextlib.AbstractContextManager):
+    """Every BLAS library of the process on one thread; the previous counts restored on exit."""
+
+    __slots__ = ("_libs", "_saved")
+
+    def __enter__(self) -> "_OneBlasThread":
+        global _BLAS_LIBRARIES
+        if _BLAS_LIBRARIES is None:
+            _BLAS_LIBRARIES = [lc for lc in threadpoolctl.ThreadpoolController().lib_controllers if lc.user_api == "blas"]
+        self._libs = _BLAS_LIBRARIES
+        self._saved = saved = [lc.get_num_threads() for lc in self._libs]
+        for lc, n in zip(self._libs, saved):
+            if n is not None and n != 1:
+                lc.set_num_threads(1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for lc, n in zip(self._libs, self._saved):
+            if n is not None and n != 1:
+                lc.set_num_threads(n)
 
 
 def single_threaded_blas() -> contextlib.AbstractContextManager:
@@ -371,15 +393,15 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
 
     The controllers' matrices are small (tens to a few hundred rows): a BLAS call split over
     threads gains nothing and its hand-over adds latency and, on a loaded machine, a tail of
-    milliseconds. The simulator flies every flight inside this context (entering it costs tens
-    of µs, so it wraps a flight, not a tick); the previous thread counts are restored on exit,
-    so the user's own setting (``OPENBLAS_NUM_THREADS``, threadpoolctl) is left as it was.
-    The libraries are looked up once, at the first call.
+    milliseconds; workers woken by a larger call keep spinning for a while after it and take
+    the cores the next ticks need. The simulator builds the controllers (``reset``), flies a
+    flight (``fly``) and computes a tick of ``step`` inside this context; the previous thread
+    counts are restored on exit, so the user's own setting (``OPENBLAS_NUM_THREADS``,
+    threadpoolctl) is left as it was. The libraries are looked up once, at the first call
+    (threadpoolctl), after which entering and leaving costs a few µs (the libraries' own
+    get/set calls), not threadpoolctl's ≈ 45 µs scan.
     """
-    global _BLAS_CONTROLLER
-    if _BLAS_CONTROLLER is None:
-        _BLAS_CONTROLLER = threadpoolctl.ThreadpoolController()
-    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+    return _OneBlasThread()
 
 
 # Reductions of the per-step paths. ndarray.all/any/min/max go through numpy's Python-level

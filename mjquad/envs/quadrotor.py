@@ -17,6 +17,7 @@ from gymnasium import spaces
 from mjquad import control, runner, scenarios
 from mjquad.config import Scenario, VehicleSpec
 from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.control.mpc_core import single_threaded_blas
 from mjquad.errors import ConfigError
 from mjquad.plant import VehicleState
 from mjquad.sim import RotorThrusts, Simulation, Status
@@ -362,7 +363,8 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         ctx = ControllerContext(sim.world.vehicles[i], self.dt, sim.physics_dt_s, sim.world.obstacles,
                                 np.random.default_rng(sim.seed if seed is None else seed))
-        self.controller.reset(ctx)
+        with single_threaded_blas():  # as the simulator builds and runs its own controllers
+            self.controller.reset(ctx)
         self._calls = 0
         self._held: Command | None = None
 
@@ -370,7 +372,8 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         c = self.controller
         if self._calls % self.every == 0:
-            out = c.compute(sim.t, sim.measured_state(i), sim.references[i])
+            with single_threaded_blas():
+                out = c.compute(sim.t, sim.measured_state(i), sim.references[i])
             if out is not None:
                 self._held = Command(*out)
         self._calls += 1
