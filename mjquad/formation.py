@@ -48,6 +48,8 @@ class VirtualPointReference(Reference):
         initial: (x, y, z) [m] used before the first update (the follower's start).
     """
 
+    follows_states = True  # placed from the target's measured state at every tick
+
     def __init__(self, target: str, spacing_m: float, slot: int, initial, plan=None):
         self.target = target
         self.plan = plan  # callable returning the target's planned_positions(), or None

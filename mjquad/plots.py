@@ -91,11 +91,11 @@ def seed_title(number: int | None, fallback: str) -> str:
 
 def reference_samples(references: Sequence, log) -> np.ndarray:
     """r(t) of each vehicle at the log's control times, (K, V, 3) [m]: sampled from the
-    Reference objects; references updated from measured states (``update``) from ``log.ref``.
+    Reference objects; references placed from measured states (``follows_states``) from ``log.ref``.
     """
     out = np.array(log.ref, dtype=float, copy=True)
     for i, r in enumerate(references):
-        if r is None or hasattr(r, "update") or not len(log.t):
+        if r is None or r.follows_states or not len(log.t):
             continue
         out[:, i] = np.array([r.position(float(t)) for t in log.t])
     return out

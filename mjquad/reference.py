@@ -49,6 +49,16 @@ class Reference(abc.ABC):
     #: piecewise-constant schedule (their derivatives are zero between the steps) and for a
     #: reference that only extrapolates (a formation's virtual point).
     feed_forward: ClassVar[bool] = False
+    #: True when the reference is placed from the vehicles' measured states: the simulator then
+    #: calls :meth:`update` at every tick before the controllers, and a plot takes its values
+    #: from the log (``Log.ref``) rather than from :meth:`position`, which only extrapolates.
+    follows_states: ClassVar[bool] = False
+
+    def update(self, t: float, states) -> None:
+        """Place the reference at time ``t`` [s] from ``states`` (vehicle name →
+        :class:`~mjquad.plant.VehicleState`); called only when :attr:`follows_states`.
+        """
+        return None  # a reference of time alone has nothing to place
 
     @abc.abstractmethod
     def position(self, t: float) -> np.ndarray:

@@ -457,7 +457,7 @@ class Simulation:
         self._hot_observe = (
             warn, V, self.names, qadr, vadr,
             [p.com_m if any(p.com_m) else None for p in params],
-            self.references, [r.update for r in self.references if hasattr(r, "update")],
+            self.references, [r.update for r in self.references if r.follows_states],
             d.qpos, d.qvel,  # persistent views into MjData
             self.limits.half_extent_m, self.limits.z_min_m, self.limits.z_max_m,
             self._t, self._state_log, self._ref,

@@ -18,6 +18,7 @@ from mjquad.cli import main as cli_main
 from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.control import DangerZone
 from mjquad.errors import ExitStatus
+from mjquad.reference import Reference
 
 #: Figures every one-vehicle run writes (file stems), beside the seed's four.
 STANDARD = ("states", "error", "inputs_uav1", "rotors_uav1", "compute_time")
@@ -105,15 +106,17 @@ def test_reference_is_sampled_from_the_reference_objects(hop_run):
     joining waypoints (a circle reference here, synthetic)."""
     log = hop_run.log
 
-    class Circle:
+    class Circle(Reference):
         def position(self, t):
             return np.array([np.cos(t), np.sin(t), 1.0])
 
+    class Placed(Circle):  # placed from measured states (as a virtual point): its position() only extrapolates
+        follows_states = True
+
     r = plots.reference_samples([Circle()], log)
     np.testing.assert_allclose(r[:, 0, 0], np.cos(log.t))
-    # a reference updated from measured states (a virtual point) comes from the log
-    vp = types.SimpleNamespace(update=lambda t, s: None, position=lambda t: np.zeros(3))
-    np.testing.assert_array_equal(plots.reference_samples([vp], log), log.ref)
+    # a reference placed from measured states comes from the log
+    np.testing.assert_array_equal(plots.reference_samples([Placed()], log), log.ref)
 
 
 def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):

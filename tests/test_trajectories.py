@@ -119,9 +119,10 @@ def test_minimum_snap_passes_the_knots_continuous_up_to_the_sixth_derivative():
         assert np.abs(left - right).max() <= 2 * eps * scale + 1e-9 * (1 + np.abs(left).max()), order
     for order in (1, 2, 3):  # at rest at both ends
         np.testing.assert_allclose(m.derivative([0.0, tk[-1]], order), 0.0, atol=1e-9)
-    # held before the start and after the end
-    np.testing.assert_allclose(m.position(-1.0), KNOTS[0])
-    np.testing.assert_allclose(m.position(tk[-1] + 5.0), KNOTS[-1])
+    # held before the start and after the end (the end polynomial at τ = 1: the knot to rounding,
+    # as the knots above, which depends on the BLAS kernel of the machine)
+    np.testing.assert_allclose(m.position(-1.0), KNOTS[0], atol=1e-12)
+    np.testing.assert_allclose(m.position(tk[-1] + 5.0), KNOTS[-1], atol=1e-12)
     assert np.abs(m.velocity(tk[-1] + 5.0)).max() == 0.0
 
 
