@@ -152,6 +152,9 @@ _DAQP_STATUS = {
 _DAQP_USABLE = {1, 2, -4, -7}
 #: DAQP's constraint flags (constants.h): in the working set, and there at the lower bound.
 _DAQP_ACTIVE, _DAQP_LOWER = 1, 2
+#: Signs that turn (l − A·z, u − A·z), the rows of a (2, n_rows) array, into the violations
+#: (l − A·z, A·z − u) [-].
+_LOWER_UPPER_SIGN = np.array([[1.0], [-1.0]])
 #: Status names of a solve that ran out of its budget (counted as ``qp_overruns``).
 _OVERRUN = {"max_iter_reached", "time_limit_reached"}
 #: Entries of the reference block K_T (Hu·m × (Hp − Hw + 1)·p) from which its product K_T·T is
@@ -382,6 +385,8 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
     return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
 
 
+# Products of the per-step paths are ndarray.dot: the same BLAS call (and the same bits) as the @
+# operator, without the matmul ufunc's dispatch, which costs as much again on these small sizes.
 # Reductions of the per-step paths. ndarray.all/any/min/max go through numpy's Python-level
 # reduction wrapper, several times the cost of the ufunc that made their small argument; these
 # give the same answers (a NaN compares false in a mask, and argmin/argmax point at the first NaN
@@ -472,6 +477,16 @@ def _extra_vector(val, size: int, name: str) -> np.ndarray | None:
     return a
 
 
+def _extra_rows(val, shape: tuple[int, int], name: str) -> np.ndarray | None:
+    """An :class:`ExtraStep` block of row values as float ``shape``, or None; ValueError on another shape."""
+    if val is None:
+        return None
+    r = np.asarray(val, dtype=float)
+    if r.shape != shape:
+        raise ValueError(f"extra.{name}: expected shape {shape}, got {r.shape}")
+    return r
+
+
 def _positive_int(v, field: str) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
         raise ConfigError(field, f"expected a positive integer, got {v!r}")
@@ -556,7 +571,7 @@ class _DAQP:
         n_z, n_rows = L.shape[0], A.shape[0]
         self.M = np.ascontiguousarray(self.linv_rows(A))
         self._sense0 = np.zeros(n_rows, dtype=np.intc)
-        self._bu, self._bl = np.empty(n_rows), np.empty(n_rows)  # this step's bounds on M·w (DAQP copies them)
+        self._blu = np.empty((2, n_rows))  # this step's bounds on M·w, lower and upper (DAQP copies them)
         self.model = daqp.Model()
         flag, _ = self.model.setup(np.eye(n_z), None, self.M, np.array(u, dtype=float), np.array(l, dtype=float))
         if flag < 0:
@@ -582,18 +597,18 @@ class _DAQP:
         self.M[rows] = self.linv_rows(values)
         self.model.update(A=self.M)
 
-    def solve(self, z_star: np.ndarray, Az: np.ndarray, l: np.ndarray, u: np.ndarray
-              ) -> tuple[int, int, np.ndarray, np.ndarray]:
-        """(exit flag, iterations, z, multipliers) from the unconstrained minimiser z* and A·z*."""
+    def solve(self, z_star: np.ndarray, Az: np.ndarray, lu: np.ndarray) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """(exit flag, iterations, z, multipliers) from the unconstrained minimiser z*, A·z* and the
+        bounds ``lu`` = (l, u) as the rows of one (2, n_rows) array.
+        """
         m = self.model
-        m.update(bupper=np.subtract(u, Az, out=self._bu), blower=np.subtract(l, Az, out=self._bl))
+        b = np.subtract(lu, Az, out=self._blu)
+        m.update(bupper=b[1], blower=b[0])
         w, _, flag, info = m.solve()
-        if math.isfinite(w @ w):
-            dz, _ = self._trtrs(self.L, w)
-            z = z_star + dz
-        else:
-            z = np.full_like(z_star, np.nan)
-        return int(flag), int(info["iterations"]), z, info["lam"]
+        # a non-finite w gives a non-finite z (L is fixed and non-singular), which the caller's
+        # acceptance test rejects
+        dz, _ = self._trtrs(self.L, w)
+        return int(flag), int(info["iterations"]), z_star + dz, info["lam"]
 
     def clear_working_set(self) -> None:
         """Start the next solve from the empty active set (after a failure)."""
@@ -800,6 +815,8 @@ class LinearMPC:
             self._l_ex, self._u_ex = self._l[self._r_ex], self._u[self._r_ex]
             # the relaxation's s without a linear cost is the same every step: computed once
             self._s_free = self._s_min(np.zeros(ns))
+            self._zero_s = np.zeros(ns)  # s* without a linear cost on s (read only)
+            self._zero_s.setflags(write=False)
         self.reset()
 
     # ------------------------------------------------------------------ construction helpers
@@ -842,13 +859,15 @@ class LinearMPC:
             raise ConfigError("extra.pattern_s", f"expected shape ({pd_.shape[0]}, {ns}), got {ps.shape}")
         self._s_weight, self._s_lower, self._s_upper = w, lo, hi
         # fixed per spec, so not recomputed each step: 2w, which variables have a weight, and the
-        # off-pattern masks the row values given at a step are checked against
+        # flat indices of the off-pattern entries the row values given at a step are checked at
         self._s_2w = 2.0 * w
         self._s_neg2w = -self._s_2w  # −q/(2w) = q/(−2w) exactly: one division, no negation
         self._s_pos = w > 0
         self._s_all_weighted = bool(self._s_pos.all())
         self._pat = np.hstack([pd_, ps])
-        self._off_du, self._off_s = ~pd_, ~ps
+        self._n_ex = int(pd_.shape[0])
+        self._shape_du, self._shape_s = pd_.shape, ps.shape
+        self._off_du_flat, self._off_s_flat = np.flatnonzero(~pd_), np.flatnonzero(~ps)
         return int(ns)
 
     def _build_rows(self, Cc: np.ndarray) -> None:
@@ -917,9 +936,11 @@ class LinearMPC:
         self.n_rows = len(self.A_con)
         self._y_src = np.concatenate(shift_src).astype(int)
         self._has_rg, self._has_yc = bool(len(rg)), bool(len(yc))
-        # bounds, ±OSQP_INFTY for none; the range/output rows are refilled every step
-        self._l = np.full(self.n_rows, -OSQP_INFTY)
-        self._u = np.full(self.n_rows, OSQP_INFTY)
+        # bounds, ±OSQP_INFTY for none; the range/output rows are refilled every step. l and u are
+        # the two rows of one array, so that a bound minus A·z is one ufunc call for both
+        self._lu = np.empty((2, self.n_rows))
+        self._lu[0], self._lu[1] = -OSQP_INFTY, OSQP_INFTY
+        self._l, self._u = self._lu
         self._l[self._r_sl] = np.maximum(self.du_min.ravel()[sl], -OSQP_INFTY)
         self._u[self._r_sl] = np.minimum(self.du_max.ravel()[sl], OSQP_INFTY)
         if self.n_s:
@@ -931,7 +952,8 @@ class LinearMPC:
         # per-step work buffers (the solver and the acceptance test copy what they keep)
         self._zero_rows = np.zeros(self.n_rows)  # the multipliers of an answer without a solver (read only)
         self._zero_rows.setflags(write=False)
-        self._row_buf = np.empty(self.n_rows)
+        self._viol_buf = np.empty((2, self.n_rows))  # (l − A·z, A·z − u) of the acceptance test
+        self._viol_flat = self._viol_buf.reshape(-1)
         # the applied first move is clipped into these boxes (rounding-level clean-up)
         self._du0_lo, self._du0_hi = self.du_min[0].copy(), self.du_max[0].copy()
         self._u0_lo, self._u0_hi = self.u_min[0].copy(), self.u_max[0].copy()
@@ -1030,12 +1052,12 @@ class LinearMPC:
             ny = self.n_y
             T = v[:ny]
             if not all_true(T == self._T_last):  # a NaN never compares equal: never reused
-                np.matmul(self._K_T, T, out=self._KT_last)
+                self._K_T.dot(T, out=self._KT_last)
                 self._T_last[:] = T
-            c = self._K_xu @ v[ny:]
+            c = self._K_xu.dot(v[ny:])
             c += self._KT_last
         else:
-            c = self._K @ v
+            c = self._K.dot(v)
         if q_du is not None:
             w, _ = self._trtrs(self._R1, 0.5 * q_du, trans=1)
             c -= w
@@ -1087,7 +1109,7 @@ class LinearMPC:
             raise ValueError("extra values given, but the MPC was built without an ExtraSpec")
         # ---- the minimiser of the relaxation (unconstrained in ΔU, boxes of s)
         du = self._lsq(v, q_du)
-        if not math.isfinite(du @ du):  # NaN/inf anywhere (cheaper than isfinite().all())
+        if not math.isfinite(du.dot(du)):  # NaN/inf anywhere (cheaper than isfinite().all())
             raise ValueError("non-finite state, previous input, reference or extra cost")
         shortcut = self.n_rows == 0 or (try_shortcut and self.settings.shortcut)
         s = (self._s_relaxed(q_s) if self.n_s else self._plan_s) if shortcut else None
@@ -1097,7 +1119,7 @@ class LinearMPC:
         Az = None
         if s is not None:
             z = np.concatenate([du, s]) if self.n_s else du
-            Az = self.A_con @ z
+            Az = self.A_con.dot(z)
             if all_true(Az >= l) and all_true(Az <= u):
                 self.row_values = Az
                 self.counts["unconstrained_shortcut"] += 1
@@ -1122,7 +1144,7 @@ class LinearMPC:
                 np.subtract(self._rg_lo, upc, out=l[self._r_rg])
                 np.subtract(self._rg_hi, upc, out=u[self._r_rg])
         if self._has_yc:
-            free = self._Kc @ v[self.n_y :]
+            free = self._Kc.dot(v[self.n_y :])
             np.subtract(self._yc_lo, free, out=l[self._r_yc])
             np.subtract(self._yc_hi, free, out=u[self._r_yc])
         return l, u
@@ -1144,31 +1166,29 @@ class LinearMPC:
 
         Every value is checked as given by a user (shapes, finite values, the declared pattern,
         lower ≤ upper), with few numpy calls: new row values are checked only when given (the
-        rows already held were checked when they came), against the off-pattern masks computed
-        once from the :class:`ExtraSpec`, and written in place into ``A_con``; the bounds are
+        rows already held were checked when they came), at the off-pattern entries found once
+        from the :class:`ExtraSpec` (one gather and one count per block), and written in place into ``A_con``; the bounds are
         clamped to ±OSQP_INFTY straight into the problem's l, u (they are rewritten every step,
         so a step that raises leaves nothing a later step would use).
         """
-        nd, ne = self.n_du, self.extra.n_rows
+        nd, ne = self.n_du, self._n_ex
         q_du = _extra_vector(e.q_du, nd, "q_du")
         q_s = _extra_vector(e.q_s, self.n_s, "q_s")
         if q_s is not None and not all_true(np.isfinite(q_s)):
             raise ValueError("extra.q_s: non-finite")
         if e.rows_du is not None or e.rows_s is not None:
-            given = []
-            for val, cols, off, name in ((e.rows_du, slice(0, nd), self._off_du, "rows_du"), (e.rows_s, slice(nd, self.n_z), self._off_s, "rows_s")):
-                if val is None:
-                    continue
-                r = np.asarray(val, dtype=float)
-                if r.shape != off.shape:
-                    raise ValueError(f"extra.{name}: expected shape {off.shape}, got {r.shape}")
-                given.append((r, cols, off))
-            if not all(all_true(np.isfinite(r)) for r, _, _ in given):
+            r_du = _extra_rows(e.rows_du, self._shape_du, "rows_du")
+            r_s = _extra_rows(e.rows_s, self._shape_s, "rows_s")
+            if not ((r_du is None or all_true(np.isfinite(r_du))) and (r_s is None or all_true(np.isfinite(r_s)))):
                 raise ValueError("extra rows: non-finite values")
-            if any(any_true(r[off] != 0.0) for r, _, off in given):
+            # the values at the off-pattern positions (flat indices fixed per spec), all zero
+            if (r_du is not None and np.count_nonzero(r_du.take(self._off_du_flat))) or (
+                    r_s is not None and np.count_nonzero(r_s.take(self._off_s_flat))):
                 raise ValueError("extra rows: a non-zero outside the declared pattern (OSQP's structure is fixed)")
-            for r, cols, _ in given:
-                self._A_ex[:, cols] = r
+            if r_du is not None:
+                self._A_ex[:, :nd] = r_du
+            if r_s is not None:
+                self._A_ex[:, nd:] = r_s
             # sent to the solver only on the steps that call it
             self._A_dirty = self._daqp is not None or (self._qp is not None and len(self._ax_idx) > 0)
         lo, hi = self._l_ex, self._u_ex
@@ -1245,24 +1265,19 @@ class LinearMPC:
         ns = self.n_s
         qp = self._daqp
         if ns:
-            zs = np.empty(self.n_z)
-            zs[: self.n_du] = du
-            if q_s is None:
-                zs[self.n_du :] = 0.0
-            else:
-                np.divide(q_s, self._s_neg2w, out=zs[self.n_du :])
-            Az = self.A_con @ zs
+            zs = np.concatenate((du, self._zero_s if q_s is None else q_s / self._s_neg2w))
+            Az = self.A_con.dot(zs)
         else:
             zs = du
             if Az is None:
-                Az = self.A_con @ zs
+                Az = self.A_con.dot(zs)
         if self._A_dirty:  # new extra-row values: their rows of M = A·L⁻¹ are recomputed here
             qp.update_rows(self._r_ex, self._A_ex)
             self._A_dirty = False
         if self.settings.warm_start == "shifted" and self._plan_du is not None:
             qp.set_working_set(self._plan_y, self._y_src)
-        flag, it, z, lam = qp.solve(zs, Az, self._l, self._u)
-        name = _DAQP_STATUS.get(flag, f"daqp_exit_{flag}")
+        flag, it, z, lam = qp.solve(zs, Az, self._lu)
+        name = _DAQP_STATUS.get(flag) or f"daqp_exit_{flag}"
         sol = self._judge(name, flag in _DAQP_USABLE, it, z, lam, up, t)
         if sol.fallback and name not in _OVERRUN:
             # an overrun's working set is progress towards this problem's (and the next one's)
@@ -1284,16 +1299,17 @@ class LinearMPC:
                t: float | None) -> Solution:
         """Count a QP answer and accept it, or fall back (the acceptance test of the module)."""
         self._count_qp(name, it)
-        l, u = self._l, self._u
         reason = ""
         if not usable:
             reason = name
-        elif z.shape != (self.n_z,) or not math.isfinite(z @ z):  # NaN/inf (or |z| > 1e154: rejected too)
+        elif z.shape != (self.n_z,) or not math.isfinite(z.dot(z)):  # NaN/inf (or |z| > 1e154: rejected too)
             reason = f"{name} with a non-finite solution"
         else:
-            Az = self.A_con @ z
-            b = self._row_buf
-            viol = max(max_of(np.subtract(l, Az, out=b)), max_of(np.subtract(Az, u, out=b)))
+            Az = self.A_con.dot(z)
+            # (l − Az, u − Az), the second row negated (exactly) to Az − u: the largest violation
+            # of either bound in one reduction
+            np.multiply(np.subtract(self._lu, Az, out=self._viol_buf), _LOWER_UPPER_SIGN, out=self._viol_buf)
+            viol = max_of(self._viol_flat)
             if viol > self.settings.violation_tol:
                 reason = f"{name}, but a constraint is violated by {viol:.3g}"
             elif viol > self.max_violation:

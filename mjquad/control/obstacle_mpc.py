@@ -380,12 +380,19 @@ class ObstacleMPCController(MPCController):
         self.sides = np.zeros(nob, dtype=int)
         self._t_world = [1.0 + 0.0j] * nob  # direction of travel latched per obstacle (world)
         self._t_last = 1.0 + 0.0j  # last direction of travel (world)
-        self._held_c = np.zeros((nob, nc), dtype=complex)  # conj of the normals OSQP's rows have
+        # per obstacle: (fresh normals at the rows' steps, p̄ − c, p_free − c at the rows' steps), and
+        # the conj of the normals OSQP's rows have laid out against it (zero against p̄ − c): their
+        # product gives, in one call, the refresh test's cosines and the rows' n_heldᵀ(p_free − c)
+        npt = self._n_pts // 2
+        self._nd_buf = np.empty((nob, 2 * nc + npt), dtype=complex)
+        self._held_c = np.zeros((nob, 2 * nc + npt), dtype=complex)
         self._held_ok = [False] * nob
         self._rows_du = np.zeros((nr, nd))
+        self._rows_du_c = [self._rows_du[j * nc : (j + 1) * nc].reshape(nc, 1, nd) for j in range(nob)]  # views
         self._rows_s = np.kron(np.eye(nob), np.ones((nc, 1)))  # + σ_j on each row of obstacle j
         self._rows_sent = False
         self._lower = np.full(nr, -np.inf)
+        self._lower_c = [self._lower[j * nc : (j + 1) * nc] for j in range(nob)]  # views, per obstacle
         self._q_s = np.full(nob, float(o.slack_linear))
         self.last_extra: ExtraStep | None = None
         self._ocounts = {
@@ -469,15 +476,16 @@ class ObstacleMPCController(MPCController):
         self._xud_x[:] = x
         self._xud_u[:] = u_prev
         self.core.shifted_plan(out=self._xud_du)  # zeros before the first plan: the held input
-        pf = (self._W @ self._xud).view(complex)
-        pbar = pf[: self._n_pts // 2]  # point 0 = the current position
-        freec = pf[self._n_pts // 2 :]  # the free response (ΔU = 0) at the rows' steps
+        pf = self._W.dot(self._xud).view(complex)  # .dot: see the products in mpc_core
+        # pf: p̄ (npt points, point 0 the current position), then the free response (ΔU = 0) at the
+        # rows' nc steps
+        npt, nc = self._n_pts // 2, len(self._cpts)
         sides = self.sides
         first = not self._rows_sent
         self._rows_sent = True
         eng: list[tuple[int, np.ndarray, np.ndarray, float]] = []
         for j in range(nob):
-            d = pbar - cen[j]
+            d = np.subtract(pf, cen[j], out=self._nd_buf[j, nc:])[:npt]  # (p̄ − c, p_free − c): p̄ − c
             dist = np.abs(d)
             dmin = min_of(dist)
             sj = sides[j]
@@ -508,7 +516,7 @@ class ObstacleMPCController(MPCController):
             lower.fill(-np.inf)
         q_du = None
         rows_changed = False
-        nc, npen, cp = len(self._cpts), self._np, self._cpts
+        npen, cp = self._np, self._cpts
         for j, d, dist, dmin in eng:
             tj = self._t_world[j] * rot
             nrm = self._normals_c(d, dist, dmin, tj, int(sides[j]) if sides[j] != PASSED else 0)
@@ -516,18 +524,24 @@ class ObstacleMPCController(MPCController):
             zone = dist[1 : npen + 1] < self._rz[j]
             if any_true(zone):
                 g = nrm[1 : npen + 1] * zone
-                qj = self._ThT_pen_a @ g.view(float)
+                qj = self._ThT_pen_a.dot(g.view(float))
                 q_du = qj if q_du is None else q_du + qj
-            # clearance rows: n_sᵀ(p_free,s + Θ_s·ΔU − c) + σ_j ≥ ρ, with the normals OSQP holds
-            rs = slice(j * nc, (j + 1) * nc)
-            nr = nrm[cp]
-            hc = self._held_c[j]  # conj(held normals)
-            if not self._held_ok[j] or min_of((nr * hc).real) < self._cos_refresh:
-                hc[:] = np.conj(nr)
+            # clearance rows: n_sᵀ(p_free,s + Θ_s·ΔU − c) + σ_j ≥ ρ, with the normals OSQP holds.
+            # One product (see reset) gives both the fresh normals' cosines to the held ones and the
+            # rows' n_heldᵀ(p_free,s − c); after a refresh, again with the new held normals
+            buf = self._nd_buf[j]
+            nr = nrm.take(cp, out=buf[:nc])
+            hc = self._held_c[j]
+            pr = (buf * hc).real
+            if not self._held_ok[j] or min_of(pr[:nc]) < self._cos_refresh:
+                np.conjugate(nr, out=hc[:nc])
+                hc[nc + npt :] = hc[:nc]
                 self._held_ok[j] = True
-                self._rows_du[rs] = np.einsum("ck,ckd->cd", nr.view(float).reshape(nc, 2), self._Th_c)
+                # row c: n_cᵀ·Θ_c, a stack of (1, 2)·(2, nd) products written into the rows in place
+                np.matmul(nr.view(float).reshape(nc, 1, 2), self._Th_c, out=self._rows_du_c[j])
                 rows_changed = True
-            np.subtract(self._rho_row[j], ((freec - cen[j]) * hc).real, out=lower[rs])
+                pr = (buf * hc).real
+            np.subtract(self._rho_row[j], pr[nc + npt :], out=self._lower_c[j])
         if q_du is not None:
             self._ocounts["obstacle_penalty_steps"] += 1
         if rows_changed:
@@ -574,7 +588,8 @@ class ObstacleMPCController(MPCController):
             # the rows' values at this answer, as the core checked them (its last block of rows);
             # rows of obstacles not engaged have lower = −inf: val − lower = +inf never binds
             val = self.core.row_values[-self._n_rows :]
-            binding = any_true(val - self._lower <= ACTIVE_TOL_M) or smax > SLACK_TOL_M
+            # val − lower ≤ tol for some row, as max(lower − val) ≥ −tol (a − b = −(b − a) exactly)
+            binding = max_of(self._lower - val) >= -ACTIVE_TOL_M or smax > SLACK_TOL_M
             self._ocounts["obstacle_constraint_active_steps"] += binding
             if smax > SLACK_TOL_M:
                 self._ocounts["obstacle_slack_steps"] += 1
