@@ -6,7 +6,10 @@ The time is the runner's per-tick wall time of the controller's ``compute``
 the same 6° tilt limit flies the same flight in the same process for comparison (it collides
 with the obstacle and stays pressed against it, with its range constraint active nearly every
 tick). A third flight records, per tick, whether an obstacle was engaged (its rows and penalty
-computed), to split the time. Run: ``.venv/bin/python bench/run_all.py bench_obstacle``.
+computed), to split the time. The flight is deterministic, so tick k does the same work in every
+flight: the per-tick minimum over the flights strips most of what the machine adds (another
+process, a cache flushed) and shows the controller's own spread between its ticks; it is reported
+next to the pooled times. Run: ``.venv/bin/python bench/run_all.py bench_obstacle``.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ def _fly(make):
         us.append(sim.compute_time_s[:, 0] * 1e6)
         metrics.append(runner.compute_metrics(prep, log, sim))
         ctrls.append(c)
-    return np.concatenate(us), metrics[0], ctrls[0]
+    return np.concatenate(us), metrics[0], ctrls[0], np.min(us, axis=0)
 
 
 def _row(name: str, us: np.ndarray, m: dict) -> str:
@@ -68,12 +71,14 @@ def _row(name: str, us: np.ndarray, m: dict) -> str:
 
 def run() -> str:
     logging.getLogger("mjquad.mpc").setLevel(logging.ERROR)
-    us, m, c = _fly(ObstacleMPCController)
-    us_osqp, m_osqp, _ = _fly(lambda: ObstacleMPCController(solver=SolverSettings(qp_solver="osqp")))
-    us_mpc, m_mpc, _ = _fly(lambda: MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
-    us_rec, _, rec = _fly(_Recording)
-    eng = np.array(rec.engaged * FLIGHTS, dtype=bool)
+    us, m, c, us_min = _fly(ObstacleMPCController)
+    us_osqp, m_osqp, _, _ = _fly(lambda: ObstacleMPCController(solver=SolverSettings(qp_solver="osqp")))
+    us_mpc, m_mpc, _, _ = _fly(lambda: MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
+    us_rec, _, rec, rec_min = _fly(_Recording)
+    eng1 = np.array(rec.engaged, dtype=bool)  # per tick of one flight
+    eng = np.tile(eng1, FLIGHTS)
     med, p95 = float(np.median(us)), float(np.percentile(us, 95))
+    med_min, p95_min = float(np.median(us_min)), float(np.percentile(us_min, 95))
     target = ALLOWED_FACTOR * TARGET_MEDIAN_US
     st = m["solver"]
     o, p = c.obstacle, c.params
@@ -102,6 +107,11 @@ def run() -> str:
         f"{st['obstacle_constraint_active_steps']} with a clearance row binding, {st['obstacle_slack_steps']} with slack, "
         f"{st['obstacle_row_refreshes']} row refreshes (new rows of DAQP's M = A·L⁻¹, or an OSQP KKT refactorisation). "
         f"Load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (the times are wall-clock).",
+        "",
+        f"Per-tick minimum over the {FLIGHTS} flights of the default: median {med_min:.0f} µs, p95 {p95_min:.0f} µs "
+        f"= {p95_min / med_min:.2f}× median; engaged ticks median {np.median(rec_min[eng1]):.0f} µs, "
+        f"p95 {np.percentile(rec_min[eng1], 95):.0f} µs, the other ticks median {np.median(rec_min[~eng1]):.0f} µs "
+        f"(of the recorded flights).",
         "",
         f"Target (linear MPC's, within {ALLOWED_FACTOR:g}×) median < {target:.0f} µs: **{'met' if ok_med else 'not met'}** ({med:.0f} µs). "
         f"p95 < {TARGET_P95_RATIO:g}× median: **{'met' if ok_p95 else 'not met'}** ({p95:.0f} µs = {p95 / med:.2f}× median).",
