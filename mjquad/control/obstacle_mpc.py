@@ -586,7 +586,7 @@ class ObstacleMPCController(MPCController):
         if self._any_rows and not sol.fallback:
             smax = max_of(sol.s)
             # the rows' values at this answer, as the core checked them (its last block of rows);
-            # rows of obstacles not engaged have lower = −inf: val − lower = +inf never binds
+            # rows of obstacles not engaged have lower = −inf: lower − val = −inf never binds
             val = self.core.row_values[-self._n_rows :]
             # val − lower ≤ tol for some row, as max(lower − val) ≥ −tol (a − b = −(b − a) exactly)
             binding = max_of(self._lower - val) >= -ACTIVE_TOL_M or smax > SLACK_TOL_M
