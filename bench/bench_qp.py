@@ -1,5 +1,5 @@
 """The condensed QP of a 12-state hover MPC, per tick, by each QP path of mjquad's core, by OSQP
-on the same condensed QP, and by an exact reference; plus the obstacle flight's tail.
+on the same condensed QP, and by an exact reference (the obstacle flight's tail: ``bench_obstacle``).
 
 **Problem.** The whole vehicle's hover model (states x y z φ θ ψ vx vy vz p q r; inputs thrust
 deviation δf [N] and three torques [N m]; zero-order hold at T = 0.02 s), stage cost
@@ -28,11 +28,9 @@ added (preemptions of milliseconds), which the pooled percentiles keep. Run: ``.
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import osqp
@@ -53,9 +51,8 @@ HOVER_R = 0.01
 #: Closed-loop ticks per run and runs pooled per row (counters in the table summed over runs).
 TICKS = 100
 REPEATS = 5
-#: The targets [µs] per horizon: (median, p95), and the obstacle flight's p95 / median.
+#: The targets [µs] per horizon: (median, p95).
 TARGETS_US = {20: (20.0, 40.0), 50: (60.0, 120.0)}
-TARGET_OBSTACLE_RATIO = 2.0
 #: Bounded ticks on the 12-state problem (core, DAQP path, both horizons): p95 at most this × the
 #: median, and the longest tick below this fraction of the control period.
 TARGET_TAIL_RATIO = 2.0
@@ -193,17 +190,6 @@ def _core_step(mpc: LinearMPC):
     return lambda x, u, T: mpc.solve(x, u, T).u
 
 
-def _obstacle_ratio() -> tuple[np.ndarray, np.ndarray, dict]:
-    """(pooled times [µs], per-tick minimum over the flights [µs], metrics) of ``obstacle-mpc``."""
-    spec = importlib.util.spec_from_file_location("bench_obstacle", Path(__file__).with_name("bench_obstacle.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    from mjquad.control.obstacle_mpc import ObstacleMPCController
-
-    us, m, _ = mod._fly(ObstacleMPCController)  # FLIGHTS identical flights, concatenated
-    return us, us.reshape(mod.FLIGHTS, -1).min(axis=0), m
-
-
 def run() -> str:
     logging.getLogger("mjquad.mpc").setLevel(logging.ERROR)
     vp = _params()
@@ -267,15 +253,6 @@ def run() -> str:
             verdicts.append(f"N = {N}: the core's DAQP path takes {core / per_tick_min[DAQP_ALONE]:.2f}× DAQP alone on the same "
                             f"condensed QP (medians of the per-tick minimum, {core:.1f} / {per_tick_min[DAQP_ALONE]:.1f} µs): what "
                             "the core adds is the shortcut's least squares, the acceptance test and the bookkeeping")
-    o_us, o_min, m = _obstacle_ratio()
-    v = m["vehicles"]["uav1"]
-    ratio = float(np.percentile(o_us, 95) / np.median(o_us))
-    fratio = float(np.percentile(o_min, 95) / np.median(o_min))
-    verdicts.append(f"obstacle flight (`obstacle-mpc`, flights pooled): p95 ≤ {TARGET_OBSTACLE_RATIO:g}× median "
-                    f"**{'met' if ratio <= TARGET_OBSTACLE_RATIO else 'not met'}** (median {np.median(o_us):.0f} µs, "
-                    f"p95 {np.percentile(o_us, 95):.0f} µs = {ratio:.2f}×; per-tick minimum over the flights: median "
-                    f"{np.median(o_min):.0f} µs, p95 {np.percentile(o_min, 95):.0f} µs = {fratio:.2f}×; min clearance "
-                    f"{v['min_clearance_m']:.3f} m, {v['collisions']} collisions, goal {v['waypoints_reached']}/{v['waypoints_total']})")
     load = os.getloadavg()[0]
     lines = [
         "## QP paths on the 12-state hover MPC (`bench_qp`)",
@@ -291,7 +268,7 @@ def run() -> str:
         "|---|---|---|---|---|---|---|---|",
         *rows,
         "",
-        "Targets (DAQP path of the core; obstacle flight):",
+        "Targets (DAQP path of the core; the obstacle flight's are in its own section):",
         "",
         *[f"- {t}" for t in verdicts],
     ]
