@@ -71,13 +71,8 @@ def euler_to_quat(phi: float, theta: float, psi: float) -> tuple[float, float, f
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> tuple[float, float, float]:
     """Body angular velocity ω = (p, q, r) → η̇ = W(η)⁻¹ ω (singular at θ = ±90°)."""
     sphi, cphi = math.sin(phi), math.cos(phi)
-    cth = math.cos(theta)
-    tth = math.tan(theta)
-    return (
-        p + (sphi * q + cphi * r) * tth,
-        cphi * q - sphi * r,
-        (sphi * q + cphi * r) / cth,
-    )
+    w = sphi * q + cphi * r  # ψ̇·cos θ, used twice
+    return p + w * math.tan(theta), cphi * q - sphi * r, w / math.cos(theta)
 
 
 def w_matrix(phi: float, theta: float) -> np.ndarray:

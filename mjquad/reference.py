@@ -132,6 +132,7 @@ class WaypointSchedule(Reference):
         self.dwell_s = float(dwell_s)
         self._yaw = float(yaw_rad)
         self._steps = np.zeros(0)  # 1, 2, ..., n: cached for preview()
+        self._held: dict[tuple[int, int], np.ndarray] = {}  # (waypoint, n) -> n copies of it, read-only
 
     def index(self, t: float) -> int:
         """Index of the waypoint active at time t [s]."""
@@ -145,6 +146,21 @@ class WaypointSchedule(Reference):
         return self._yaw
 
     def preview(self, t: float, dt: float, n: int) -> np.ndarray:
+        """As :meth:`Reference.preview`; while one waypoint covers the whole preview (most ticks)
+        a cached read-only array of it.
+
+        The waypoint index is non-decreasing along the preview (each operation on the time
+        rounds monotonically), so the first and last steps, computed with the same floating-point
+        operations as the vector, decide whether every step has the same index.
+        """
+        last = len(self.waypoints) - 1
+        first = min(int((t + dt) / self.dwell_s + 1e-9), last)  # dt·1.0 is dt
+        if n > 0 and first == min(int((t + dt * float(n)) / self.dwell_s + 1e-9), last):
+            held = self._held.get((first, n))
+            if held is None:
+                held = self._held[first, n] = np.repeat(self.waypoints[first : first + 1], n, axis=0)
+                held.flags.writeable = False
+            return held
         if len(self._steps) < n:
             self._steps = np.arange(1, n + 1, dtype=float)
         idx = ((t + dt * self._steps[:n]) / self.dwell_s + 1e-9).astype(np.intp)

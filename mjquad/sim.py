@@ -451,9 +451,15 @@ class Simulation:
         handles = world.handles
         controllers = self.controllers
         inner_idx = [i for i, c in enumerate(controllers) if c is not None and c.inner_loop]
-        self._inner_idx = inner_idx
         self._plan_idx = [i for i in range(V) if plan_h[i] > 0]
         qadr, vadr = [x.qpos_adr for x in handles], [x.qvel_adr for x in handles]
+        inertia = [p.inertia_for_plant for p in params]
+        mix = [mx.mix for mx in self.mixers]
+        four = [len(c) == 4 for c in self._cadr]  # the common case, unrolled
+        # per vehicle with an inner loop, what its physics-rate step reads: its index, where its
+        # quaternion and body rates sit in qpos/qvel, its inner loop, inertia, mixer, controls
+        inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i])
+                 for i in inner_idx]
         self._hot_observe = (
             warn, V, self.names, qadr, vadr,
             [p.com_m if any(p.com_m) else None for p in params],
@@ -464,11 +470,7 @@ class Simulation:
         )
         self._hot_act = (
             m, d, V, S, self.names, qadr, vadr, self._cadr,
-            [len(c) == 4 for c in self._cadr],  # the common case, unrolled
-            [p.inertia_for_plant for p in params],
-            [mx.mix for mx in self.mixers],
-            controllers, self.references,
-            inner_idx, [controllers[i].inner for i in inner_idx],
+            four, inertia, mix, controllers, self.references, inner,
             d.qpos, d.qvel, d.ctrl, d.xfrc_applied,  # persistent views into MjData
             self.disturbances.noise_on,
             self.disturbances.wind_on, self.realisation.wind_mps,
@@ -657,7 +659,7 @@ class Simulation:
 
     def _act(self, cmds: list | None) -> None:
         """Steps 4-5 of the current tick: controllers or commands, then the physics steps."""
-        (m, d, V, S, names, qadr, vadr, cadr, four, inertia, mix, controllers, references, inner_idx, inner_fn, qpos_v,
+        (m, d, V, S, names, qadr, vadr, cadr, four, inertia, mix, controllers, references, inner, qpos_v,
          qvel_v, ctrl_v, xfrc_v, noise_on, wind_on, wind, drag, frame_ids, state_log, thr, qpos_log, ctrl_log, sat_log,
          plan_log, plan_idx, compute_time, contacts, active_pairs) = self._hot_act
         k, n = self.k, self.n
@@ -666,8 +668,7 @@ class Simulation:
         perf = time.perf_counter
         isfinite = math.isfinite
         if cmds is not None:
-            inner_idx = [i for i in inner_idx if cmds[i] is None]
-            inner_fn = [controllers[i].inner for i in inner_idx]
+            inner = [e for e in inner if cmds[e[0]] is None]
         # -- 4. controllers (they see the measured state: true state + sensor noise)
         failed = ""
         for i in range(V):
@@ -727,26 +728,23 @@ class Simulation:
         after_step = self.after_step
         n0 = n
         for j in range(S):
-            if inner_idx:
+            if inner:
                 ql = qpos_v.tolist()
                 vl = qvel_v.tolist()
-                for ii, i in enumerate(inner_idx):
-                    a0 = qadr[i]
-                    phi, theta, psi = quat_to_euler(ql[a0 + 3], ql[a0 + 4], ql[a0 + 5], ql[a0 + 6])
-                    b0 = vadr[i] + 3
-                    p_, q_, r_ = vl[b0], vl[b0 + 1], vl[b0 + 2]
+                for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i in inner:
+                    phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
+                    p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
                     dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
-                    u, aphi, atheta, apsi = inner_fn[ii](phi, theta, psi, dphi, dtheta, dpsi)
-                    tphi, ttheta, tpsi = body_torques(inertia[i], p_, q_, r_, aphi, atheta, apsi)
-                    if four[i]:
-                        f1, f2, f3, f4, sat = mix[i](u, tpsi, ttheta, tphi)
-                        a = cadr[i]
+                    u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                    tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
+                    if four_i:
+                        f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)
                         ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
                         if j == 0:
                             thr[k, i, :4] = (f1, f2, f3, f4)
                     else:
-                        *fs, sat = mix[i](u, tpsi, ttheta, tphi)
-                        ctrl_v[cadr[i]] = fs
+                        *fs, sat = mix_i(u, tpsi, ttheta, tphi)
+                        ctrl_v[a] = fs
                         if j == 0:
                             thr[k, i, : len(fs)] = fs
                     if sat:
@@ -766,7 +764,7 @@ class Simulation:
             if after_step is not None:
                 after_step(d, n)
             n += 1
-        if not inner_idx:
+        if not inner:
             ctrl_log[n0:n] = ctrl_v
         self.k, self.n = k + 1, n
 

@@ -94,6 +94,10 @@ from mjquad.reference import Reference
 #: authority at hover, 2·(f_max − m·g/4)·l/I_xx ≈ 78 rad/s² for the AR.Drone-like vehicle.
 MPC_ATTITUDE_GAINS = PDGains(kp_att=400.0, kd_att=28.0, b_p_att=40.0, b_d_att=30.0)
 
+#: ``Command(*fields)`` without the NamedTuple's Python-level ``__new__`` (the same object, built
+#: as that ``__new__`` builds it; the inner loop makes one per vehicle and physics step).
+_new_tuple = tuple.__new__
+
 #: Share of the tilt and thrust-change range kept for the feedback when a trajectory's
 #: feed-forward is on [-]: a trajectory that asks for more than 70% of the 10° tilt limit gets
 #: its feed-forward clipped there, so the MPC still has 3° (0.5 m/s² of correction) to reject
@@ -217,6 +221,26 @@ def horizon_steps(horizon_s: float, control_horizon_s: float, dt_s: float) -> tu
     return hp, hu
 
 
+def rotate_xy(a: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Rotate the first two columns (x, y) of ``a`` (n, ≥ 2) in place by the angle whose cosine
+    and sine are (c, s): x′ = c·x − s·y, y′ = c·y + s·x; the other columns stay. Returns ``a``.
+
+    Four column operations (six when c ≠ 1), each element the same two products and one sum as
+    ``c*x - s*y`` and ``s*x + c*y`` (a sum does not depend on the order of its terms), so the
+    same bits. With c = 1 (|angle| below about 1e-8 rad, e.g. the 1e-17 rad of yaw of a level
+    flight) c·x is x and the scaling is skipped.
+    """
+    x, y = a[:, 0], a[:, 1]
+    sy = s * y
+    sx = s * x
+    if c != 1.0:
+        x *= c
+        y *= c
+    x -= sy
+    y += sx
+    return a
+
+
 def _rotate_input(u: np.ndarray, d: float) -> np.ndarray:
     """An input (φ [rad], θ [rad], δf [N]) of the frame of yaw ψ + d in the frame of ψ: the
     horizontal acceleration g·(θ, −φ) it commands, rotated by d.
@@ -330,6 +354,7 @@ class MPCController(Controller):
         self.phi_d = 0.0  # [rad]
         self.theta_d = 0.0  # [rad]
         self.delta_f = 0.0  # [N]
+        self._lift_n = self.weight_n  # m·g + δf [N]
         self.psi_d = 0.0  # [rad]
         self._psi_cmd = 0.0  # yaw [rad] of the frame the held command was computed in
         self.last: Solution | None = None
@@ -425,10 +450,7 @@ class MPCController(Controller):
             x = np.array([c * px + s * py, -s * px + c * py, pz, c * vx + s * vy, -s * vx + c * vy, vz])
             if lam > 0.0:
                 x = np.concatenate([x, [c * dx + s * dy, -s * dx + c * dy, dz]])
-            T = np.empty_like(r)
-            T[:, 0] = c * r[:, 0] + s * r[:, 1]
-            T[:, 1] = -s * r[:, 0] + c * r[:, 1]
-            T[:, 2] = r[:, 2]
+            T = rotate_xy(r.copy(), c, -s)
         # u(k−1): the held tilt commanded the horizontal acceleration g·(θ, −φ) in the frame of
         # yaw _psi_cmd; the same acceleration in the frame of ψ
         d = self._psi_cmd - psi
@@ -491,7 +513,7 @@ class MPCController(Controller):
         u = sol.u
         if sol.source == SOURCE_SAFE:
             u = self.braking_hover(x)
-        self._prev.append((float(u_prev[0]), float(u_prev[1]), float(u_prev[2])))
+        self._prev.append(tuple(u_prev.tolist()))
         self.hold(u, psi, ref.yaw(t))
         self.last = sol
         self._plan_inputs = (t, x, u_prev, sol.du, psi)
@@ -513,7 +535,7 @@ class MPCController(Controller):
             u, ff0 = self.braking_hover(x), np.zeros(3)
         else:
             u, ff0 = sol.u + U[0], U[0]
-        self._prev.append((float(u_prev[0]), float(u_prev[1]), float(u_prev[2])))
+        self._prev.append(tuple(u_prev.tolist()))
         self.hold(u, psi, ref.yaw(t))
         self._ff_prev = ff0
         # the tilt rate of the feed-forward over this period [rad/s], for the inner loop's D-term
@@ -549,13 +571,7 @@ class MPCController(Controller):
             if self._ff:  # the feed-forward input's own response (u_prev, du: the deviation ũ)
                 pos = pos + self._ff_resp
             if psi != 0.0:
-                c, s = math.cos(psi), math.sin(psi)
-                x0, y0 = pos[:, 0].copy(), pos[:, 1]
-                yn = s * x0
-                yn += c * y0
-                pos[:, 0] *= c
-                pos[:, 0] -= s * y0
-                pos[:, 1] = yn
+                rotate_xy(pos, math.cos(psi), math.sin(psi))
             self._plan = (t, self.dt, pos)
         return self._plan
 
@@ -577,7 +593,8 @@ class MPCController(Controller):
 
     def hold(self, u: np.ndarray, psi: float, psi_d: float) -> None:
         """Hold u_T = (φ_d, θ_d, δf) for the inner loop (computed in the frame of yaw ψ)."""
-        self.phi_d, self.theta_d, self.delta_f = float(u[0]), float(u[1]), float(u[2])
+        self.phi_d, self.theta_d, self.delta_f = u.tolist()
+        self._lift_n = self.weight_n + self.delta_f  # m·g + δf [N], the vertical thrust asked of the inner loop
         self._psi_cmd = psi
         self.psi_d = psi_d
         self._applied.append((self.phi_d, self.theta_d, self.delta_f))
@@ -591,7 +608,7 @@ class MPCController(Controller):
             g = self.flown.attitude
             acc_phi += sat(g.kd_att * self._ff_rate[0], g.b_d_att)
             acc_theta += sat(g.kd_att * self._ff_rate[1], g.b_d_att)
-        return Command((self.weight_n + self.delta_f) / (math.cos(phi) * math.cos(theta)), acc_phi, acc_theta, acc_psi)
+        return _new_tuple(Command, (self._lift_n / (math.cos(phi) * math.cos(theta)), acc_phi, acc_theta, acc_psi))
 
     # ------------------------------------------------------------------ reporting
     @property
@@ -775,7 +792,7 @@ class AttitudeMPCController(MPCController):
             self._tau = np.array([cmd.acc_phi, cmd.acc_theta, cmd.acc_psi])
             return cmd
         self._tau = tau = sol.u
-        u = (self.weight_n + self.delta_f) / (math.cos(phi) * math.cos(theta))
+        u = self._lift_n / (math.cos(phi) * math.cos(theta))
         return Command(u, float(tau[0]), float(tau[1]), float(tau[2]))
 
     def stats(self) -> dict[str, Any]:
