@@ -62,14 +62,15 @@ class VirtualPointReference(Reference):
 
     def update(self, t: float, states) -> None:
         s = states[self.target]
-        x, y, z = (float(v) for v in s.pos)
+        x, y, z = s.pos.tolist()
+        vx, vy, vz = s.vel.tolist()
         yaw, yaw_rate = float(s.euler[2]), float(s.euler_rates[2])
         px, py = virtual_point(x, y, yaw, self.spacing_m, self.slot)
         ox, oy = px - x, py - y  # offset from the target, world frame
         self._t = t
         self._offset = np.array([ox, oy, 0.0])
         self._pos = np.array([px, py, z])
-        self._vel = np.array([float(s.vel[0]) - yaw_rate * oy, float(s.vel[1]) + yaw_rate * ox, float(s.vel[2])])
+        self._vel = np.array([vx - yaw_rate * oy, vy + yaw_rate * ox, vz])
 
     def position(self, t: float) -> np.ndarray:
         return self._pos + self._vel * (t - self._t)

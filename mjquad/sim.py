@@ -731,6 +731,7 @@ class Simulation:
             if inner:
                 ql = qpos_v.tolist()
                 vl = qvel_v.tolist()
+                cl = ctrl_v.tolist()  # the controls, written into MuJoCo's at once (one numpy call, not one per rotor)
                 for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i in inner:
                     phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
                     p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
@@ -739,16 +740,18 @@ class Simulation:
                     tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
                     if four_i:
                         f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)
-                        ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
+                        cl[a[0]], cl[a[1]], cl[a[2]], cl[a[3]] = f1, f2, f3, f4
                         if j == 0:
                             thr[k, i, :4] = (f1, f2, f3, f4)
                     else:
                         *fs, sat = mix_i(u, tpsi, ttheta, tphi)
-                        ctrl_v[a] = fs
+                        for c_, f in zip(a, fs):
+                            cl[c_] = f
                         if j == 0:
                             thr[k, i, : len(fs)] = fs
                     if sat:
                         sat_log[n, i] = True
+                ctrl_v[:] = cl
                 ctrl_log[n] = ctrl_v
             if wind_on:  # linear drag on the air-relative velocity, at every physics step
                 wk = wind[k]
