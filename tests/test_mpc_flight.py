@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjquad import control, runner, scenarios
-from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController, MPCParams
+from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController, MPCParams, rotate_xy
 from mjquad.control.mpc_core import SolverSettings
 from mjquad.errors import ConfigError
 from mjquad.plant import quat_to_euler
@@ -266,3 +266,19 @@ def test_mpc_att_flies_the_square_within_its_tilt_limit():
     assert ang.max() <= limit * (1 + attitude_mpc_step_overshoot() + 0.02)
     att = m["solver"]["attitude_mpc"]
     assert att["solves"] == len(log.qpos) and att["fallbacks"] == 0
+
+
+def test_the_yaw_rotation_is_the_per_column_formula_bit_for_bit():
+    """rotate_xy (the reference by −ψ into the MPC's frame, the plan by +ψ back) gives exactly
+    the bits of c·x − s·y and s·x + c·y computed column by column: per element the same two
+    products and one sum, and a sum does not depend on the order of its terms. Also at the
+    1e-17 rad of yaw of a level flight (cos ψ = 1, where the scaling is skipped); the third
+    column is left as it is.
+    """
+    a = np.random.default_rng(0).normal(size=(50, 3))
+    for psi in (0.6, -2.5, 1e-17, -4e-33):
+        c, s = math.cos(psi), math.sin(psi)
+        got = rotate_xy(a.copy(), c, s)
+        assert got[:, 0].tobytes() == (c * a[:, 0] - s * a[:, 1]).tobytes(), psi
+        assert got[:, 1].tobytes() == (s * a[:, 0] + c * a[:, 1]).tobytes(), psi
+        assert got[:, 2].tobytes() == a[:, 2].tobytes(), psi

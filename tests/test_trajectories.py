@@ -184,6 +184,21 @@ def test_waypoint_schedules_give_no_feed_forward():
     assert all(k.feed_forward for k, _ in kinds().values())
 
 
+def test_a_waypoint_preview_is_the_waypoint_active_at_each_preview_time():
+    """r(t + i·dt), i = 1…n, is the waypoint active at each of those times, exactly, at every
+    control tick t = k·dt: while one waypoint covers the whole preview (a cached block, which
+    a caller cannot alter), when a switch falls inside it or at its end, and past the last
+    waypoint (held).
+    """
+    w = WaypointSchedule([[1, 0, 1], [2, 0, 1], [3, 1, 2]], 1.0)
+    dt, n = 0.02, 30
+    for k in range(160):
+        t = k * dt
+        expect = np.array([w.position(t + i * dt) for i in range(1, n + 1)])
+        np.testing.assert_array_equal(w.preview(t, dt, n), expect, err_msg=f"t = {t}")
+    assert not w.preview(0.0, dt, n).flags.writeable
+
+
 # ----------------------------------------------------------------------------- the scenario format
 
 BASE = """
