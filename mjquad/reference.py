@@ -155,7 +155,7 @@ class WaypointSchedule(Reference):
         """
         last = len(self.waypoints) - 1
         first = min(int((t + dt) / self.dwell_s + 1e-9), last)  # dt·1.0 is dt
-        if n > 0 and first == min(int((t + dt * float(n)) / self.dwell_s + 1e-9), last):
+        if n > 0 and 0 <= first == min(int((t + dt * float(n)) / self.dwell_s + 1e-9), last):
             held = self._held.get((first, n))
             if held is None:
                 held = self._held[first, n] = np.repeat(self.waypoints[first : first + 1], n, axis=0)
