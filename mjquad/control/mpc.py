@@ -562,11 +562,14 @@ class MPCController(Controller):
             core = self.core
             if self._pos_rows is None or self._pos_rows[0] is not core:  # the position rows of predict's matrices
                 rows = (np.arange(core.hp)[:, None] * core.n + np.arange(3)).reshape(-1)
-                self._pos_rows = (core, *(np.ascontiguousarray(M[rows]) for M in (core.Psi, core.Upsilon, core.Theta)))
-            _, Pp, Up, Tp = self._pos_rows
-            pos = Pp @ x  # = predict(x, u_prev, du)[:, 0:3], the same operations on fewer rows
-            pos += Up @ u_prev
-            pos += Tp @ du.reshape(-1)
+                self._pos_rows = (core, *(np.ascontiguousarray(M[rows]) for M in (core.Psi, core.Upsilon, core.Theta)),
+                                  np.empty(len(rows)))  # and a buffer for the second and third products
+            _, Pp, Up, Tp, term = self._pos_rows
+            # = predict(x, u_prev, du)[:, 0:3], the same operations on fewer rows (np.dot: the same
+            # BLAS product as @, with less of numpy's overhead around it)
+            pos = np.dot(Pp, x)
+            pos += np.dot(Up, u_prev, out=term)
+            pos += np.dot(Tp, du.reshape(-1), out=term)
             pos = pos.reshape(core.hp, 3)
             if self._ff:  # the feed-forward input's own response (u_prev, du: the deviation ũ)
                 pos = pos + self._ff_resp
