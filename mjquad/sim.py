@@ -319,6 +319,7 @@ class Simulation:
             raise ValueError("one controller and one reference per vehicle are required")
         self.names = tuple(p.name for p in world.vehicles)
         self._uncontrolled = [n for n, c in zip(self.names, self.controllers) if c is None]
+        self._blas_controllers = [c is not None and c.uses_blas for c in self.controllers]  # see step()
         self.starts = [tuple(float(c) for c in s) for s in starts]
         self.physics_dt_s = float(self.model.opt.timestep)
         self.control_dt_s = float(control_dt_s)
@@ -517,8 +518,13 @@ class Simulation:
                              "no controller; give a command for each")
         else:
             cmds = None
-        # a controller computes in this tick: on single-threaded BLAS, as in fly (a few µs)
-        blas = single_threaded_blas() if cmds is None or None in cmds else contextlib.nullcontext()
+        # a controller that uses BLAS computes in this tick: on one BLAS thread, as in fly (a few µs)
+        blas_on = self._blas_controllers
+        if cmds is None:
+            single = any(blas_on)
+        else:
+            single = any(b and e is None for b, e in zip(blas_on, cmds))
+        blas = single_threaded_blas() if single else contextlib.nullcontext()
         t0 = time.perf_counter()
         mujoco.set_mju_user_warning(self._sink)
         try:

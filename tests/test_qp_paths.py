@@ -331,3 +331,24 @@ def test_a_tick_of_the_step_api_computes_on_single_threaded_blas_and_restores_th
     assert 2 in before
     assert spy.seen_at_reset == [1] * len(before) and spy.seen == [1] * len(before)
     assert between == before
+
+
+def test_a_scalar_law_is_computed_on_the_users_threads():
+    """A controller that declares ``uses_blas = False`` (``pd``) gets no thread limit in ``step``:
+    setting and restoring the libraries' threads would cost it more than its law."""
+    from mjquad.control.pd import SaturatedPD
+
+    class Spy(SaturatedPD):
+        def compute(self, t, state, ref):
+            self.seen = _blas_threads()
+            return super().compute(t, state, ref)
+
+    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), "pd")
+    spy = Spy()
+    prep.controllers[0] = spy
+    sim = Simulation.from_prepared(prep)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        sim.reset()
+        sim.step()
+    assert not SaturatedPD.uses_blas and 2 in before and spy.seen == before

@@ -147,6 +147,7 @@ class SaturatedPD(Controller):
     """
 
     Params = PDGains
+    uses_blas = False  # scalar arithmetic only
 
     def __init__(self, gains: PDGains | None = None, attitude_at_physics_rate: bool = False, feed_forward: bool = True,
                  tilt_rate_feed_forward: bool = True):

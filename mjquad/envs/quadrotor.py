@@ -6,6 +6,7 @@ See :class:`QuadrotorEnv` for the spaces, the reward and the episode's end, and
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from typing import Any, ClassVar
@@ -82,6 +83,7 @@ class RateLoop(Controller):
     """
 
     inner_loop = True
+    uses_blas = False  # scalar arithmetic only
 
     def __init__(self, time_constant_s: float = RATE_TIME_CONSTANT_S):
         self.inv_tau = 1.0 / float(time_constant_s)
@@ -363,7 +365,7 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         ctx = ControllerContext(sim.world.vehicles[i], self.dt, sim.physics_dt_s, sim.world.obstacles,
                                 np.random.default_rng(sim.seed if seed is None else seed))
-        with single_threaded_blas():  # as the simulator builds and runs its own controllers
+        with single_threaded_blas() if self.controller.uses_blas else contextlib.nullcontext():  # as the simulator's
             self.controller.reset(ctx)
         self._calls = 0
         self._held: Command | None = None
@@ -372,7 +374,7 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         c = self.controller
         if self._calls % self.every == 0:
-            with single_threaded_blas():
+            with single_threaded_blas() if c.uses_blas else contextlib.nullcontext():
                 out = c.compute(sim.t, sim.measured_state(i), sim.references[i])
             if out is not None:
                 self._held = Command(*out)
