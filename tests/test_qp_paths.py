@@ -316,18 +316,24 @@ def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_
     assert after == before
 
 
-def test_a_tick_of_the_step_api_computes_on_single_threaded_blas_and_restores_the_users_setting():
-    """``Simulation.step`` (a Gymnasium user's loop) as ``fly``: one thread while a controller
-    builds its matrices and computes, the user's count again between the ticks."""
-    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), "mpc")
-    spy = _ThreadSpy()
+def _one_tick_under_two_user_threads(name: str, spy) -> tuple[list[int], list[int]]:
+    """Reset and step once a 0.1 s square whose controller is ``spy`` (built-in ``name``'s
+    subclass) under a user's limit of 2 BLAS threads: the threads before, and after the tick."""
+    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), name)
     prep.controllers[0] = spy
     sim = Simulation.from_prepared(prep)
     with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
         before = _blas_threads()
         sim.reset()
         sim.step()
-        between = _blas_threads()
+        return before, _blas_threads()
+
+
+def test_a_tick_of_the_step_api_computes_on_single_threaded_blas_and_restores_the_users_setting():
+    """``Simulation.step`` (a Gymnasium user's loop) as ``fly``: one thread while a controller
+    builds its matrices and computes, the user's count again between the ticks."""
+    spy = _ThreadSpy()
+    before, between = _one_tick_under_two_user_threads("mpc", spy)
     assert 2 in before
     assert spy.seen_at_reset == [1] * len(before) and spy.seen == [1] * len(before)
     assert between == before
@@ -343,12 +349,6 @@ def test_a_scalar_law_is_computed_on_the_users_threads():
             self.seen = _blas_threads()
             return super().compute(t, state, ref)
 
-    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), "pd")
     spy = Spy()
-    prep.controllers[0] = spy
-    sim = Simulation.from_prepared(prep)
-    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
-        before = _blas_threads()
-        sim.reset()
-        sim.step()
+    before, _ = _one_tick_under_two_user_threads("pd", spy)
     assert not SaturatedPD.uses_blas and 2 in before and spy.seen == before
