@@ -23,7 +23,6 @@ never renders: videos are made by replaying ``Log.qpos`` (see :mod:`mjquad.video
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import enum
 import math
@@ -520,11 +519,7 @@ class Simulation:
             cmds = None
         # a controller that uses BLAS computes in this tick: on one BLAS thread, as in fly (a few µs)
         blas_on = self._blas_controllers
-        if cmds is None:
-            single = any(blas_on)
-        else:
-            single = any(b and e is None for b, e in zip(blas_on, cmds))
-        blas = single_threaded_blas() if single else contextlib.nullcontext()
+        blas = single_threaded_blas(any(blas_on) if cmds is None else any(b and e is None for b, e in zip(blas_on, cmds)))
         t0 = time.perf_counter()
         mujoco.set_mju_user_warning(self._sink)
         try:

@@ -391,8 +391,10 @@ class _OneBlasThread(contextlib.AbstractContextManager):
                 lc.set_num_threads(n)
 
 
-def single_threaded_blas() -> contextlib.AbstractContextManager:
-    """A context in which the BLAS libraries loaded in this process run one thread each.
+def single_threaded_blas(active: bool = True) -> contextlib.AbstractContextManager:
+    """A context in which the BLAS libraries loaded in this process run one thread each
+    (``active`` False: a context that changes nothing, for a controller without BLAS calls,
+    :attr:`mjquad.control.base.Controller.uses_blas`).
 
     The controllers' matrices are small (tens to a few hundred rows): a BLAS call split over
     threads gains nothing and its hand-over adds latency and, on a loaded machine, a tail of
@@ -404,7 +406,7 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
     (threadpoolctl), after which entering and leaving costs a few µs (the libraries' own
     get/set calls), not threadpoolctl's ≈ 45 µs scan.
     """
-    return _OneBlasThread()
+    return _OneBlasThread() if active else contextlib.nullcontext()
 
 
 # Products of the per-step paths are ndarray.dot: the same BLAS call (and the same bits) as the @

@@ -6,7 +6,6 @@ See :class:`QuadrotorEnv` for the spaces, the reward and the episode's end, and
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 from typing import Any, ClassVar
@@ -365,7 +364,7 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         ctx = ControllerContext(sim.world.vehicles[i], self.dt, sim.physics_dt_s, sim.world.obstacles,
                                 np.random.default_rng(sim.seed if seed is None else seed))
-        with single_threaded_blas() if self.controller.uses_blas else contextlib.nullcontext():  # as the simulator's
+        with single_threaded_blas(self.controller.uses_blas):  # as the simulator resets its own
             self.controller.reset(ctx)
         self._calls = 0
         self._held: Command | None = None
@@ -374,7 +373,7 @@ class ControllerPolicy:
         sim, i = self.env.sim, self.env.agent
         c = self.controller
         if self._calls % self.every == 0:
-            with single_threaded_blas() if c.uses_blas else contextlib.nullcontext():
+            with single_threaded_blas(c.uses_blas):
                 out = c.compute(sim.t, sim.measured_state(i), sim.references[i])
             if out is not None:
                 self._held = Command(*out)
