@@ -19,9 +19,10 @@ import tempfile
 from pathlib import Path
 
 import mjquad  # noqa: F401
-from mjquad import control, scenarios
+from mjquad import control
 from mjquad.campaign import CampaignSpec, run_campaign
-from mjquad.disturbances import Disturbances
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
 
 DURATION_S = 3.0
 SEEDS = 4

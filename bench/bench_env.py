@@ -6,7 +6,7 @@ control step). Rows, each the median of REPEATS runs of STEPS control steps:
 - MuJoCo alone: ``mujoco.mj_step`` ten times per control step from a Python loop (the physics
   every row below also does);
 - a loop hand-built from mjquad's pieces (state read-out, torques, mixer, ``mj_step``), no log;
-- a user loop around :meth:`mjquad.sim.Simulation.step` with a held ``Command`` (hover thrust),
+- a user loop around :meth:`mjquad.simulation.simulation.Simulation.step` with a held ``Command`` (hover thrust),
   and with the scenario's ``pd`` controller;
 - ``env.step`` of ``mjquad/Hover-v0`` per action space.
 """
@@ -21,13 +21,14 @@ import mujoco
 import numpy as np
 
 import mjquad.envs  # noqa: F401  (registers the ids)
-from mjquad import runner
 from mjquad.control.base import Command
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.mixer import make_mixer
+from mjquad.dynamics.plant import STATE_ROW_SIZE, body_torques, read_state_into
 from mjquad.envs import ACTIONS
 from mjquad.envs.quadrotor import hover_scenario
-from mjquad.mixer import make_mixer
-from mjquad.plant import STATE_ROW_SIZE, body_torques, read_state_into
-from mjquad.sim import Simulation, hover_state
+from mjquad.simulation.prepare import prepare
+from mjquad.simulation.simulation import Simulation
 
 REPEATS = 5
 STEPS = 2000  # control steps per run (40 s of flight)
@@ -39,7 +40,7 @@ def _median_rate(fn) -> float:
 
 
 def _sim() -> Simulation:
-    return Simulation.from_prepared(runner.prepare(hover_scenario(STEPS * 0.02 + 1.0), "pd", 0))
+    return Simulation.from_prepared(prepare(hover_scenario(STEPS * 0.02 + 1.0), "pd", 0))
 
 
 def _mujoco_alone(sim: Simulation) -> float:

@@ -19,9 +19,13 @@ import time
 import mujoco
 
 import mjquad  # noqa: F401
-from mjquad import control, runner, scenarios
+from mjquad import control
+from mjquad.dynamics.hover import hover_state
+from mjquad.flight import runner
 from mjquad.model.world import build_world
-from mjquad.sim import Simulator, hover_state
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
+from mjquad.simulation.simulation import Simulator
 
 REPEATS = 5
 TARGET_RTF = 200.0  # PD square, whole loop: at least 200× real time
@@ -60,7 +64,7 @@ def _flight(scenario: str, ctrl: str, vehicle: str | None = None, **kw) -> float
     if vehicle is not None:
         s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
     for _ in range(REPEATS):
-        prep = runner.prepare(s, ctrl)
+        prep = prepare(s, ctrl)
         if kw:
             prep.controllers = [control.make(ctrl, **kw) for _ in prep.controllers]
         log, sim = runner.simulate(prep, progress=False)
@@ -94,7 +98,7 @@ def _formation_profile(mujoco_rtf: float) -> list[tuple[str, float]]:
     same scene. The rest is the physics-rate path in Python: per vehicle and physics step the
     attitude from the quaternion, the inner loop, the torques, the mixer and the recording.
     """
-    prep = runner.prepare(scenarios.get("formation"), "mpc")
+    prep = prepare(scenarios.get("formation"), "mpc")
     sim = Simulator.from_prepared(prep, progress=False)
     sim.reset()
     plan_s, observe_s = [0.0], [0.0]
@@ -129,12 +133,12 @@ def run() -> str:
         ("`mjquad` loop, square, `pd` with attitude terms at 500 Hz", pd_inner),
         ("`mjquad` loop, formation (3 vehicles), `pd`", _flight("formation", "pd")),
     ]
-    from mjquad.vehicles import BUILTIN
+    from mjquad.model.catalog import BUILTIN
 
     for name in BUILTIN:  # the loop per built-in vehicle ("ardrone" uses the closed-form "+" mixer)
         if name != "ardrone":
             rows.append((f"`mjquad` loop, square, `pd`, vehicle `{name}` (general mixer)", _flight("square", "pd", vehicle=name)))
-    prep = runner.prepare(scenarios.get("formation"), "pd")
+    prep = prepare(scenarios.get("formation"), "pd")
     fpy = statistics.median([_python_loop(prep.world, [v.start for v in prep.scenario.vehicles]) for _ in range(3)])
     rows.append(("MuJoCo alone, mj_step from a Python loop (hover, the formation's 3-vehicle scene)", fpy))
     fm = profile = None

@@ -23,10 +23,12 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from mjquad import runner, scenarios
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPCController
 from mjquad.control.mpc_core import SOURCE_QP, Solution, SolverSettings
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 #: The benchmark's targets: median below this per vehicle per step [µs] ...
 TARGET_MEDIAN_US = 100.0
@@ -130,7 +132,7 @@ class CvxpyMPC(MPCController):
 
 def _fly(controller):
     s = scenarios.get("square")
-    prep = runner.prepare(s, "mpc")
+    prep = prepare(s, "mpc")
     prep.controllers[0] = controller
     t0 = time.perf_counter()
     log, sim = runner.simulate(prep, progress=False)

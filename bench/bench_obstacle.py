@@ -19,10 +19,12 @@ import os
 
 import numpy as np
 
-from mjquad import runner, scenarios
 from mjquad.control.mpc import MPCController
 from mjquad.control.mpc_core import SolverSettings
 from mjquad.control.obstacle_mpc import SEED_OBSTACLE_ANGLE_DEG, ObstacleMPCController
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 #: The linear MPC's targets (bench_mpc) and the factor allowed the obstacle MPC on top of them.
 TARGET_MEDIAN_US = 100.0
@@ -49,7 +51,7 @@ def _fly(make):
     s = scenarios.get("obstacle")
     us, metrics, ctrls = [], [], []
     for _ in range(FLIGHTS):
-        prep = runner.prepare(s, "obstacle-mpc")
+        prep = prepare(s, "obstacle-mpc")
         c = make()
         prep.controllers[0] = c
         log, sim = runner.simulate(prep, progress=False)

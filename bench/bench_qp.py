@@ -38,7 +38,7 @@ import scipy.sparse as sp
 
 from mjquad.control.linear_model import LinearModel, hover_model, zoh
 from mjquad.control.mpc_core import LinearMPC, SolverSettings, single_threaded_blas
-from mjquad.metrics import merge_solver_stats
+from mjquad.flight.metrics import merge_solver_stats
 from mjquad.model.vehicle import VehicleParams
 
 #: Control period [s] and the problem's limits: thrust deviation [N], torques [N m], tilt [rad].

@@ -25,7 +25,10 @@ import mjquad  # noqa: F401  (MUJOCO_GL=egl before mujoco is imported)
 import mujoco
 import numpy as np
 
-from mjquad import runner, scenarios, video
+from mjquad import video
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 SIZE = (640, 480)
 FPS = 30.0
@@ -37,7 +40,7 @@ TARGET_FPS = 30.0
 
 
 def _setup():
-    prep = runner.prepare(scenarios.get("formation"), "pd")
+    prep = prepare(scenarios.get("formation"), "pd")
     log, _ = runner.simulate(prep, progress=False)
     s = prep.scenario
     wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]

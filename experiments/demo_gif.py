@@ -22,7 +22,8 @@ import sys
 from pathlib import Path
 
 import mjquad  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from mjquad import runner, scenarios
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO, CONTROLLER = "formation", "mpc"

@@ -45,7 +45,7 @@ def _fps(text: str) -> float:
 
 
 def _formats(text: str) -> tuple[str, ...]:
-    from mjquad.style import FORMATS
+    from mjquad.figures.style import FORMATS
 
     items = tuple(dict.fromkeys(x.strip().lower() for x in text.split(",") if x.strip()))
     if not items or any(x not in FORMATS for x in items):
@@ -171,7 +171,7 @@ def apply_vehicle_override(s, vehicle: str | None):
     """
     import dataclasses
 
-    from mjquad.vehicles import is_builtin, resolve_path
+    from mjquad.model.catalog import is_builtin, resolve_path
 
     if vehicle is None:
         return s
@@ -220,12 +220,13 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _sigterm)
     try:
         if args.cmd in ("run", "render", "view"):
-            from mjquad.plugins import load_plugins
+            from mjquad.control.plugins import load_plugins
 
             load_plugins(args.plugin)
         if args.cmd == "list":
-            from mjquad import control, scenarios
+            from mjquad import control
             from mjquad.model.world import describe_builtin_vehicles
+            from mjquad.scenario import builtin as scenarios
 
             print("scenarios:   " + ", ".join(scenarios.names()))
             print("controllers: " + ", ".join(control.names()))
@@ -235,8 +236,9 @@ def main(argv: list[str] | None = None) -> int:
                       f"hull radius {p.radius_m:.3f} m  {what}")
             return 0
         if args.cmd == "run":
-            from mjquad import runner, scenarios
-            from mjquad.disturbances import apply_disturbance_overrides
+            from mjquad.flight import runner
+            from mjquad.scenario import builtin as scenarios
+            from mjquad.scenario.disturbances import apply_disturbance_overrides
 
             s = apply_vehicle_override(apply_disturbance_overrides(scenarios.get(args.scenario), args.disturb), args.vehicle)
             res = runner.run(
@@ -269,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
                 disturb=tuple(args.disturb), duration_s=args.duration, video=not args.no_video, video_seed=args.video_seed,
                 video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet))
         if args.cmd == "view":
-            from mjquad import runner, video
+            from mjquad import video
+            from mjquad.flight import runner
 
             if not video.has_display():  # before loading anything: one line, exit 2
                 video.view_run(None, None, args.run_dir)
@@ -279,8 +282,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"mjquad view: played to t = {rp.t:.3f} s, physics step {rp.index + 1} of {len(log.qpos)}", file=sys.stderr)
             return 0
         if args.cmd == "render":
-            from mjquad import runner
             from mjquad.files import remove_leftovers
+            from mjquad.flight import runner
 
             prep, log = runner.load_run(args.run_dir)
             if args.camera is not None:

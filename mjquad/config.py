@@ -15,7 +15,7 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
 - ``[[obstacles]]``: ``center`` [m], ``radius`` [m], ``height`` [m] (vertical cylinders on the floor);
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
   table follower → vehicle whose measured state places its virtual point; default the leader);
-- ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.disturbances`;
+- ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.scenario.disturbances`;
 - ``seed_figures`` (optional table, controller name → number): the flight reproduces figures of
   the thesis' chapter 8, and this numbers them: ``{ pd = 1, "*" = 5 }`` titles the square's
   figures Fig. 8.1–8.4 when ``pd`` flies it and Fig. 8.5–8.8 for any other controller (``"*"``).
@@ -45,8 +45,8 @@ import tomllib
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from mjquad.disturbances import Disturbances, disturbances_from_dict
 from mjquad.errors import ConfigError
+from mjquad.scenario.disturbances import Disturbances, disturbances_from_dict
 
 #: Default physics step [s] (500 Hz).
 DEFAULT_PHYSICS_DT_S = 0.002
@@ -97,7 +97,7 @@ MAX_PHYSICS_DT_S = 1e-2
 #: Largest control period [s] (10 Hz).
 MAX_CONTROL_DT_S = 0.1
 
-# Log memory. The whole Log (mjquad.sim.Log) is held in memory during the flight, written
+# Log memory. The whole Log (mjquad.simulation.log.Log) is held in memory during the flight, written
 # uncompressed to log.npz (the same size) and replayed whole for the video. While the loop runs,
 # working arrays at the control rate come on top (the 19-column state buffer, per-tick compute
 # times, the disturbance realisation), and the metrics make temporaries at the physics rate:
@@ -164,7 +164,7 @@ TRAJECTORY_KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
 @dataclasses.dataclass(frozen=True)
 class TrajectorySpec:
     """A smooth reference of one vehicle, instead of its waypoint steps (see
-    :mod:`mjquad.reference` for the curves and docs/trajectories.md for the format).
+    :mod:`mjquad.reference.trajectories` for the curves and docs/trajectories.md for the format).
 
     Attributes:
         kind: ``"min-snap"`` (through the start and the vehicle's ``waypoints``), ``"circle"``,
@@ -222,7 +222,7 @@ class VehicleSpec:
         controller: registered controller name, or None to use the run's default.
         controller_params: parameter overrides of that controller, (key, value) pairs
             (see :mod:`mjquad.control.params`); validated when the run is prepared.
-        vehicle: a built-in vehicle's name or the path of an MJCF file (see :mod:`mjquad.vehicles`);
+        vehicle: a built-in vehicle's name or the path of an MJCF file (see :mod:`mjquad.model.catalog`);
             a relative path is relative to the scenario file.
         trajectory: a smooth reference instead of the waypoint steps (:class:`TrajectorySpec`),
             or None for the steps. A ``min-snap`` trajectory passes through the waypoints
@@ -411,10 +411,10 @@ def check_scenario_name(name: Any, hint: str = "") -> None:
 
 def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, n_vehicles: int,
                    wind: bool = False, noise: bool = False) -> int:
-    """Bytes of the arrays of the :class:`mjquad.sim.Log` a completed flight produces.
+    """Bytes of the arrays of the :class:`mjquad.simulation.log.Log` a completed flight produces.
 
     The loop runs K = round(duration_s / control_dt_s) control ticks of S = control_dt_s /
-    physics_dt_s physics steps (N = K S), as :class:`mjquad.sim.Simulator` does. With V vehicles
+    physics_dt_s physics steps (N = K S), as :class:`mjquad.simulation.simulation.Simulator` does. With V vehicles
     (each a free body, nq = 7 V, and 4 rotors, nu = 4 V) and 8-byte floats:
 
     - per tick: ``t`` 1 + ``pos``, ``vel``, ``euler``, ``euler_rates``, ``ref`` 3 V each +
@@ -481,11 +481,11 @@ def slot_offsets(fm: Formation) -> dict[str, tuple[str, tuple[float, float]]]:
     The root is the vehicle with waypoints at the end of the follower's chain of targets (the
     leader in the triangle); the offset is where the follower's virtual point sits from the
     root's position when every vehicle of the chain has yaw 0, the yaw every reference holds
-    (:meth:`mjquad.reference.Reference.yaw`). Slot +1 (the first follower) is (−√3/2, +½), slot
-    −1 (−√3/2, −½) from its target (:func:`mjquad.formation.virtual_point`). The targets must
+    (:meth:`mjquad.reference.trajectories.Reference.yaw`). Slot +1 (the first follower) is (−√3/2, +½), slot
+    −1 (−√3/2, −½) from its target (:func:`mjquad.reference.formation.virtual_point`). The targets must
     form no cycle (:func:`validate` checks that first).
     """
-    from mjquad.formation import virtual_point
+    from mjquad.reference.formation import virtual_point
 
     targets = {f: fm.target_of(f) for f in fm.followers}
     out: dict[str, tuple[str, tuple[float, float]]] = {}
@@ -1052,7 +1052,7 @@ def with_vehicle_paths(s: Scenario, base_dir: Path) -> Scenario:
     """``s`` with each vehicle file and each trajectory's CSV file given by a relative path made
     absolute against ``base_dir`` (the scenario file's directory); built-in vehicle names are kept.
     """
-    from mjquad.vehicles import is_builtin
+    from mjquad.model.catalog import is_builtin
 
     out = []
     for v in s.vehicles:

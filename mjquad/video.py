@@ -45,7 +45,7 @@ below 30 fps, so the default look has blob shadows (:data:`BLOB_SHADOW_RGBA`) in
 
 **Backends.** ``mujoco.GLContext`` under ``MUJOCO_GL=egl`` (set by ``import mjquad`` unless the
 user set another value). MUJOCO_GL is read once, when mujoco is imported, so when this process
-cannot render, :func:`mjquad.runner.write_video` retries in a child process with
+cannot render, :func:`mjquad.flight.runner.write_video` retries in a child process with
 ``MUJOCO_GL=osmesa`` (:func:`render_in_subprocess`) when libOSMesa can be found, and says so;
 when neither works, :class:`~mjquad.errors.RenderUnavailable` carries one line saying what to
 install (:func:`unavailable_message`).
@@ -138,7 +138,7 @@ PATH_WIDTH_PX = 1.5
 WAYPOINT_RADIUS_M = 0.04
 ACTIVE_WAYPOINT_RADIUS_M = 0.09
 VIRTUAL_POINT_RADIUS_M = 0.06
-#: Colours (RGBA, 0..1): the vehicles' are mjquad.style's palette (the figures' colours); the
+#: Colours (RGBA, 0..1): the vehicles' are mjquad.figures.style's palette (the figures' colours); the
 #: reference path uses the vehicle's colour at PATH_ALPHA; inactive waypoints are grey, the
 #: active one is the vehicle's colour.
 PATH_ALPHA = 0.55
@@ -283,10 +283,10 @@ _ZERO3 = np.zeros(3)
 
 
 def vehicle_rgba(i: int) -> np.ndarray:
-    """Vehicle i's colour (RGBA 0..1, float32): mjquad.style's palette, as in the figures."""
+    """Vehicle i's colour (RGBA 0..1, float32): mjquad.figures.style's palette, as in the figures."""
     from matplotlib.colors import to_rgba
 
-    from mjquad.style import color
+    from mjquad.figures.style import color
 
     return np.asarray(to_rgba(color(i)), np.float32)
 
@@ -297,7 +297,7 @@ class Overlay:
     vehicle's colour), the formation virtual points, and a blob shadow under each vehicle.
 
     Args:
-        log: the :class:`mjquad.sim.Log` being replayed.
+        log: the :class:`mjquad.simulation.log.Log` being replayed.
         waypoints: per vehicle, the (M, 3) points of its reference path [m] (start first), or an
             empty array for a vehicle without waypoints (a formation follower: its virtual
             point, ``log.ref``, is drawn instead).
@@ -865,10 +865,10 @@ def draw_verdict(frame: np.ndarray, verdict: str, text: str | None = None) -> np
 def verdict_of(metrics: dict, scheduled: dict | None = None) -> str:
     """A run's verdict from its ``metrics.json``: ``collision`` (any vehicle touched something),
     the exit status when the flight did not complete (``diverged``, ``controller_failed``, ...),
-    else ``success`` or ``missed`` by the one success rule of :func:`mjquad.metrics.success`
+    else ``success`` or ``missed`` by the one success rule of :func:`mjquad.flight.metrics.success`
     (``scheduled``: the waypoints a campaign's cut schedule left, per vehicle).
     """
-    from mjquad.metrics import success
+    from mjquad.flight.metrics import success
 
     vs = (metrics.get("vehicles") or {}).values()
     if any(v.get("collisions") for v in vs):
@@ -958,7 +958,7 @@ def render_frames(
 
     Args:
         model: the compiled scene the log was recorded on (not modified).
-        log: a :class:`mjquad.sim.Log` (``qpos`` at every physics step, ``qpos_initial``).
+        log: a :class:`mjquad.simulation.log.Log` (``qpos`` at every physics step, ``qpos_initial``).
         waypoints: per vehicle, the (M, 3) points of its reference path [m] (see :class:`Overlay`).
         qpos_adr: per vehicle, the start of its free joint in ``qpos`` (see :class:`Overlay`).
         label: text under the time; a string is split into lines at " | ".

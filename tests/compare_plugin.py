@@ -1,5 +1,5 @@
 """Test-only controllers for tests/test_compare.py, loaded by file path with ``--plugin`` /
-:func:`mjquad.plugins.load_plugins` in the campaign's process and in every spawned worker.
+:func:`mjquad.control.plugins.load_plugins` in the campaign's process and in every spawned worker.
 
 Not collected by pytest (no ``test_`` prefix). Never import it directly in a test: load it only
 through ``load_plugins`` so that each process registers its controllers once.

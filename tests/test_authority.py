@@ -17,13 +17,14 @@ import pytest
 from test_mpc_flight import attitude_l1_gain, euler_per_physics_step
 from test_pd_square import attitude_overshoot
 
-from mjquad import runner, scenarios
 from mjquad.control import authority, make
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, AttitudeMPCParams, MPCParams
 from mjquad.control.pd import PDGains, sat
+from mjquad.flight import runner
+from mjquad.model.catalog import resolve_path
 from mjquad.model.world import build_world
-from mjquad.vehicles import resolve_path
+from mjquad.scenario import builtin as scenarios
 
 WEAK = Path(__file__).parent / "assets" / "weak_moment_quad.xml"
 

@@ -12,7 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from mjquad import config, runner, scenarios
+from mjquad import config
 from mjquad.cli import main
 from mjquad.config import (
     ARENA_LIMIT_M,
@@ -31,10 +31,13 @@ from mjquad.config import (
     min_formation_spacing_m,
     scenario_from_dict,
 )
-from mjquad.disturbances import Disturbances
 from mjquad.errors import ConfigError, ExitStatus
-from mjquad.formation import virtual_point
-from mjquad.sim import Log
+from mjquad.flight import runner
+from mjquad.reference.formation import virtual_point
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.simulation.log import Log
+from mjquad.simulation.prepare import prepare
 
 ONE = """
 duration_s = {duration}
@@ -164,7 +167,7 @@ def test_log_estimate_matches_a_real_logs_arrays(nveh, dist, control_dt, duratio
     vs = tuple(VehicleSpec(f"uav{i + 1}", (0.0, 1.5 * i, 1.0), ((0.3, 1.5 * i, 1.0),), 1.0) for i in range(nveh))
     s = Scenario(name="est", duration_s=duration, vehicles=vs, control_dt_s=control_dt, disturbances=dist,
                  obstacles=(config.Obstacle((4.0, 4.0), 0.2, 1.0),))
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     log, _ = runner.simulate(prep, progress=False)
     assert log.exit_status is ExitStatus.COMPLETED
     actual = sum(getattr(log, f.name).nbytes for f in dataclasses.fields(Log) if isinstance(getattr(log, f.name), np.ndarray))

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from conftest import hop_toml, short_scenario
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.campaign import (
     CampaignSpec,
     is_finished,
@@ -28,9 +28,11 @@ from mjquad.campaign import (
     run_dir,
 )
 from mjquad.cli import main
-from mjquad.disturbances import Disturbances
 from mjquad.errors import ConfigError
-from mjquad.sim import Log
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.simulation.log import Log
 
 PLUGIN = str(Path(__file__).resolve().with_name("compare_plugin.py"))
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 from conftest import hop_toml, logs_equal, short_scenario
 
-from mjquad import scenarios
 from mjquad.campaign import (
     CampaignSpec,
     Job,
@@ -39,7 +38,8 @@ from mjquad.cli import main
 from mjquad.config import Formation
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import TMP_MARK
-from mjquad.sim import Log
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.log import Log
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = str(Path(__file__).resolve().with_name("compare_plugin.py"))

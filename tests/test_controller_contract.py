@@ -23,13 +23,15 @@ import math
 import numpy as np
 import pytest
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.config import Obstacle
 from mjquad.control import params as P
 from mjquad.control.base import Command, ControllerContext
+from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.plant import VehicleState
-from mjquad.reference import WaypointSchedule
+from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 NAMES = control.names()
 CONTROL_DT_S = 0.02
@@ -45,7 +47,7 @@ OBSTACLE = Obstacle(center=(1.2, 0.3), radius=0.15)
 @pytest.fixture(scope="module")
 def vehicle():
     """The shipped vehicle as read back from the compiled MJCF (mass, inertia, allocation)."""
-    return runner.prepare(scenarios.get("square"), "pd").world.vehicles[0]
+    return prepare(scenarios.get("square"), "pd").world.vehicles[0]
 
 
 def context(vp) -> ControllerContext:

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 from conftest import short_scenario
 
-from mjquad import control, runner
+from mjquad import control
 from mjquad.config import scenario_from_dict
 from mjquad.control.base import Command, Controller
-from mjquad.disturbances import Disturbances, realise
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
-from mjquad.sim import Simulator
+from mjquad.scenario.disturbances import Disturbances, realise
+from mjquad.simulation.prepare import make_references
+from mjquad.simulation.simulation import Simulator
 
 
 class HoverThrust(Controller):
@@ -31,7 +32,7 @@ class HoverThrust(Controller):
 
 def fly(s, ctrl, seed=0):
     w = build_scenario_world(s)
-    sim = Simulator(w, [ctrl], runner.make_references(s), [v.start for v in s.vehicles], s.duration_s, s.control_dt_s,
+    sim = Simulator(w, [ctrl], make_references(s), [v.start for v in s.vehicles], s.duration_s, s.control_dt_s,
                     progress=False, disturbances=s.disturbances, seed=seed)
     return w, sim.run()
 
@@ -61,7 +62,7 @@ def test_without_a_given_drag_coefficient_every_vehicle_drifts_with_the_same_tim
     s = short_scenario(2.0, disturbances=Disturbances(wind_mps=(wind, 0.0, 0.0)))
     s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
     w, log = fly(s, HoverThrust())
-    from mjquad.disturbances import DEFAULT_DRAG_TIME_CONSTANT_S as tau
+    from mjquad.scenario.disturbances import DEFAULT_DRAG_TIME_CONSTANT_S as tau
 
     assert s.disturbances.drag_nspm(w.vehicles[0].mass_kg) == pytest.approx(w.vehicles[0].mass_kg / tau, rel=1e-12)
     t = log.t_phys
@@ -131,7 +132,7 @@ def test_rotor_lag_is_a_first_order_filter():
     s = short_scenario(0.2, disturbances=Disturbances(rotor_time_constant_s=tau))
     w = build_scenario_world(s)
     m, dd = w.model, mujoco.MjData(w.model)
-    from mjquad.sim import hover_state
+    from mjquad.dynamics.hover import hover_state
 
     hover_state(w, dd, [(0, 0, 1)])
     f0 = w.vehicles[0].hover_thrust_n / 4

@@ -13,9 +13,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import mjquad.envs
-from mjquad import runner, scenarios
 from mjquad.envs import ACTIONS, ControllerPolicy, HoverEnv
 from mjquad.errors import ConfigError
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 
 def _hover_action(env) -> np.ndarray:
@@ -154,7 +156,7 @@ def test_mpc_through_the_adapter_flies_track_as_mjquad_run():
         if term or trunc:
             break
     assert trunc and not term
-    log, _ = runner.simulate(runner.prepare(s, "mpc", 0), progress=False)
+    log, _ = runner.simulate(prepare(s, "mpc", 0), progress=False)
     assert np.abs(np.array(pos) - log.pos[:, 0]).max() < 1e-9
 
 

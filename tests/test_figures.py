@@ -13,12 +13,18 @@ import matplotlib
 import numpy as np
 import pytest
 
-from mjquad import control, plots, runner, scenarios, style
+from mjquad import control
 from mjquad.cli import main as cli_main
 from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.control import DangerZone
 from mjquad.errors import ExitStatus
-from mjquad.reference import Reference
+from mjquad.figures import flight as plots
+from mjquad.figures import style
+from mjquad.figures.sets import run_figures
+from mjquad.flight import runner
+from mjquad.reference.trajectories import Reference
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 #: Figures every one-vehicle run writes (file stems), beside the seed's four.
 STANDARD = ("states", "error", "inputs_uav1", "rotors_uav1", "compute_time")
@@ -130,8 +136,8 @@ def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):
     plan = log.pos[:, 0][:, None, :] + frac * (goal - log.pos[:, 0])[:, None, :]
     plan[::3] = np.nan  # ticks without a plan are skipped
     withplan = dataclasses.replace(log, plan=plan[:, None])
-    prep = runner.prepare(hop(), "pd")
-    figs = plots.run_figures(
+    prep = prepare(hop(), "pd")
+    figs = run_figures(
         withplan,
         prep.scenario,
         prep.references,
@@ -159,7 +165,7 @@ def test_danger_zones_are_labelled_with_their_radii():
 
 
 def test_obstacle_mpc_declares_its_zones_from_its_parameters_and_hull():
-    prep = runner.prepare(scenarios.get("obstacle"), "obstacle-mpc")
+    prep = prepare(scenarios.get("obstacle"), "obstacle-mpc")
     c, o = prep.controllers[0], prep.scenario.obstacles[0]
     c.reset(control.ControllerContext(prep.world.vehicles[0], prep.scenario.control_dt_s, prep.scenario.physics_dt_s,
                                       prep.scenario.obstacles))
@@ -202,7 +208,7 @@ def test_formation_figures_use_the_seed_numbers_and_names(tmp_path):
     ]
     for stem in ("states", "error", "compute_time", "inputs_uav1", "inputs_uav2", "inputs_uav3", "rotors_uav3"):
         assert (tmp_path / "f" / f"{stem}.png").exists()
-    from mjquad.plots_formation import reference_names, roles_of
+    from mjquad.figures.formation import reference_names, roles_of
 
     assert roles_of(s, ["uav1", "uav2", "uav3"]) == ["leader", "follower 0", "follower 1"]
     assert reference_names(s, ["uav1", "uav2", "uav3"]) == ["reference", "virtual point", "virtual point"]

@@ -6,9 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from mjquad import runner, scenarios
 from mjquad.errors import ExitStatus
-from mjquad.formation import VirtualPointReference, virtual_point
+from mjquad.flight import runner
+from mjquad.reference.formation import VirtualPointReference, virtual_point
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 LD = 1.3
 
@@ -72,7 +74,7 @@ def test_virtual_point_velocity_is_its_time_derivative():
 @pytest.fixture(scope="module", params=["pd", "mpc"])
 def formation_pd(request):
     s = scenarios.get("formation")
-    prep = runner.prepare(s, request.param)
+    prep = prepare(s, request.param)
     log, sim = runner.simulate(prep, progress=False)
     return prep, log, runner.compute_metrics(prep, log, sim)
 
@@ -134,7 +136,7 @@ def test_target_vehicle_is_a_scenario_field():
     }
     s = scenario_from_dict(d)
     assert s.formation.target_of("uav3") == "uav2" and s.formation.target_of("uav2") == "uav1"
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     log, _ = runner.simulate(prep, progress=False)
     for k in (0, 10, 49):
         x, y = log.pos[k, 1, :2]
@@ -158,7 +160,7 @@ def test_formation_with_unknown_target_rejected():
 def test_mpc_follower_previews_the_leaders_plan():
     """With an MPC leader, the follower's preview is the leader's predicted path plus the offset."""
     s = scenarios.get("formation")
-    prep = runner.prepare(dataclasses.replace(s, duration_s=3.0), "mpc")
+    prep = prepare(dataclasses.replace(s, duration_s=3.0), "mpc")
     log, _ = runner.simulate(prep, progress=False)
     leader, ref2 = prep.controllers[0], prep.references[1]
     t0, dt, pts = leader.planned_positions()

@@ -113,9 +113,10 @@ def test_the_cycle_finder_finds_cycles():
     assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) == []
 
 
-def test_module_level_imports_are_acyclic():
-    graph = import_graph()
-    assert len(graph) > 30 and "mjquad.campaign.run" in graph  # every module was read
+def test_imports_are_acyclic_at_every_level():
+    """Function-local imports count: a cycle hidden inside a function is still a cycle."""
+    graph = import_graph(all_levels=True)
+    assert len(graph) > 30 and "mjquad.campaign.compare" in graph  # every module was read
     assert "mjquad.campaign.spec" in graph["mjquad.campaign.rundir"]  # and its imports
     assert find_cycle(graph) == []
 
@@ -154,7 +155,7 @@ def test_every_module_imports_alone_in_a_fresh_interpreter():
 
 @pytest.mark.parametrize("name", ["mjquad.campaign.spec", "mjquad.campaign.tables"])
 def test_a_leaf_of_the_campaign_does_not_need_the_simulator(name):
-    """The campaign's data modules import without flying anything: no mjquad.sim at module level."""
+    """The campaign's data modules import without flying anything: no mjquad.simulation.simulation at module level."""
     graph = import_graph()
     seen, todo = set(), [name]
     while todo:
@@ -162,4 +163,4 @@ def test_a_leaf_of_the_campaign_does_not_need_the_simulator(name):
             if m not in seen:
                 seen.add(m)
                 todo.append(m)
-    assert "mjquad.sim" not in seen and "mjquad.runner" not in seen
+    assert "mjquad.simulation.simulation" not in seen and "mjquad.flight.runner" not in seen

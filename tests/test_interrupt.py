@@ -48,7 +48,7 @@ def test_signal_stops_the_run_and_keeps_the_log(tmp_path, sig):
 
 def test_metrics_json_has_no_nan(tmp_path):
     """Non-finite metrics become null (json with allow_nan=False would refuse NaN)."""
-    from mjquad.metrics import finite_or_none
+    from mjquad.flight.metrics import finite_or_none
 
     d = finite_or_none({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": 2.0}})
     assert d == {"a": None, "b": [1.0, None], "c": {"d": 2.0}}

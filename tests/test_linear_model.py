@@ -15,11 +15,11 @@ from mjquad.control.linear_model import (
     position_model_discrete,
     zoh,
 )
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.mixer import Mixer
+from mjquad.dynamics.plant import body_torques
 from mjquad.errors import ConfigError
-from mjquad.mixer import Mixer
 from mjquad.model.world import build_world
-from mjquad.plant import body_torques
-from mjquad.sim import hover_state
 
 #: Finite-difference step of mjd_transitionFD (centred differences).
 FD_EPS = 1e-6

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from mjquad.config import Obstacle
-from mjquad.metrics import clearance, tilt_rad
+from mjquad.dynamics.plant import euler_to_quat
+from mjquad.flight.metrics import clearance, tilt_rad
 from mjquad.model.world import build_world
-from mjquad.plant import euler_to_quat
 
 POSES = [
     ((-1.0, 0.0, 1.0), (0.0, 0.0, 0.0)),

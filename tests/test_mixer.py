@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjquad.mixer import Mixer
-from mjquad.sim import hover_state
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.mixer import Mixer
 
 
 @pytest.fixture

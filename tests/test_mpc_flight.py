@@ -9,17 +9,20 @@ import math
 import numpy as np
 import pytest
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController, MPCParams, rotate_xy
 from mjquad.control.mpc_core import SolverSettings
+from mjquad.dynamics.plant import quat_to_euler
 from mjquad.errors import ConfigError
-from mjquad.plant import quat_to_euler
-from mjquad.reference import WaypointSchedule
+from mjquad.flight import runner
+from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 
 def fly(scenario, controller, references=None):
     """Simulate ``scenario`` with ``controller`` on vehicle 0; (log, metrics, controller)."""
-    prep = runner.prepare(scenario, "mpc")
+    prep = prepare(scenario, "mpc")
     prep.controllers[0] = controller
     if references is not None:
         prep.references = references

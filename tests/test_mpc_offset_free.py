@@ -5,10 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.control.mpc import OFFSET_FREE_GAIN, MPCParams
-from mjquad.disturbances import Disturbances
 from mjquad.errors import ConfigError, ExitStatus
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.simulation.prepare import prepare
 
 WIND = (1.0, 0.5, 0.0)  # m/s
 DRAG = 0.15  # N s/m
@@ -16,7 +19,7 @@ DRAG = 0.15  # N s/m
 
 def fly(ctrl: str, disturbances: Disturbances, duration_s: float = 50.0):
     s = dataclasses.replace(scenarios.get("square"), duration_s=duration_s, disturbances=disturbances)
-    prep = runner.prepare(s, ctrl)
+    prep = prepare(s, ctrl)
     log, sim = runner.simulate(prep, progress=False)
     return prep, log, runner.compute_metrics(prep, log, sim)
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import logs_equal, short_scenario
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController
@@ -22,9 +22,12 @@ from mjquad.control.obstacle_mpc import (
     ObstacleParams,
     seed_penalty,
 )
+from mjquad.dynamics.plant import VehicleState, quat_to_euler
 from mjquad.errors import ConfigError
-from mjquad.metrics import clearance, tilt_rad
-from mjquad.plant import VehicleState, quat_to_euler
+from mjquad.flight import runner
+from mjquad.flight.metrics import clearance, tilt_rad
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 MARGIN = ObstacleParams().margin_m
 
@@ -32,7 +35,7 @@ MARGIN = ObstacleParams().margin_m
 # ---------------------------------------------------------------------- helpers
 def fly(scenario, controller):
     """Simulate ``scenario`` with ``controller`` on vehicle 0; (log, metrics, prep)."""
-    prep = runner.prepare(scenario, "obstacle-mpc")
+    prep = prepare(scenario, "obstacle-mpc")
     prep.controllers[0] = controller
     log, sim = runner.simulate(prep, progress=False)
     return log, runner.compute_metrics(prep, log, sim), prep
@@ -89,7 +92,7 @@ def attitude_l1_gain(gains=MPC_ATTITUDE_GAINS) -> float:
 
 @pytest.fixture(scope="module")
 def vehicle_params():
-    return runner.prepare(short_scenario(), "mpc").world.vehicles[0]
+    return prepare(short_scenario(), "mpc").world.vehicles[0]
 
 
 def context(vp, *obstacles: Obstacle) -> ControllerContext:
@@ -107,7 +110,7 @@ def head_on(tmp_path_factory):
     """The seed's head-on flight through runner.run (plots, metrics; no video)."""
     s = scenarios.get("obstacle")
     res = runner.run(s, "obstacle-mpc", out_dir=tmp_path_factory.mktemp("obstacle_mpc"), video=False, progress=False)
-    prep = runner.prepare(s, "obstacle-mpc")  # the same world: hull size and qpos layout
+    prep = prepare(s, "obstacle-mpc")  # the same world: hull size and qpos layout
     return res, prep
 
 
@@ -386,7 +389,7 @@ def test_obstacles_that_swallow_a_start_or_a_waypoint_or_have_no_radius_are_reje
         (Obstacle((2.0, 0.3), 0.15, 2.0), (-3.0, 0.0), (2.0, 0.0)),  # goal within R0 + hull
     ):
         with pytest.raises(ConfigError) as e:
-            runner.prepare(with_obstacles(obs, start=start, goal=goal), "obstacle-mpc")
+            prepare(with_obstacles(obs, start=start, goal=goal), "obstacle-mpc")
         assert "inside obstacles[0]" in str(e.value) and "\n" not in str(e.value)
     for r in (0.0, -0.1):
         with pytest.raises(ConfigError) as e:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import hop_toml
 
-from mjquad import control, runner
+from mjquad import control
 from mjquad.cli import main
 from mjquad.config import load_scenario_file, scenario_from_dict, to_toml
 from mjquad.control import params as P
@@ -27,7 +27,9 @@ from mjquad.control.mpc import (
 from mjquad.control.obstacle_mpc import ObstacleMPCController
 from mjquad.control.pd import SaturatedPD
 from mjquad.errors import ConfigError
-from mjquad.sim import Log
+from mjquad.flight import runner
+from mjquad.simulation.log import Log
+from mjquad.simulation.prepare import resolve_controllers
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -275,10 +277,10 @@ def test_a_run_records_what_flew_and_a_rerun_flies_it_again(tmp_path, capsys):
 
 def test_controller_override_replaces_the_scenario_entry():
     s = scenario_from_dict(tomllib.loads(TWO), "two")
-    names, vals = runner.resolve_controllers(s, "mpc[q_z=100]", ["mpc.horizon_s=1"])
+    names, vals = resolve_controllers(s, "mpc[q_z=100]", ["mpc.horizon_s=1"])
     assert names == ("mpc", "mpc")
     assert all(v == control.resolve("mpc", {"q_z": 100, "horizon_s": 1})[1] for v in vals)
-    names, vals = runner.resolve_controllers(s, None, ["pd.kp_att=50"])
+    names, vals = resolve_controllers(s, None, ["pd.kp_att=50"])
     assert vals[0]["horizon_s"] == 1.5 and vals[1]["kp_att"] == 50.0 and vals[1]["kp_xy"] == 5.0
 
 

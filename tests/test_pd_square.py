@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 from conftest import logs_equal
 
-from mjquad import runner, scenarios
 from mjquad.control.pd import PDGains
 from mjquad.errors import ExitStatus
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 
 def fly(**ctrl_kw):
     s = scenarios.get("square")
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     if ctrl_kw:
         from mjquad import control
 

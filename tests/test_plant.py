@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjquad.plant import body_torques, euler_rates, euler_to_quat, quat_to_euler, read_state, rotation_matrix, w_matrix
-from mjquad.sim import hover_state
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.plant import body_torques, euler_rates, euler_to_quat, quat_to_euler, read_state, rotation_matrix, w_matrix
 
 RNG = np.random.default_rng(7)
 ANGLES = [tuple(RNG.uniform([-1.2, -1.2, -3.1], [1.2, 1.2, 3.1])) for _ in range(50)]

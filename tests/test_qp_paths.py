@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 import threadpoolctl
 
-from mjquad import runner, scenarios
 from mjquad.control.linear_model import LinearModel
 from mjquad.control.mpc import MPCController
 from mjquad.control.mpc_core import (
@@ -30,9 +29,12 @@ from mjquad.control.mpc_core import (
     LinearMPC,
     SolverSettings,
 )
+from mjquad.flight import runner
 from mjquad.model.vehicle import VehicleParams
 from mjquad.model.world import build_world
-from mjquad.sim import Simulation
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
+from mjquad.simulation.simulation import Simulation
 
 _spec = importlib.util.spec_from_file_location("bench_qp", Path(__file__).resolve().parents[1] / "bench" / "bench_qp.py")
 bench_qp = importlib.util.module_from_spec(_spec)
@@ -302,7 +304,7 @@ class _ThreadSpy(MPCController):
 
 def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_users_setting():
     s = dataclasses.replace(scenarios.get("square"), duration_s=0.1)
-    prep = runner.prepare(s, "mpc")
+    prep = prepare(s, "mpc")
     spy = _ThreadSpy()
     prep.controllers[0] = spy
     with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # the user's setting
@@ -319,7 +321,7 @@ def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_
 def _one_tick_under_two_user_threads(name: str, spy) -> tuple[list[int], list[int]]:
     """Reset and step once a 0.1 s square whose controller is ``spy`` (built-in ``name``'s
     subclass) under a user's limit of 2 BLAS threads: the threads before, and after the tick."""
-    prep = runner.prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), name)
+    prep = prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), name)
     prep.controllers[0] = spy
     sim = Simulation.from_prepared(prep)
     with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):

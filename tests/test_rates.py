@@ -21,14 +21,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mjquad import runner, scenarios
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 REFERENCE_DT_S = 0.02
 
 
 def _fly(controller: str, dt: float):
     s = dataclasses.replace(scenarios.get("square"), control_dt_s=dt)
-    prep = runner.prepare(s, controller, 0)
+    prep = prepare(s, controller, 0)
     log, sim = runner.simulate(prep, progress=False)
     return log, runner.compute_metrics(prep, log, sim)
 

@@ -35,7 +35,7 @@ HOP = hop_toml()
 HOLD = """
 import os, time
 from pathlib import Path
-import mjquad.runner as runner
+import mjquad.flight.runner as runner
 import mjquad.video as video
 
 PHASE, MARK = os.environ["HOLD_PHASE"], Path(os.environ["HOLD_MARK"])
@@ -346,7 +346,7 @@ def test_a_failing_plugin_on_run_is_one_line_exit_2(tmp_path, capsys, body, expe
 def test_run_level_solver_counts_add_up_over_vehicles():
     """Every counter of the run-level block is the sum of the vehicles' (nested tables too);
     maxima take the maximum, settings are kept, event lists concatenated."""
-    from mjquad.metrics import merge_solver_stats
+    from mjquad.flight.metrics import merge_solver_stats
 
     a = {"solves": 10, "qp_status_counts": {"solved": 3}, "input_sources": {"qp": 3, "unconstrained": 7},
          "qp_iterations_max": 4, "horizons": {"hp": 100}, "fallback_events": [1], "path": "qr"}
@@ -361,7 +361,8 @@ def test_run_level_solver_counts_add_up_over_vehicles():
 def test_formation_run_reports_every_vehicles_solver(tmp_path):
     """The demo's formation with mpc on all three: the run-level counters cover all vehicles,
     so the input sources add up to every vehicle's ticks."""
-    from mjquad import runner, scenarios
+    from mjquad.flight import runner
+    from mjquad.scenario import builtin as scenarios
 
     s = scenarios.get("formation")
     import dataclasses

@@ -6,17 +6,18 @@ import numpy as np
 import pytest
 from conftest import logs_equal, short_scenario
 
-from mjquad import control, runner
+from mjquad import control
 from mjquad.config import control_substeps
 from mjquad.control.base import Command, Controller
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
-from mjquad.sim import Simulator
+from mjquad.simulation.prepare import make_references
+from mjquad.simulation.simulation import Simulator
 
 
 def make_sim(s, ctrls=None, **kw):
     w = build_scenario_world(s)
-    refs = runner.make_references(s)
+    refs = make_references(s)
     ctrls = ctrls or [control.make("pd") for _ in s.vehicles]
     return Simulator(w, ctrls, refs, [v.start for v in s.vehicles], s.duration_s, s.control_dt_s, progress=False, **kw)
 
@@ -201,12 +202,12 @@ def test_same_run_twice_gives_bit_identical_logs():
 
 
 def test_log_round_trips_through_npz(tmp_path):
-    from mjquad.disturbances import Disturbances
-    from mjquad.sim import Log
+    from mjquad.scenario.disturbances import Disturbances
+    from mjquad.simulation.log import Log
 
     s = short_scenario(0.5, disturbances=Disturbances(wind_mps=(1.0, 0.0, 0.0), noise_pos_m=0.01))
     w = build_scenario_world(s)
-    sim = Simulator(w, [control.make("pd")], runner.make_references(s), [v.start for v in s.vehicles], s.duration_s,
+    sim = Simulator(w, [control.make("pd")], make_references(s), [v.start for v in s.vehicles], s.duration_s,
                     s.control_dt_s, progress=False, disturbances=s.disturbances)
     log = sim.run()
     log.save(tmp_path / "log.npz")

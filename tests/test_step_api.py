@@ -1,4 +1,4 @@
-"""The step API (mjquad.sim.Simulation): the same flights as runner.simulate, user commands
+"""The step API (mjquad.simulation.simulation.Simulation): the same flights as runner.simulate, user commands
 that move the vehicle as the physics says, crashes, seeded resets, and the MPC's plan in the log."""
 
 import dataclasses
@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 from conftest import logs_equal, short_scenario
 
-from mjquad import runner, scenarios
 from mjquad.control.base import Command
-from mjquad.disturbances import Disturbances
 from mjquad.errors import ExitStatus
-from mjquad.sim import Log, RotorThrusts, Simulation, Status
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.simulation.log import Log
+from mjquad.simulation.prepare import prepare
+from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
 
 
 def _short_square(duration_s: float) -> object:
@@ -35,8 +38,8 @@ def _fields_equal(a: Log, b: Log) -> None:
 @pytest.mark.parametrize("controller", ["pd", "mpc"])
 def test_user_loop_gives_the_log_of_runner_simulate(controller):
     s = _short_square(12.0)  # first waypoint for 10 s, then the switch: every code path of a tick
-    expected, _ = runner.simulate(runner.prepare(s, controller, 0), progress=False)
-    sim = Simulation.from_prepared(runner.prepare(s, controller, 0))
+    expected, _ = runner.simulate(prepare(s, controller, 0), progress=False)
+    sim = Simulation.from_prepared(prepare(s, controller, 0))
     sim.reset()
     steps = 0
     while not sim.done:
@@ -54,8 +57,8 @@ def test_user_commands_equal_the_controllers_own():
     from mjquad import control
 
     s = short_scenario(1.0, disturbances=Disturbances(noise_pos_m=0.01, noise_angle_rad=0.002))
-    expected, _ = runner.simulate(runner.prepare(s, "pd", 5), progress=False)
-    sim = Simulation.from_prepared(runner.prepare(s, "pd", 5))
+    expected, _ = runner.simulate(prepare(s, "pd", 5), progress=False)
+    sim = Simulation.from_prepared(prepare(s, "pd", 5))
     sim.reset()
     mine = control.make("pd")
     mine.reset(_ctx(sim))
@@ -75,7 +78,7 @@ def _ctx(sim):
 def _bare(duration_s: float = 2.0) -> Simulation:
     """One ardrone hovering at (0, 0, 1) m, commanded by the test."""
     s = short_scenario(duration_s)
-    sim = Simulation.from_prepared(runner.prepare(s, "pd", 0))
+    sim = Simulation.from_prepared(prepare(s, "pd", 0))
     return sim.reset()
 
 
@@ -181,7 +184,7 @@ def test_bad_commands_are_refused_before_anything_moves():
 def test_seeded_resets_are_bit_reproducible():
     s = short_scenario(1.0, disturbances=Disturbances(wind_mps=(1.0, 0.0, 0.0), gust_std_mps=0.5, noise_pos_m=0.01,
                                                       noise_vel_mps=0.02))
-    sim = Simulation.from_prepared(runner.prepare(s, "pd", 0))
+    sim = Simulation.from_prepared(prepare(s, "pd", 0))
 
     def fly(seed):
         sim.reset(seed=seed)
@@ -191,17 +194,17 @@ def test_seeded_resets_are_bit_reproducible():
 
     a, b, a2 = fly(3), fly(4), fly(3)
     assert logs_equal(a, a2) and not logs_equal(a, b)
-    other = Simulation.from_prepared(runner.prepare(s, "pd", 3)).reset()
+    other = Simulation.from_prepared(prepare(s, "pd", 3)).reset()
     while not other.done:
         other.step()
     assert logs_equal(a, other.log())
-    expected, _ = runner.simulate(runner.prepare(s, "pd", 3), progress=False)
+    expected, _ = runner.simulate(prepare(s, "pd", 3), progress=False)
     assert logs_equal(a, expected)
 
 
 def test_mpc_plan_is_logged_as_the_controller_returned_it(tmp_path):
     s = _short_square(1.0)
-    sim = Simulation.from_prepared(runner.prepare(s, "mpc", 0)).reset()
+    sim = Simulation.from_prepared(prepare(s, "mpc", 0)).reset()
     c = sim.controllers[0]
     hp = c.plan_steps(c.ctx)
     returned = []
@@ -230,13 +233,13 @@ def test_mpc_plan_is_logged_as_the_controller_returned_it(tmp_path):
 
 def test_plan_is_nan_padded_and_absent_without_plans(tmp_path):
     s = _short_square(0.2)
-    sim = Simulation.from_prepared(runner.prepare(s, "mpc", 0)).reset()
+    sim = Simulation.from_prepared(prepare(s, "mpc", 0)).reset()
     p = sim.world.vehicles[0]
     sim.step()  # the MPC's tick: a plan
     sim.step([Command(p.hover_thrust_n, 0.0, 0.0, 0.0)])  # a user command: no plan at this tick
     log = sim.log()
     assert np.isfinite(log.plan[0]).all() and np.isnan(log.plan[1]).all()
-    pd_log, _ = runner.simulate(runner.prepare(s, "pd", 0), progress=False)
+    pd_log, _ = runner.simulate(prepare(s, "pd", 0), progress=False)
     assert pd_log.plan is None
     pd_log.save(tmp_path / "pd.npz")
     assert Log.load(tmp_path / "pd.npz").plan is None
@@ -248,6 +251,6 @@ def test_plans_count_against_the_log_size_limit():
     from mjquad.errors import ConfigError
 
     s = _short_square(7200.0)
-    runner.prepare(s, "pd", 0)  # no plan: fits
+    prepare(s, "pd", 0)  # no plan: fits
     with pytest.raises(ConfigError, match=r"duration_s: .* plans .* expected duration_s <= 60[0-9]{2} s"):
-        runner.prepare(s, "mpc", 0)
+        prepare(s, "mpc", 0)

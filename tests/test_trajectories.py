@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.cli import main
 from mjquad.config import (
     TrajectorySpec,
@@ -20,8 +20,9 @@ from mjquad.config import (
     to_toml,
 )
 from mjquad.errors import ConfigError
-from mjquad.metrics import TRACKING_SETTLING_S, success
-from mjquad.reference import (
+from mjquad.flight import runner
+from mjquad.flight.metrics import TRACKING_SETTLING_S, success
+from mjquad.reference.trajectories import (
     Circle,
     CsvTrajectory,
     Lemniscate,
@@ -31,6 +32,8 @@ from mjquad.reference import (
     reference_for,
     sample,
 )
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -267,13 +270,13 @@ def test_trajectory_paths_are_checked_at_every_control_tick():
                               obstacles=(Obstacle((-1.0, 0.0), 0.2),), duration_s=8.0)
     inside = r"^vehicles\[0\]\.trajectory: the vehicle .* inside obstacles\[0\].*t = 5\.\d+ s"
     with pytest.raises(ConfigError, match=inside):
-        runner.prepare(bad, "pd")
+        prepare(bad, "pd")
     # knots at 1 m, 0.1 m, 1 m, but a fast first segment: the polynomial dips below the floor
     dip = TrajectorySpec(kind="min-snap", segment_times_s=(1.0, 3.0))
     low = dataclasses.replace(s, vehicles=(VehicleSpec("uav1", (0.0, 0.0, 1.0), ((1.0, 0.0, 0.1), (2.0, 0.0, 1.0)),
                                                        trajectory=dip),))
     with pytest.raises(ConfigError, match=r"^vehicles\[0\]\.trajectory: expected z > .*the hull above the floor"):
-        runner.prepare(low, "pd")
+        prepare(low, "pd")
 
 
 def test_cli_exits_2_for_a_bad_trajectory_and_writes_nothing(tmp_path, capsys):
@@ -364,7 +367,7 @@ FLIGHT_S = 12.0
 
 def fly_circle(name: str, **options):
     s = dataclasses.replace(scenarios.get("circle"), duration_s=FLIGHT_S)
-    prep = runner.prepare(s, name)
+    prep = prepare(s, name)
     prep.controllers[0] = control.make(name, **options)
     log, sim = runner.simulate(prep, progress=False)
     m = runner.compute_metrics(prep, log, sim)
@@ -418,7 +421,7 @@ def test_a_trajectory_may_lead_a_formation():
     s = Scenario("lead-circle", 3.0, (VehicleSpec("uav1", (2.0, 0.0, 1.0), trajectory=tr),
                                       VehicleSpec("uav2", (back, 0.65, 1.0)), VehicleSpec("uav3", (back, -0.65, 1.0))),
                  formation=Formation("uav1", ("uav2", "uav3")))
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     log, sim = runner.simulate(prep, progress=False)
     m = runner.compute_metrics(prep, log, sim)
     assert m["exit_status"] == "completed"

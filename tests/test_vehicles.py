@@ -16,14 +16,15 @@ import pytest
 from test_mpc_flight import attitude_l1_gain, euler_per_physics_step
 from test_pd_square import attitude_overshoot
 
-from mjquad import runner, scenarios
 from mjquad.cli import main
 from mjquad.control.mpc import MPCParams
 from mjquad.control.pd import PDGains
-from mjquad.mixer import GeneralMixer, Mixer, make_mixer
+from mjquad.dynamics.mixer import GeneralMixer, Mixer, make_mixer
+from mjquad.dynamics.plant import STATE_ROW_SIZE, body_torques, read_state_into
+from mjquad.flight import runner
+from mjquad.model.catalog import BUILTIN
 from mjquad.model.world import build_world
-from mjquad.plant import STATE_ROW_SIZE, body_torques, read_state_into
-from mjquad.vehicles import BUILTIN
+from mjquad.scenario import builtin as scenarios
 
 TEST_ASSETS = Path(__file__).resolve().parent / "assets"
 WRENCH = TEST_ASSETS / "wrench_quad.xml"
@@ -356,7 +357,7 @@ def test_list_shows_the_vehicles(capsys):
 def test_the_controllers_hover_model_matches_mujocos_linearisation(name):
     """mjd_transitionFD of the composed scene (two vehicles, the second checked too) against the
     hover model through the mixer and the plant: within the documented tolerance."""
-    from mjquad.model.linearisation import MAX_ERROR, hover_model_error
+    from mjquad.control.model_check import MAX_ERROR, hover_model_error
 
     path = VEHICLES[name]
     w = build_world(["uav1", "uav2"], [(0.0, 0.0, 1.0), (2.0, 0.0, 1.5)], vehicle_files=[path, path])
@@ -366,7 +367,7 @@ def test_the_controllers_hover_model_matches_mujocos_linearisation(name):
 def test_the_check_finds_a_mass_the_controllers_do_not_know():
     """A 10 % heavier plant than the parameters say (what the mismatch disturbance does): the
     vertical acceleration per newton differs by 1/m - 1/(1.1 m), far beyond the tolerance."""
-    from mjquad.model.linearisation import MAX_ERROR, hover_model_error
+    from mjquad.control.model_check import MAX_ERROR, hover_model_error
 
     w = build_world(["uav1"], [(0.0, 0.0, 1.0)], mass_scale=1.1)
     assert hover_model_error(w, 0) > 100 * MAX_ERROR

@@ -21,10 +21,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjquad import runner, scenarios, video
+from mjquad import video
 from mjquad.cli import main as cli_main
 from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.errors import ExitStatus, RenderUnavailable
+from mjquad.flight import runner
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import prepare
 
 pytestmark = pytest.mark.render
 
@@ -155,13 +158,13 @@ def test_render_of_saved_run_reproduces_the_run(flown, capsys):
 
 def flown_prep(flown):
     """The Prepared of the flight itself (the model it flew on), not a reloaded one."""
-    return runner.prepare(hop(), "pd", render_size=SIZE)
+    return prepare(hop(), "pd", render_size=SIZE)
 
 
 def test_frame_count_follows_fps_and_duration_not_control_rate(tmp_path):
     logs = []
     for cdt in (0.01, 0.04):
-        log, _ = runner.simulate(runner.prepare(hop(cdt), "pd"), progress=False)
+        log, _ = runner.simulate(prepare(hop(cdt), "pd"), progress=False)
         logs.append(log)
     for fps in (10.0, 24.0, 30.0):
         counts = [len(video.frame_indices(lg, fps)) for lg in logs]
@@ -174,7 +177,7 @@ def test_frame_count_follows_fps_and_duration_not_control_rate(tmp_path):
     fake = types.SimpleNamespace(qpos=np.zeros((10000, 7)), physics_dt_s=0.001)
     assert len(video.frame_indices(fake, 12)) == 121
     # and the file agrees: 12 fps over 1.5 s
-    prep = runner.prepare(hop(0.04), "pd")
+    prep = prepare(hop(0.04), "pd")
     wps = [np.array([v.start, *v.waypoints]) for v in prep.scenario.vehicles]
     fr = video.render_frames(
         prep.world.model, logs[1], wps, [prep.world.handles[0].qpos_adr], "hop", size=SIZE, fps=12, chase=None
@@ -324,10 +327,10 @@ def test_vehicles_cover_the_minimum_on_screen_size(name, view):
     frame (segmentation). The shipped vehicle's visible parts span its hull diameter (arm
     0.18 m + rotor 0.08 m = hull radius 0.26 m), so the measured width is the projected hull
     diameter up to pixel rounding: 2 px of tolerance."""
-    from mjquad.formation import virtual_point
+    from mjquad.reference.formation import virtual_point
 
     s = scenarios.get(name)
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     size = (640, 480)
     m = video.look_model(prep.world.model, size)
     if s.formation is None:
@@ -357,7 +360,7 @@ def test_vehicles_cover_the_minimum_on_screen_size(name, view):
 def test_overview_frames_the_whole_flight_when_it_can():
     """The square fits at the minimum size: the camera stands still and sees every waypoint."""
     s = scenarios.get("square")
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     log = _still_log(prep, [[w] for w in (s.vehicles[0].start, *s.vehicles[0].waypoints)])
     m = video.look_model(prep.world.model)
     av = video.AutoView(
@@ -374,7 +377,7 @@ def test_chase_view_never_looks_through_the_obstacle():
     the cylinder's top there. The chase view turns about the vehicle so that no frame has the
     obstacle in, or within 0.1 m of, its line of sight, and turns smoothly where it can."""
     s = scenarios.get("obstacle")
-    prep = runner.prepare(s, "pd")
+    prep = prepare(s, "pd")
     m = video.look_model(prep.world.model)
     fps = 30.0
     xs = np.linspace(-3.0, 2.0, 240)  # around the cylinder on its left, then 5 s at the goal

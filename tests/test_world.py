@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from mjquad.config import Obstacle
+from mjquad.dynamics.hover import hover_state
 from mjquad.model.world import VEHICLE_XML, build_world
-from mjquad.sim import hover_state
 
 
 def test_vehicle_file_holds_only_the_vehicle():

@@ -4,7 +4,7 @@
 :class:`~mjquad.config.Scenario` object, so every controller of the cell flies the same
 compiled model (``scene.xml``), from the same initial state, against the same reference
 schedule, through the same disturbance realisation (drawn from the seed inside the
-:class:`~mjquad.sim.Simulator`, independently of the controller). After the runs, the campaign
+:class:`~mjquad.simulation.simulation.Simulator`, independently of the controller). After the runs, the campaign
 checks this from the saved run directories (:mod:`mjquad.campaign.physics`) and states the
 result in ``table.md``.
 
@@ -34,13 +34,13 @@ The modules, one job each:
 - :mod:`~mjquad.campaign.tables`: the tables as data, rendered to CSV and Markdown;
 - :mod:`~mjquad.campaign.physics`: the identical-physics check; :mod:`~mjquad.campaign.plots`,
   :mod:`~mjquad.campaign.video`, :mod:`~mjquad.campaign.report` (HTML, from a jinja2 template);
-- :mod:`~mjquad.campaign.run`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``
+- :mod:`~mjquad.campaign.compare`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``
   from plain options.
 """
 
 from mjquad.campaign.command import CompareOptions, compare
+from mjquad.campaign.compare import CampaignResult, run_campaign
 from mjquad.campaign.report import rebuild_report
-from mjquad.campaign.run import CampaignResult, run_campaign
 from mjquad.campaign.rundir import is_finished, run_state
 from mjquad.campaign.spec import (
     CampaignSpec,

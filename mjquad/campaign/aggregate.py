@@ -2,7 +2,7 @@
 statistics over the seeds of every (scenario, controller) cell (:func:`aggregate`, grouped
 with numpy).
 
-**Success** of a run (:func:`run_success`): the rule of :func:`mjquad.metrics.success` (``exit_status``
+**Success** of a run (:func:`run_success`): the rule of :func:`mjquad.flight.metrics.success` (``exit_status``
 ``completed``, no collision, every waypoint reached — or, for a trajectory, the tracking error
 within tolerance after the settling time), with the waypoints counted only where their turn
 began within the flight. A flight shorter than its waypoint schedule (``--duration``) is scored on the
@@ -51,16 +51,16 @@ def metric_unit(name: str) -> str:
 
 
 # =========================================================================== success of a run
-# One rule for runs and campaigns (mjquad.metrics.success); the campaign adds the schedule its
+# One rule for runs and campaigns (mjquad.flight.metrics.success); the campaign adds the schedule its
 # --duration may have cut.
 
 
 def scheduled_waypoints(v: VehicleSpec, s: Scenario) -> int:
     """How many of ``v``'s waypoints had their turn within the flight of ``s``: the index
-    active at the last physics step, plus one (the reach check of :mod:`mjquad.metrics` looks at
+    active at the last physics step, plus one (the reach check of :mod:`mjquad.flight.metrics` looks at
     every physics step while its waypoint is active).
     """
-    from mjquad.reference import WaypointSchedule
+    from mjquad.reference.trajectories import WaypointSchedule
 
     if not v.waypoints:
         return 0
@@ -81,10 +81,10 @@ def _scheduled(s: Scenario) -> dict[str, int]:
 
 
 def run_success(m: dict[str, Any], s: Scenario) -> bool:
-    """:func:`mjquad.metrics.success` of the run, scored on the waypoints its flight scheduled;
+    """:func:`mjquad.flight.metrics.success` of the run, scored on the waypoints its flight scheduled;
     a vehicle of the scenario missing from the metrics fails it.
     """
-    from mjquad.metrics import success
+    from mjquad.flight.metrics import success
 
     if any(v.name not in (m.get("vehicles") or {}) for v in s.vehicles):
         return False
@@ -93,7 +93,7 @@ def run_success(m: dict[str, Any], s: Scenario) -> bool:
 
 def miss_reason(m: dict[str, Any], s: Scenario) -> str:
     """Why a run did not succeed (per vehicle: missed waypoints, tracking error, collisions)."""
-    from mjquad.metrics import success
+    from mjquad.flight.metrics import success
 
     return success(m, _scheduled(s))[1]
 
@@ -131,7 +131,7 @@ def run_values(m: dict[str, Any]) -> dict[str, float]:
     """The deterministic numeric metrics of one run's metrics.json, flattened.
 
     Per vehicle (prefixed ``<vehicle>.`` when the scenario has several): every number of
-    :mod:`mjquad.metrics`; ``formation.*``; ``solver.*`` counters (the run's block: summed over
+    :mod:`mjquad.flight.metrics`; ``formation.*``; ``solver.*`` counters (the run's block: summed over
     vehicles; one level of nested counters such as ``solver.qp_status_counts.solved``); with
     several vehicles, each vehicle's own counters too (``<vehicle>.solver.*``); ``sim_time_s``.
     Wall-clock numbers (anything named ``*time*`` in a solver block, ``wall_time_s``,

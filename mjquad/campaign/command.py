@@ -8,7 +8,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from mjquad.campaign.run import run_campaign, summary_text
+from mjquad.campaign.compare import run_campaign, summary_text
 from mjquad.campaign.spec import (
     CampaignSpec,
     ControllerEntry,
@@ -18,8 +18,9 @@ from mjquad.campaign.spec import (
     vehicle_variants,
 )
 from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS
+from mjquad.control.plugins import load_plugins, normalise_plugins
 from mjquad.errors import ConfigError, ExitStatus
-from mjquad.plugins import load_plugins, normalise_plugins
+from mjquad.simulation.prepare import prepare
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,8 +72,9 @@ class CompareOptions:
 
 def build_spec(o: CompareOptions) -> CampaignSpec:
     """The campaign the options ask for (every name checked; nothing written)."""
-    from mjquad import control, scenarios
-    from mjquad.disturbances import apply_disturbance_overrides
+    from mjquad import control
+    from mjquad.scenario import builtin as scenarios
+    from mjquad.scenario.disturbances import apply_disturbance_overrides
 
     plugins = normalise_plugins(list(o.plugins))
     load_plugins(plugins)
@@ -101,13 +103,11 @@ def compare(o: CompareOptions) -> int:
     resume runs them), 130 after an interrupt. Bad input and a failing ``--plugin`` raise
     ConfigError (exit 2).
     """
-    from mjquad import runner
-
     if o.address is not None and o.executor != "ray":
         raise ConfigError("--address", "only with --executor ray")
     spec = build_spec(o)
     for s in spec.scenarios:  # what needs the compiled vehicles (geometry, the vehicle itself): before anything is written
-        runner.prepare(s, spec.controllers[0].spec)
+        prepare(s, spec.controllers[0].spec)
     try:
         res = run_campaign(spec, out_dir=o.out, executor=o.executor, workers=o.workers, address=o.address, video=o.video,
                            video_seed=o.video_seed, video_size=o.video_size, video_fps=o.video_fps, report=o.report,

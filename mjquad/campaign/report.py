@@ -57,7 +57,7 @@ def _data_uri(path: Path, mime: str) -> str:
 
 
 def _flown(spec: CampaignSpec) -> Table:
-    from mjquad.disturbances import Disturbances
+    from mjquad.scenario.disturbances import Disturbances
 
     defaults = Disturbances().to_dict()
     rows = []

@@ -3,7 +3,7 @@
 A campaign is data (:class:`CampaignSpec`): scenarios (each with its own name, the run key, and
 the labels the tables show: the scenario it was made from and the vehicle that flies it),
 controller entries (a label, the column of the tables and the run directory's name, and a spec
-string, what :func:`mjquad.runner.run` is given; today the two are the same controller name),
+string, what :func:`mjquad.flight.runner.run` is given; today the two are the same controller name),
 and seeds. :meth:`CampaignSpec.jobs` turns it into one :class:`Job` per run.
 """
 
@@ -46,7 +46,7 @@ def vehicle_label(s: Scenario) -> str:
     """The vehicles of a scenario, as the tables show them: built-in names, a user's file by
     its stem; several different ones joined with ``+``.
     """
-    from mjquad.vehicles import is_builtin
+    from mjquad.model.catalog import is_builtin
 
     names = [v.vehicle if is_builtin(v.vehicle) else Path(v.vehicle).stem for v in s.vehicles]
     return "+".join(dict.fromkeys(names))
@@ -197,7 +197,7 @@ def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None) -> list[tuple[
     scenario's own name as its label; without vehicles, the scenario as it is. Each variant is
     its own identical-physics cell (the vehicle changes the physics).
     """
-    from mjquad.vehicles import is_builtin, resolve_path
+    from mjquad.model.catalog import is_builtin, resolve_path
 
     if vehicles is None:
         return [(s, s.name)]

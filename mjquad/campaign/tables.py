@@ -273,7 +273,7 @@ def runs_table(rows: Sequence[Row]) -> Table:
 
 
 def _disturbances(s: Scenario) -> Paragraph:
-    from mjquad.disturbances import Disturbances
+    from mjquad.scenario.disturbances import Disturbances
 
     d, ref = s.disturbances.to_dict(), Disturbances().to_dict()
     diff = [f"{k}={json.dumps(v)}" for k, v in d.items() if v != ref[k]]

@@ -27,9 +27,9 @@ from mjquad.campaign.executors import (
 )
 from mjquad.campaign.rundir import sweep
 from mjquad.campaign.spec import CampaignSpec, run_dir
+from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.files import fsync_replace, read_metrics
-from mjquad.plugins import load_plugins
 
 #: Default tile size of the side-by-side video (width, height) [px] and its rate [frames/s].
 DEFAULT_TILE_SIZE = (320, 240)
@@ -66,7 +66,8 @@ def render_tiled(task: VideoTask) -> str:
     that folder; the video is renamed into place when complete and the folder removed (by
     :func:`make_videos` too, when this worker is stopped). Returns a one-line description.
     """
-    from mjquad import runner, video
+    from mjquad import video
+    from mjquad.flight import runner
 
     load_plugins(task.plugins)
     video.check_backend()

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from mjquad.campaign.rundir import clear_partial, is_io_error, write_failure_record
 from mjquad.campaign.spec import Job
+from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, describe
-from mjquad.plugins import load_plugins
 
 #: A worker checks this often [s] that the campaign's process is still alive (besides waiting on it).
 PARENT_POLL_S = 1.0
@@ -57,7 +57,7 @@ class PluginFailed(Exception):
 
 
 def _run_into(job: Job, out: Path) -> JobResult:
-    from mjquad import runner
+    from mjquad.flight import runner
 
     t0 = time.perf_counter()
     try:

@@ -79,7 +79,7 @@ def angular_authority(params: VehicleParams) -> dict[str, float]:
     to be the "+" quadrotor its fields describe.
     """
     if params.allocation is None:
-        from mjquad.mixer import Mixer
+        from mjquad.dynamics.mixer import Mixer
 
         allocation = tuple(map(tuple, Mixer(params).matrix))
         rng = tuple((0.0, params.f_max_n) for _ in range(4))

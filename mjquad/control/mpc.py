@@ -25,7 +25,7 @@ it commanded, rotated into the new frame. With ψ = 0 every rotation is the iden
 
 so the vertical thrust is m·g + δf as the model assumes.
 
-**Trajectory feed-forward** (a reference with :attr:`~mjquad.reference.Reference.feed_forward`,
+**Trajectory feed-forward** (a reference with :attr:`~mjquad.reference.trajectories.Reference.feed_forward`,
 ``MPCParams.feed_forward``). The model has position and velocity as its state and the tilt and
 thrust change as its input, so the reference's acceleration is an input the MPC can be told in
 advance: over the horizon, u_ff(k+i) = (−r̈′_y/g, r̈′_x/g, m·r̈_z), i = 0…Hp−1, where r̈ is the
@@ -82,9 +82,9 @@ from mjquad.control.linear_model import attitude_model, position_model, with_acc
 from mjquad.control.mpc_core import QP_SOLVERS, SOURCE_SAFE, LinearMPC, Solution, SolverSettings
 from mjquad.control.params import check_knobs, derive, knob, knob_like
 from mjquad.control.pd import PDGains, attitude_terms, sat, wrap_angle
+from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.plant import VehicleState
-from mjquad.reference import Reference
+from mjquad.reference.trajectories import Reference
 
 #: Inner attitude loop of the MPC: ω_a = √400 = 20 rad/s, ζ = 28/(2·20) = 0.7. The position
 #: model (A_T, B_T) treats the tilt command as the tilt; the residual lag of the attitude loop

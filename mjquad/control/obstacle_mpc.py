@@ -14,7 +14,7 @@ vehicle's centre:
 
 r_v and h_v the collision hull's radius and half-height (read from the MJCF, 0.26 m and 0.04 m)
 and α_lim the MPC's tilt limit: a hull tilted by α reaches r_v + h_v·sin α from its centre
-(:func:`mjquad.metrics.clearance` uses the same bound), so l_s is the clearance that metric
+(:func:`mjquad.flight.metrics.clearance` uses the same bound), so l_s is the clearance that metric
 reports, and d_D, d_M and the margin are hull-to-surface gaps. The circles drawn on the xy plot
 (:meth:`ObstacleMPCController.danger_radius_m`, :meth:`~ObstacleMPCController.dm_radius_m`) are
 where the vehicle's *centre* is when its hull is at that gap: R_j + r_hull + d about c_j. The
@@ -116,8 +116,8 @@ from mjquad.control.base import ControllerContext, DangerZone
 from mjquad.control.mpc import MPCController, MPCParams
 from mjquad.control.mpc_core import SOURCE_QP, ExtraSpec, ExtraStep, LinearMPC, Solution, any_true, max_of, min_of
 from mjquad.control.params import check_knobs, knob, knob_like
+from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.plant import VehicleState
 
 #: The seed's angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
 SEED_OBSTACLE_ANGLE_DEG = 6.0

@@ -1,4 +1,4 @@
-"""Gymnasium environments on mjquad's step API (:class:`mjquad.sim.Simulation`).
+"""Gymnasium environments on mjquad's step API (:class:`mjquad.simulation.simulation.Simulation`).
 
 See :class:`QuadrotorEnv` for the spaces, the reward and the episode's end, and
 ``docs/gymnasium.md`` for the same as a user's page.
@@ -14,13 +14,15 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from mjquad import control, runner, scenarios
+from mjquad import control
 from mjquad.config import Scenario, VehicleSpec
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.mpc_core import single_threaded_blas
+from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.plant import VehicleState
-from mjquad.sim import RotorThrusts, Simulation, Status
+from mjquad.scenario import builtin as scenarios
+from mjquad.simulation.prepare import make_references, prepare
+from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
 
 #: Action spaces (the constructor's ``action``).
 ACTIONS = ("rotor_thrusts", "thrust_rates", "thrust_accels")
@@ -188,12 +190,12 @@ class QuadrotorEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         self.start_offset_m = float(start_offset_m)
-        prep = runner.prepare(s, None, 0)
+        prep = prepare(s, None, 0)
         # the agent's slot: the rate loop (used by thrust_rates; the other actions command the
         # vehicle at every step, which bypasses it); references that preview the agent's plan
         # (formation followers) see none
         prep.controllers[self.agent] = RateLoop()
-        prep.references = runner.make_references(s, prep.controllers)
+        prep.references = make_references(s, prep.controllers)
         self.scenario = s
         self.sim = Simulation.from_prepared(prep)
         self.metadata = {**self.metadata, "render_fps": 1.0 / s.control_dt_s}
@@ -302,7 +304,7 @@ class QuadrotorEnv(gymnasium.Env):
             m = self.max_accel_radps2
             a = np.array([2.0 * cmd[0] / self.max_thrust_n - 1.0, cmd[1] / m[0], cmd[2] / m[1], cmd[3] / m[2]])
         elif kind == "rotor_thrusts":
-            from mjquad.plant import body_torques
+            from mjquad.dynamics.plant import body_torques
 
             w = self.sim.state(self.agent).omega
             tphi, ttheta, tpsi = body_torques(self.params.inertia_for_plant, w[0], w[1], w[2], cmd[1], cmd[2], cmd[3])

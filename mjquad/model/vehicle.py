@@ -104,7 +104,7 @@ class VehicleParams:
 
     @property
     def inertia_for_plant(self) -> tuple[float, ...]:
-        """What :func:`mjquad.plant.body_torques` takes: the diagonal, or the full tensor (9)."""
+        """What :func:`mjquad.dynamics.plant.body_torques` takes: the diagonal, or the full tensor (9)."""
         return self.inertia_kgm2 if self.inertia_is_diagonal else tuple(self.inertia_tensor_kgm2)
 
     @property

@@ -68,9 +68,9 @@ from mjquad.campaign.worker import (
     check_not_bootstrapping,
     execute,
 )
+from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, describe
 from mjquad.files import atomic_write_text
-from mjquad.plugins import load_plugins
 
 
 @dataclasses.dataclass

@@ -56,7 +56,7 @@ class Reference(abc.ABC):
 
     def update(self, t: float, states) -> None:
         """Place the reference at time ``t`` [s] from ``states`` (vehicle name →
-        :class:`~mjquad.plant.VehicleState`); called only when :attr:`follows_states`.
+        :class:`~mjquad.dynamics.plant.VehicleState`); called only when :attr:`follows_states`.
         """
         return None  # a reference of time alone has nothing to place
 

@@ -4,7 +4,7 @@
 log so far); :class:`Simulator` flies a whole scenario with it (``mjquad run``). Per control
 tick k (t = k·control_dt_s):
 
-1. read every vehicle's state from MuJoCo (:func:`mjquad.plant.read_state`) and record it;
+1. read every vehicle's state from MuJoCo (:func:`mjquad.dynamics.plant.read_state`) and record it;
 2. stop if the run diverged: a MuJoCo warning was raised, the state is not finite, or a
    vehicle left the arena (:class:`ArenaLimits`);
 3. update references that depend on other vehicles (formation virtual points), record r(t);
@@ -28,22 +28,24 @@ import enum
 import math
 import sys
 import time
-import zipfile
-from pathlib import Path
 from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
 
-from mjquad.config import ARENA_HALF_EXTENT_M
+from mjquad.config import ARENA_HALF_EXTENT_M, Scenario, control_substeps
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.mpc_core import single_threaded_blas
-from mjquad.disturbances import Disturbances, Realisation, realise
-from mjquad.errors import ConfigError, ExitStatus, one_line
-from mjquad.mixer import make_mixer
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.mixer import make_mixer
+from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
+from mjquad.errors import ExitStatus, one_line
 from mjquad.model.world import World
-from mjquad.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
-from mjquad.reference import Reference
+from mjquad.reference.trajectories import Reference
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances, Realisation, realise
+from mjquad.simulation.log import Log
+from mjquad.simulation.prepare import prepare
 
 #: The progress bar (on a terminal) advances every this many control ticks.
 PROGRESS_EVERY_TICKS = 50
@@ -62,103 +64,6 @@ class ArenaLimits:
     z_max_m: float = 10.0
 
 
-@dataclasses.dataclass
-class Log:
-    """Everything a run recorded. Control-rate arrays have K rows, physics-rate arrays N rows.
-
-    Control rate (index k, time ``t[k]`` [s]); V = number of vehicles:
-        pos, vel [m, m/s] (K, V, 3) world frame; euler [rad], euler_rates [rad/s] (K, V, 3),
-        order (φ, θ, ψ); ref [m] (K, V, 3) reference position; command (K, V, 4) the wrench
-        applied right after the tick, (u [N], τψ, τθ, τφ [N m]); thrust (K, V, M) the actuator
-        controls applied right after the tick (rotor thrusts f1…fm [N], or a wrench vehicle's
-        thrust [N] and moments [N m]); M = 4, or the most actuators of any vehicle (zeros after a
-        vehicle's own).
-    Physics rate (index n, time ``t_phys[n]`` [s], the state *after* step n):
-        qpos (N, nq) for replay; ctrl [N] (N, nu) rotor thrusts applied in step n;
-        saturated (N, V) whether the mixer saturated in step n.
-    Events: contacts, a list of (t [s], vehicle index, other geom name) for each new contact.
-    Plans: plan (K, V, H, 3) [m] the positions the vehicle's controller predicted at tick k
-        (:meth:`~mjquad.control.base.Controller.plan`: plan[k, v, i] for t[k] + (i + 1)·control_dt_s),
-        NaN after its own length and at ticks without a plan (a command given to
-        :meth:`Simulation.step`); H is the longest plan any controller declares; None when no
-        controller of the flight has a plan.
-    """
-
-    vehicle_names: tuple[str, ...]
-    physics_dt_s: float
-    control_dt_s: float
-    t: np.ndarray
-    pos: np.ndarray
-    vel: np.ndarray
-    euler: np.ndarray
-    euler_rates: np.ndarray
-    ref: np.ndarray
-    command: np.ndarray
-    thrust: np.ndarray
-    t_phys: np.ndarray
-    qpos: np.ndarray
-    ctrl: np.ndarray
-    saturated: np.ndarray
-    contacts: list = dataclasses.field(default_factory=list)
-    exit_status: ExitStatus = ExitStatus.COMPLETED
-    message: str = ""
-    qpos_initial: np.ndarray | None = None
-    wind_mps: np.ndarray | None = None  # (K, 3) air velocity at each tick [m/s], when wind is on
-    sensor_noise: np.ndarray | None = None  # (K, V, 12) noise added to the measured state, when on
-    plan: np.ndarray | None = None  # (K, V, H, 3) predicted positions [m] of each tick's plan, NaN-padded
-
-    #: arrays always present, and optional arrays (saved as empty when None)
-    _ARRAYS = ("t", "pos", "vel", "euler", "euler_rates", "ref", "command", "thrust", "t_phys", "qpos", "ctrl", "saturated")
-    _OPTIONAL = ("qpos_initial", "wind_mps", "sensor_noise", "plan")
-
-    def save(self, path) -> None:
-        """Write the log as ``.npz`` (deterministic content: no wall-clock data), atomically:
-        a full disk or an interrupt leaves the previous file (or none), never half of one, and
-        the OSError names ``path``.
-        """
-        from mjquad.files import atomic_path
-
-        c = np.array([(t, v, g) for t, v, g in self.contacts], dtype=[("t", "f8"), ("vehicle", "i4"), ("other", "U64")])
-        arrays = {k: getattr(self, k) for k in self._ARRAYS}
-        arrays.update({k: (getattr(self, k) if getattr(self, k) is not None else np.zeros(0)) for k in self._OPTIONAL})
-        with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:
-            np.savez(
-                f,
-                vehicle_names=np.array(self.vehicle_names),
-                physics_dt_s=self.physics_dt_s,
-                control_dt_s=self.control_dt_s,
-                contacts=c,
-                exit_status=self.exit_status.label,
-                message=self.message,
-                **arrays,
-            )
-
-    @classmethod
-    def load(cls, path) -> "Log":
-        """Read a log written by :meth:`save`. A missing file raises FileNotFoundError; a
-        truncated, empty or otherwise unreadable one a one-line :class:`ConfigError` naming it.
-        """
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                status = {s.label: s for s in ExitStatus}[str(z["exit_status"])]
-                return cls(
-                    vehicle_names=tuple(str(n) for n in z["vehicle_names"]),
-                    physics_dt_s=float(z["physics_dt_s"]),
-                    control_dt_s=float(z["control_dt_s"]),
-                    contacts=[(float(r["t"]), int(r["vehicle"]), str(r["other"])) for r in z["contacts"]],
-                    exit_status=status,
-                    message=str(z["message"]),
-                    **{k: z[k] for k in cls._ARRAYS},
-                    **{k: (z[k] if k in z.files and z[k].size else None) for k in cls._OPTIONAL},
-                )
-        except FileNotFoundError:
-            raise
-        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
-            size = path.stat().st_size if path.exists() else 0
-            raise ConfigError(str(path), f"unreadable log ({size} bytes; truncated or corrupt: {one_line(str(e)) or type(e).__name__})") from None
-
-
 class _WarningSink:
     """Collects MuJoCo warning messages (the callback must never raise: that aborts the process)."""
 
@@ -167,20 +72,6 @@ class _WarningSink:
 
     def __call__(self, msg: str) -> None:
         self.messages.append(str(msg).strip())
-
-
-def hover_state(world: World, data: mujoco.MjData, starts: Sequence[Sequence[float]]) -> None:
-    """Put every vehicle at rest, level, at its start; thrusts at hover (m g / 4 each)."""
-    mujoco.mj_resetData(world.model, data)
-    data.qpos[:] = world.initial_qpos(starts)
-    data.qvel[:] = 0.0
-    for h, p in zip(world.handles, world.vehicles):
-        hover = make_mixer(p).mix(p.hover_thrust_n, 0.0, 0.0, 0.0)[:-1]
-        for a, f in zip(h.ctrl_adr, hover):
-            data.ctrl[a] = f
-            if world.model.actuator_actadr[a] >= 0:  # rotor lag: the filter state starts at hover too
-                data.act[world.model.actuator_actadr[a]] = f
-    mujoco.mj_forward(world.model, data)
 
 
 class Status(enum.Enum):
@@ -220,44 +111,6 @@ def _finite4(c) -> bool:
     return math.isfinite(c[0] + c[1] + c[2] + c[3])
 
 
-def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) -> int:
-    """Bytes of the arrays of the :class:`Log` of scenario ``s`` flown by ``controllers``:
-    :func:`mjquad.config.log_size_bytes` plus the plans, 3 floats per predicted position per
-    vehicle per tick (:meth:`~mjquad.control.base.Controller.plan_steps`).
-    """
-    from mjquad.config import log_size_bytes as arrays_bytes
-
-    d = s.disturbances
-    base = arrays_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, len(s.vehicles), d.wind_on, d.noise_on)
-    h = _plan_steps(world, controllers, s.control_dt_s)
-    return base + round(s.duration_s / s.control_dt_s) * len(s.vehicles) * h * 3 * 8
-
-
-def check_log_size(s, world: World, controllers: Sequence[Controller | None]) -> None:
-    """A one-line :class:`ConfigError` naming ``duration_s`` when the log of ``s`` with these
-    controllers' plans would exceed :data:`mjquad.config.MAX_LOG_BYTES` (the longest duration
-    that fits in the message).
-    """
-    from mjquad.config import MAX_LOG_BYTES
-
-    est = log_size_bytes(s, world, controllers)
-    if est <= MAX_LOG_BYTES:
-        return
-    per_s = est / s.duration_s
-    raise ConfigError("duration_s", f"the log of {s.duration_s:g} s with the controllers' plans would take about "
-                                    f"{est / (1 << 20):.0f} MiB, more than MAX_LOG_BYTES = {MAX_LOG_BYTES / (1 << 20):.0f} MiB; "
-                                    f"expected duration_s <= {math.floor(MAX_LOG_BYTES / per_s)} s")
-
-
-def _plan_steps(world: World, controllers: Sequence[Controller | None], control_dt_s: float) -> int:
-    """H: the most predicted positions any controller's plan holds (0: none has a plan)."""
-    h = 0
-    for c, p in zip(controllers, world.vehicles):
-        if c is not None:
-            h = max(h, int(c.plan_steps(ControllerContext(p, control_dt_s, float(world.model.opt.timestep), world.obstacles))))
-    return h
-
-
 class Simulation:
     """A flight advanced one control period at a time: the step API.
 
@@ -276,7 +129,7 @@ class Simulation:
             first when None) give them ``np.random.default_rng(seed)``.
         limits: arena limits.
         disturbances: wind, sensor noise (mismatch and rotor lag are in the compiled model).
-        realisation: the wind and noise sequences (:func:`mjquad.disturbances.realise`) for
+        realisation: the wind and noise sequences (:func:`mjquad.scenario.disturbances.realise`) for
             ``seed``; drawn from the seed when not given, and again at a reset with a new seed.
         seed: the flight's seed (controllers' generator, wind and noise).
 
@@ -307,8 +160,6 @@ class Simulation:
         realisation: Realisation | None = None,
         seed: int = 0,
     ):
-        from mjquad.config import control_substeps
-
         self.world = world
         self.model = world.model
         self.data = mujoco.MjData(self.model)
@@ -354,7 +205,7 @@ class Simulation:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_prepared(cls, prep, **kw: Any) -> "Simulation":
-        """From a :class:`mjquad.runner.Prepared` (its world, controllers, references, seed,
+        """From a :class:`mjquad.simulation.prepare.Prepared` (its world, controllers, references, seed,
         duration, rates and disturbances); ``kw`` go to the constructor.
         """
         s = prep.scenario
@@ -366,16 +217,13 @@ class Simulation:
     def from_scenario(cls, scenario, controller: str | None = None, seed: int = 0, vehicle: str | None = None, **kw: Any) -> "Simulation":
         """From a built-in scenario's name, a scenario file's path or a
         :class:`~mjquad.config.Scenario`, validated and compiled as ``mjquad run`` does
-        (:func:`mjquad.runner.prepare`); ``controller`` and ``vehicle`` (a built-in name or an
+        (:func:`mjquad.simulation.prepare.prepare`); ``controller`` and ``vehicle`` (a built-in name or an
         MJCF file) apply to every vehicle, as on the command line.
         """
-        from mjquad import runner, scenarios
-        from mjquad.config import Scenario
-
         s = scenario if isinstance(scenario, Scenario) else scenarios.get(str(scenario))
         if vehicle is not None:
             s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
-        return cls.from_prepared(runner.prepare(s, controller, seed), **kw)
+        return cls.from_prepared(prepare(s, controller, seed), **kw)
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, starts: Sequence[Sequence[float]] | None = None) -> "Simulation":

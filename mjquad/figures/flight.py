@@ -1,20 +1,20 @@
 """Figures from a Log (matplotlib, Agg backend; no simulator import). Their look is
-:mod:`mjquad.style`'s; every figure is one column wide and written in each requested format.
+:mod:`mjquad.figures.style`'s; every figure is one column wide and written in each requested format.
 
 **The seed's figures** of each flight (numbered as the seed numbers them, the number and the
 seed's caption in the title): the xy path with its reference, x(t) and y(t) with the reference,
 and the angles. With obstacles the xy path also shows each cylinder, the vehicle's collision hull
 to scale at its closest approach, the controller's danger zones (d_D, d_M) labelled with their
-radii, and any collision. The formation's figures are in :mod:`mjquad.plots_formation`.
+radii, and any collision. The formation's figures are in :mod:`mjquad.figures.formation`.
 
-**Standard figures of every run** (:func:`run_figures`): ``states`` (position, velocity and
+**Standard figures of every run** (:func:`mjquad.figures.sets.run_figures`): ``states`` (position, velocity and
 altitude panels), ``error`` (distance to the reference over time), ``inputs_<vehicle>`` (u, τψ,
 τθ, τφ with the actuators' bounds; intervals where the mixer saturated shaded), ``rotors_<vehicle>``
 (each actuator's control with its ``ctrlrange``; saturation shaded), ``compute_time`` (the
 controller's compute time per control tick against the control period) and, when the log holds
 the MPC's plans, ``plans`` (a few predicted paths over the flown one).
 
-**The reference** drawn is sampled from the :class:`~mjquad.reference.Reference` objects over the
+**The reference** drawn is sampled from the :class:`~mjquad.reference.trajectories.Reference` objects over the
 log's times (:func:`reference_samples`), so a moving trajectory appears as it was flown; a
 reference that depends on other vehicles' measured states (a formation virtual point) is taken
 from the log, where the loop recorded it.
@@ -30,8 +30,8 @@ from typing import Any, Sequence
 import matplotlib.ticker
 import numpy as np
 
-from mjquad import style
-from mjquad.style import plt
+from mjquad.figures import style
+from mjquad.figures.style import plt
 
 #: Kept for code that sized its own figures after these (the campaign's overlays).
 FIGSIZE_IN = (style.COLUMN_WIDTH_IN, style.PLAN_HEIGHT_IN)
@@ -798,103 +798,3 @@ def danger_zones(controllers: Sequence, obstacles) -> list[tuple[float, float, f
     return out
 
 
-def run_figures(
-    log,
-    scenario,
-    references: Sequence,
-    params: Sequence,
-    controller_names: Sequence[str],
-    controllers: Sequence,
-    out: Path,
-    formats=style.DEFAULT_FORMATS,
-    compute_time_s: np.ndarray | None = None,
-    standard: bool = True,
-) -> dict[str, str]:
-    """Every figure of one run into ``out``; returns figure key → file name (first format).
-    ``standard`` False leaves out the standard figures (states, error, inputs, rotors, compute
-    time, plans) and writes the thesis' figures only (a campaign's runs, which get its overlays).
-
-    The thesis' figures are keyed ``fig8.N`` and titled by its captions where the scenario says
-    which they are (:meth:`~mjquad.config.Scenario.first_seed_figure`: the built-in square 8.1–8.4
-    with ``pd``, 8.5–8.8 otherwise; obstacle 8.9–8.12; formation 8.13–8.23); the others, and every
-    figure of a flight that is not the thesis', by their file stem.
-    """
-    out = Path(out)
-    s = scenario
-    refs = reference_samples(references, log)
-    wps = [waypoints_of(r) for r in references]
-    ctrl = controller_names[0]
-    figs: dict[str, str] = {}
-    names = list(log.vehicle_names)
-    hull = [p.radius_m for p in params]
-    limit = controllers[0].angle_limit_deg if controllers and controllers[0] is not None else None
-    first = s.first_seed_figure(ctrl)
-    if s.formation is None:
-        num = (lambda j: first + j) if first else (lambda j: None)
-        zones = danger_zones(controllers, s.obstacles)
-        files = [
-            plot_xy(
-                log,
-                out / "xy_path.png",
-                seed_title(num(0), "xy path"),
-                refs,
-                waypoints=wps,
-                obstacles=s.obstacles,
-                zones=zones,
-                hull_radius_m=hull,
-                controllers=controller_names,
-                formats=formats,
-                show_hull=bool(s.obstacles),
-            ),
-            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", seed_title(num(1 + a), f"Position {'xy'[a]}"), refs,
-                        controllers=controller_names, formats=formats) for a in (0, 1)),
-            plot_angles(log, out / "angles.png", seed_title(num(3), "Angles"), limit, formats=formats),
-        ]
-        for j, f in enumerate(files):
-            figs[f"fig8.{first + j}" if first else f.stem] = f.name
-        roles, ref_names = None, None
-    else:
-        from mjquad.plots_formation import formation_figures, reference_names, roles_of
-
-        figs.update(formation_figures(log, s, refs, wps, hull, limit, out, formats, controller_names, first))
-        roles, ref_names = roles_of(s, names), reference_names(s, names)
-    if not standard:
-        return figs
-    std = [
-        plot_states(log, out / "states.png", "Position, altitude and speed", refs, roles=roles, formats=formats),
-        plot_error(log, out / "error.png", "Tracking error", refs, roles=roles, ref_names=ref_names, formats=formats),
-    ]
-    for i, n in enumerate(names):
-        p = params[i] if i < len(params) else None
-        who = f" of {n}" if len(names) > 1 else ""
-        std.append(
-            plot_inputs(log, i, p, out / f"inputs_{n}.png", f"Control inputs{who} ({controller_names[i]})", formats)
-        )
-        std.append(plot_rotors(log, i, p, out / f"rotors_{n}.png", f"Actuator controls{who}", formats))
-    if compute_time_s is not None and np.size(compute_time_s):
-        std.append(
-            plot_compute_time(
-                log,
-                compute_time_s,
-                out / "compute_time.png",
-                "Controller compute time per tick",
-                controllers=controller_names,
-                formats=formats,
-            )
-        )
-    plans = log_plans(log)
-    if plans is not None:
-        std.append(
-            plot_plans(
-                log,
-                plans,
-                out / "plans.png",
-                "MPC plans over the flown path",
-                refs,
-                obstacles=s.obstacles,
-                formats=formats,
-            )
-        )
-    for f in std:
-        figs[f.stem] = f.name
-    return figs

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from mjquad.reference import Reference
+from mjquad.reference.trajectories import Reference
 
 SQRT3_2 = math.sqrt(3.0) / 2.0
 

@@ -2,7 +2,7 @@
 
 All fly at the seed's hover altitude of 1 m and start in stable hover. In the seed's flights
 each waypoint is the reference for 10 s, in order (the same r(t) for every controller); the
-circle is a trajectory (:mod:`mjquad.reference`).
+circle is a trajectory (:mod:`mjquad.reference.trajectories`).
 """
 
 from __future__ import annotations

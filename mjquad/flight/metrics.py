@@ -1,4 +1,4 @@
-"""Closed-loop metrics from a :class:`~mjquad.sim.Log` (pure functions, no simulator).
+"""Closed-loop metrics from a :class:`~mjquad.simulation.log.Log` (pure functions, no simulator).
 
 Per vehicle (``metrics.json`` → ``vehicles.<name>``):
 
@@ -32,7 +32,7 @@ import numpy as np
 
 from mjquad.config import Obstacle, Scenario
 from mjquad.model.vehicle import VehicleParams
-from mjquad.reference import WaypointSchedule
+from mjquad.reference.trajectories import WaypointSchedule
 
 #: Time [s] from the start after which a trajectory's tracking error is measured: three
 #: closed-loop time constants of the slowest position loop here, the PD's, 1/(ζ_p ω_p) =

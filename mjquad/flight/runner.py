@@ -8,9 +8,9 @@ A run directory holds:
 - ``scene.xml``: the composed MJCF (open it in MuJoCo's viewer);
 - ``vehicles/<name>/``, ``trajectories/<name>/``: copies of the users' vehicle files and of the
   trajectories' CSV files, which the resolved scenario points to;
-- ``log.npz``: the :class:`~mjquad.sim.Log` (time, states, references, commands, rotor thrusts,
+- ``log.npz``: the :class:`~mjquad.simulation.log.Log` (time, states, references, commands, rotor thrusts,
   qpos at every physics step for replay);
-- ``metrics.json``: see :mod:`mjquad.metrics` and :func:`run`;
+- ``metrics.json``: see :mod:`mjquad.flight.metrics` and :func:`run`;
 - the plots (``*.png``) and ``video.mp4`` (and ``video.gif`` on request).
 
 Input is validated completely before anything is written; the output directory is probed
@@ -33,36 +33,18 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mjquad import control
-from mjquad.config import Scenario, check_geometry, scenario_from_dict, to_toml, with_vehicle_paths
+from mjquad.config import Scenario, scenario_from_dict, to_toml, with_vehicle_paths
 from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
+from mjquad.figures.sets import run_figures
 from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
-from mjquad.formation import VirtualPointReference
-from mjquad.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
-from mjquad.model.world import World, build_scenario_world
-from mjquad.reference import Reference, Trajectory, reference_for
-from mjquad.sim import Log, Simulator, check_log_size
-
-#: Controller used when neither the command line nor the scenario names one.
-DEFAULT_CONTROLLER = "pd"
-
+from mjquad.flight.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
+from mjquad.model.world import build_scenario_world
+from mjquad.simulation.log import Log
+from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
+from mjquad.simulation.simulation import Simulator
 
 #: Which figures a run writes: ``all`` (the thesis' and the standard ones) or ``seed`` (the thesis' only).
 FIGURE_SETS = ("all", "seed")
-
-@dataclasses.dataclass
-class Prepared:
-    """A validated, compiled flight ready to simulate."""
-
-    scenario: Scenario
-    world: World
-    controller_names: tuple[str, ...]
-    controllers: list
-    references: list[Reference]
-    seed: int
-    #: the complete parameter values of each vehicle's controller (:func:`mjquad.control.resolve`)
-    controller_params: tuple[dict[str, Any], ...] = ()
-
 
 @dataclasses.dataclass
 class RunResult:
@@ -74,132 +56,14 @@ class RunResult:
     log: Log
 
 
-def resolve_controllers(s: Scenario, override: str | None = None,
-                        params: Sequence[str] = ()) -> tuple[tuple[str, ...], tuple[dict[str, Any], ...]]:
-    """(names, complete parameter values) of each vehicle's controller.
-
-    ``override`` (``--controller``, a name or a spec such as ``mpc[horizon_s=1.5]``) replaces
-    every vehicle's controller entry; otherwise the scenario's entry (name and parameters), then
-    :data:`DEFAULT_CONTROLLER`. ``params`` (``--param KEY=VALUE`` or ``CONTROLLER.KEY=VALUE``)
-    go on top: untargeted onto every vehicle's controller, targeted only onto that controller's.
-    """
-    items = [control.parse_param(p) for p in params]
-    names, values = [], []
-    for i, v in enumerate(s.vehicles):
-        if override:
-            spec, base, where, key_where = override, {}, "--controller", "controller"
-        elif v.controller:
-            spec, base, where = v.controller, dict(v.controller_params), f"vehicles[{i}].controller"
-            key_where = where
-        else:
-            spec, base, where, key_where = DEFAULT_CONTROLLER, {}, "controller", "controller"
-        name, vals = control.resolve(spec, base, where, key_where)
-        names.append(name)
-        values.append(vals)
-    for target, k, _ in items:
-        if target is not None and target not in names:
-            raise ConfigError(f"--param {target}.{k}",
-                              f"no vehicle flies {target!r} (this run flies {sorted(set(names))})")
-    for i, name in enumerate(names):
-        cli = {k: x for target, k, x in items if target in (None, name)}
-        try:
-            values[i] = control.resolve(name, {**values[i], **cli}, "controller")[1]
-        except ConfigError as e:
-            if len(set(names)) > 1 and "unknown parameter" in str(e):
-                raise ConfigError("", f"{e} (vehicle {s.vehicles[i].name}; "
-                                      "--param CONTROLLER.KEY=VALUE sets one controller's)") from None
-            raise
-    return tuple(names), tuple(values)
-
-
-def make_controllers(names: Sequence[str], values: Sequence[dict[str, Any]]) -> list:
-    """One new controller per vehicle from its name and complete parameter values."""
-    return [control.create(n, vals) for n, vals in zip(names, values)]
-
-
-def make_references(s: Scenario, controllers: Sequence | None = None) -> list[Reference]:
-    """One reference per vehicle: its waypoint schedule or trajectory
-    (:func:`mjquad.reference.reference_for`; a CSV file is read here, a bad one is a
-    ConfigError), or its formation virtual point (previewed from the target's own plan when the
-    target's controller has one).
-    """
-    refs: list[Reference] = []
-    fm = s.formation
-    names = [v.name for v in s.vehicles]
-    for i, v in enumerate(s.vehicles):
-        if fm is not None and v.name in fm.followers:
-            slot = 1 if fm.followers.index(v.name) == 0 else -1
-            target = fm.target_of(v.name)
-            plan = controllers[names.index(target)].planned_positions if controllers is not None else None
-            refs.append(VirtualPointReference(target, fm.spacing_m, slot, v.start, plan))
-        else:
-            refs.append(reference_for(v, f"vehicles[{i}]"))
-    return refs
-
-
-def trajectory_paths(s: Scenario, refs: Sequence[Reference]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """name → (times [s], positions (K, 3) [m]) of every vehicle with a trajectory, at the
-    control ticks of the whole flight (what its controller will be asked to track).
-    """
-    times = np.arange(round(s.duration_s / s.control_dt_s)) * s.control_dt_s
-    return {v.name: (times, r.sample(times)[0]) for v, r in zip(s.vehicles, refs) if isinstance(r, Trajectory)}
-
-
-def check_model(s: Scenario, world: World) -> None:
-    """The controllers' hover model of each vehicle against MuJoCo's linearisation of the
-    composed scene (:func:`mjquad.model.linearisation.hover_model_error`). A mismatch is an
-    error for a built-in vehicle (a bug) and a note for a user's file (recorded in the run).
-    Skipped when the scenario makes the plant differ from the model on purpose (mass or inertia
-    mismatch, rotor lag).
-    """
-    from mjquad.errors import MjquadError
-    from mjquad.model.linearisation import MAX_ERROR, hover_model_error
-    from mjquad.vehicles import is_builtin
-
-    d = s.disturbances
-    if d.mass_scale != 1.0 or d.inertia_scale != 1.0 or d.rotor_time_constant_s > 0.0:
-        return
-    notes = list(world.notes) if world.notes else [() for _ in world.vehicles]
-    for i, v in enumerate(s.vehicles):
-        err = hover_model_error(world, i)
-        if err <= MAX_ERROR:
-            continue
-        what = (f"the controllers' hover model differs from MuJoCo's linearisation at hover by {err:.3g} "
-                f"(tolerance {MAX_ERROR:g}); check the mass, inertia and actuators")
-        if is_builtin(v.vehicle):
-            raise MjquadError(f"vehicles[{i}] ({v.vehicle}): {what}")
-        notes[i] = (*notes[i], f"warning: {what}")
-        print(f"mjquad: warning: {v.name} ({v.vehicle}): {what}", file=sys.stderr)
-    world.notes = tuple(notes)
-
-
-def prepare(s: Scenario, controller: str | None = None, seed: int = 0, render_size=(640, 480),
-            params: Sequence[str] = ()) -> Prepared:
-    """Validate, compose and compile; nothing is written. ``controller`` and ``params`` as in
-    :func:`resolve_controllers`.
-    """
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError("--seed", f"expected a non-negative integer, got {seed!r}")
-    names, values = resolve_controllers(s, controller, params)
-    world = build_scenario_world(s, render_size=render_size)
-    ctrls = make_controllers(names, values)
-    refs = make_references(s, ctrls)
-    # the largest hull of the scenario's vehicles (conservative when they differ)
-    check_geometry(s, max(p.radius_m for p in world.vehicles), max(p.half_height_m for p in world.vehicles),
-                   trajectory_paths(s, refs))
-    check_model(s, world)
-    check_log_size(s, world, ctrls)  # the log with the controllers' plans
-    return Prepared(s, world, names, ctrls, refs, seed, values)
-
-
 def default_out_dir(s: Scenario, controller_names: Sequence[str]) -> Path:
     """runs/<scenario>-<controller>-<UTC time>[-n], never an existing directory."""
     return unique_dir(Path("runs"), f"{s.name}-{'+'.join(sorted(set(controller_names)))}")
 
 
 def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulator]:
-    """Fly a prepared flight with its controllers: :meth:`mjquad.sim.Simulator.run`, the step
-    API of :class:`mjquad.sim.Simulation` stepped to the end (seed ``prep.seed``).
+    """Fly a prepared flight with its controllers: :meth:`mjquad.simulation.simulation.Simulator.run`, the step
+    API of :class:`mjquad.simulation.simulation.Simulation` stepped to the end (seed ``prep.seed``).
     """
     s = prep.scenario
     sim = Simulator(
@@ -264,7 +128,7 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     solver["solve_time_overrun_ticks"] = overrun_ticks(cat, log.control_dt_s)
     out["solver"] = solver
     if s.formation is not None:
-        from mjquad.metrics import formation_metrics
+        from mjquad.flight.metrics import formation_metrics
 
         out["formation"] = formation_metrics(log, s, prep.world)
     out["success"], out["success_reason"] = success(out)
@@ -281,18 +145,16 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
 
 def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("png",),
                 compute_time_s: np.ndarray | None = None, figures: str = "all") -> dict[str, str]:
-    """Every figure of the flight (:func:`mjquad.plots.run_figures`: the seed's figures and the
+    """Every figure of the flight (:func:`mjquad.figures.sets.run_figures`: the seed's figures and the
     standard ones) in each of ``formats`` (png, pdf, svg); returns figure key → file name (first
     format). ``compute_time_s``: the controllers' compute time per tick (K, V) [s], the
     Simulator's ``compute_time_s`` (not part of the Log); without it no compute-time figure.
     ``figures``: ``all``, or ``seed`` for the thesis' figures only (:data:`FIGURE_SETS`).
     """
-    from mjquad import plots
-
     if figures not in FIGURE_SETS:
         raise ValueError(f"figures: expected one of {FIGURE_SETS}, got {figures!r}")
     refs = make_references(prep.scenario)
-    return plots.run_figures(log, prep.scenario, refs, prep.world.vehicles, prep.controller_names, prep.controllers,
+    return run_figures(log, prep.scenario, refs, prep.world.vehicles, prep.controller_names, prep.controllers,
                              out, formats, compute_time_s, standard=figures == "all")
 
 
@@ -386,7 +248,7 @@ def _ship_vehicle(v, out: Path) -> str:
     """A user's vehicle file copied into the run directory (with what it includes); returns the
     path the resolved scenario records (relative to the run directory). Built-ins keep their name.
     """
-    from mjquad.vehicles import copy_vehicle_files, is_builtin, resolve_path
+    from mjquad.model.catalog import copy_vehicle_files, is_builtin, resolve_path
 
     if is_builtin(v.vehicle):
         return v.vehicle

@@ -18,6 +18,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from mjquad.control.linear_model import hover_model
+from mjquad.dynamics.hover import hover_state
+from mjquad.dynamics.mixer import make_mixer
+from mjquad.dynamics.plant import body_torques
+
 #: Finite-difference step of mjd_transitionFD [state units] (centred differences).
 FD_EPS = 1e-6
 #: Largest entry-wise difference accepted between the hover model and MuJoCo's Jacobians. Centred
@@ -37,11 +42,6 @@ def hover_model_error(world, index: int) -> float:
     (the others hovering too) and the controllers' hover model stepped by semi-implicit Euler,
     both in (δf, τ̃φ, τ̃θ, τ̃ψ) inputs and centre-of-mass coordinates. See the module docstring.
     """
-    from mjquad.control.linear_model import hover_model
-    from mjquad.mixer import make_mixer
-    from mjquad.plant import body_torques
-    from mjquad.sim import hover_state
-
     m = world.model
     p, h = world.vehicles[index], world.handles[index]
     d = mujoco.MjData(m)

@@ -34,9 +34,10 @@ from mjquad.errors import ConfigError
 
 #: The MJCF assets: inside the package when installed (pyproject.toml maps assets/ to
 #: mjquad/assets), the repository's top-level assets/ in a checkout or an editable install.
-ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]  # mjquad/
+ASSETS_DIR = _PACKAGE_DIR / "assets"
 if not (ASSETS_DIR / "quadrotor.xml").exists():
-    ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+    ASSETS_DIR = _PACKAGE_DIR.parent / "assets"
 
 #: The default vehicle.
 DEFAULT_VEHICLE = "ardrone"

@@ -1,0 +1,1 @@
+"""The vehicle as the controllers drive it: state read-out, the mixer, the plant interface."""

@@ -1,0 +1,1 @@
+"""Figures from a log: the standard set, the formation set, the house style."""

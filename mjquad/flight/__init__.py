@@ -1,0 +1,1 @@
+"""One flight on disk: prepare, fly, metrics, figures, video, and the run directory."""

@@ -1,0 +1,1 @@
+"""The reference signals a vehicle follows: waypoint schedules, trajectories, formation points."""

@@ -1,0 +1,1 @@
+"""The closed loop: a prepared flight, the simulator and its step API, the log."""

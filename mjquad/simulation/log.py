@@ -1,0 +1,149 @@
+"""The log of a flight: what a run recorded, at the control rate and at the physics rate, on
+disk as ``log.npz``; and the log's size, checked before a flight.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import zipfile
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from mjquad.config import MAX_LOG_BYTES
+from mjquad.config import log_size_bytes as arrays_bytes
+from mjquad.control.base import Controller, ControllerContext
+from mjquad.errors import ConfigError, ExitStatus, one_line
+from mjquad.files import atomic_path
+from mjquad.model.world import World
+
+
+@dataclasses.dataclass
+class Log:
+    """Everything a run recorded. Control-rate arrays have K rows, physics-rate arrays N rows.
+
+    Control rate (index k, time ``t[k]`` [s]); V = number of vehicles:
+        pos, vel [m, m/s] (K, V, 3) world frame; euler [rad], euler_rates [rad/s] (K, V, 3),
+        order (φ, θ, ψ); ref [m] (K, V, 3) reference position; command (K, V, 4) the wrench
+        applied right after the tick, (u [N], τψ, τθ, τφ [N m]); thrust (K, V, M) the actuator
+        controls applied right after the tick (rotor thrusts f1…fm [N], or a wrench vehicle's
+        thrust [N] and moments [N m]); M = 4, or the most actuators of any vehicle (zeros after a
+        vehicle's own).
+    Physics rate (index n, time ``t_phys[n]`` [s], the state *after* step n):
+        qpos (N, nq) for replay; ctrl [N] (N, nu) rotor thrusts applied in step n;
+        saturated (N, V) whether the mixer saturated in step n.
+    Events: contacts, a list of (t [s], vehicle index, other geom name) for each new contact.
+    Plans: plan (K, V, H, 3) [m] the positions the vehicle's controller predicted at tick k
+        (:meth:`~mjquad.control.base.Controller.plan`: plan[k, v, i] for t[k] + (i + 1)·control_dt_s),
+        NaN after its own length and at ticks without a plan (a command given to
+        :meth:`Simulation.step`); H is the longest plan any controller declares; None when no
+        controller of the flight has a plan.
+    """
+
+    vehicle_names: tuple[str, ...]
+    physics_dt_s: float
+    control_dt_s: float
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    euler: np.ndarray
+    euler_rates: np.ndarray
+    ref: np.ndarray
+    command: np.ndarray
+    thrust: np.ndarray
+    t_phys: np.ndarray
+    qpos: np.ndarray
+    ctrl: np.ndarray
+    saturated: np.ndarray
+    contacts: list = dataclasses.field(default_factory=list)
+    exit_status: ExitStatus = ExitStatus.COMPLETED
+    message: str = ""
+    qpos_initial: np.ndarray | None = None
+    wind_mps: np.ndarray | None = None  # (K, 3) air velocity at each tick [m/s], when wind is on
+    sensor_noise: np.ndarray | None = None  # (K, V, 12) noise added to the measured state, when on
+    plan: np.ndarray | None = None  # (K, V, H, 3) predicted positions [m] of each tick's plan, NaN-padded
+
+    #: arrays always present, and optional arrays (saved as empty when None)
+    _ARRAYS = ("t", "pos", "vel", "euler", "euler_rates", "ref", "command", "thrust", "t_phys", "qpos", "ctrl", "saturated")
+    _OPTIONAL = ("qpos_initial", "wind_mps", "sensor_noise", "plan")
+
+    def save(self, path) -> None:
+        """Write the log as ``.npz`` (deterministic content: no wall-clock data), atomically:
+        a full disk or an interrupt leaves the previous file (or none), never half of one, and
+        the OSError names ``path``.
+        """
+        c = np.array([(t, v, g) for t, v, g in self.contacts], dtype=[("t", "f8"), ("vehicle", "i4"), ("other", "U64")])
+        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays.update({k: (getattr(self, k) if getattr(self, k) is not None else np.zeros(0)) for k in self._OPTIONAL})
+        with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:
+            np.savez(
+                f,
+                vehicle_names=np.array(self.vehicle_names),
+                physics_dt_s=self.physics_dt_s,
+                control_dt_s=self.control_dt_s,
+                contacts=c,
+                exit_status=self.exit_status.label,
+                message=self.message,
+                **arrays,
+            )
+
+    @classmethod
+    def load(cls, path) -> "Log":
+        """Read a log written by :meth:`save`. A missing file raises FileNotFoundError; a
+        truncated, empty or otherwise unreadable one a one-line :class:`ConfigError` naming it.
+        """
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                status = {s.label: s for s in ExitStatus}[str(z["exit_status"])]
+                return cls(
+                    vehicle_names=tuple(str(n) for n in z["vehicle_names"]),
+                    physics_dt_s=float(z["physics_dt_s"]),
+                    control_dt_s=float(z["control_dt_s"]),
+                    contacts=[(float(r["t"]), int(r["vehicle"]), str(r["other"])) for r in z["contacts"]],
+                    exit_status=status,
+                    message=str(z["message"]),
+                    **{k: z[k] for k in cls._ARRAYS},
+                    **{k: (z[k] if k in z.files and z[k].size else None) for k in cls._OPTIONAL},
+                )
+        except FileNotFoundError:
+            raise
+        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
+            size = path.stat().st_size if path.exists() else 0
+            raise ConfigError(str(path), f"unreadable log ({size} bytes; truncated or corrupt: {one_line(str(e)) or type(e).__name__})") from None
+
+
+def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) -> int:
+    """Bytes of the arrays of the :class:`Log` of scenario ``s`` flown by ``controllers``:
+    :func:`mjquad.config.log_size_bytes` plus the plans, 3 floats per predicted position per
+    vehicle per tick (:meth:`~mjquad.control.base.Controller.plan_steps`).
+    """
+    d = s.disturbances
+    base = arrays_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, len(s.vehicles), d.wind_on, d.noise_on)
+    h = _plan_steps(world, controllers, s.control_dt_s)
+    return base + round(s.duration_s / s.control_dt_s) * len(s.vehicles) * h * 3 * 8
+
+
+def check_log_size(s, world: World, controllers: Sequence[Controller | None]) -> None:
+    """A one-line :class:`ConfigError` naming ``duration_s`` when the log of ``s`` with these
+    controllers' plans would exceed :data:`mjquad.config.MAX_LOG_BYTES` (the longest duration
+    that fits in the message).
+    """
+    est = log_size_bytes(s, world, controllers)
+    if est <= MAX_LOG_BYTES:
+        return
+    per_s = est / s.duration_s
+    raise ConfigError("duration_s", f"the log of {s.duration_s:g} s with the controllers' plans would take about "
+                                    f"{est / (1 << 20):.0f} MiB, more than MAX_LOG_BYTES = {MAX_LOG_BYTES / (1 << 20):.0f} MiB; "
+                                    f"expected duration_s <= {math.floor(MAX_LOG_BYTES / per_s)} s")
+
+
+def _plan_steps(world: World, controllers: Sequence[Controller | None], control_dt_s: float) -> int:
+    """H: the most predicted positions any controller's plan holds (0: none has a plan)."""
+    h = 0
+    for c, p in zip(controllers, world.vehicles):
+        if c is not None:
+            h = max(h, int(c.plan_steps(ControllerContext(p, control_dt_s, float(world.model.opt.timestep), world.obstacles))))
+    return h
