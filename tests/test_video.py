@@ -22,12 +22,14 @@ import numpy as np
 import pytest
 
 from mjquad import video
+from mjquad.campaign.video import verdict_of
 from mjquad.cli import main as cli_main
 from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.errors import ExitStatus, RenderUnavailable
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
+from mjquad.video.backend import _unavailable
 
 pytestmark = pytest.mark.render
 
@@ -233,7 +235,7 @@ def test_osmesa_fallback_runs_in_a_child_and_fails_in_one_line(flown, tmp_path, 
     (run_dir / "video.mp4").unlink()
 
     def no_gl():
-        raise video._unavailable("egl", "ImportError: pretend EGL is missing")
+        raise _unavailable("egl", "ImportError: pretend EGL is missing")
 
     monkeypatch.setattr(video, "check_backend", no_gl)
     monkeypatch.setattr(video, "osmesa_available", lambda: True)
@@ -252,7 +254,7 @@ def test_osmesa_fallback_runs_in_a_child_and_fails_in_one_line(flown, tmp_path, 
 
 def test_run_without_any_backend_still_completes_with_one_warning_line(tmp_path, monkeypatch, capsys):
     def no_gl():
-        raise video._unavailable("egl", "ImportError: pretend EGL is missing")
+        raise _unavailable("egl", "ImportError: pretend EGL is missing")
 
     monkeypatch.setattr(video, "check_backend", no_gl)
     monkeypatch.setattr(video, "osmesa_available", lambda: False)
@@ -434,7 +436,7 @@ def test_collided_runs_tile_shows_the_collision_verdict(tmp_path):
     v = VehicleSpec("uav1", (0.0, 0.0, 1.0), ((1.5, 0.0, 1.0),), dwell_s=DURATION_S)
     s = Scenario(name="crash", duration_s=DURATION_S, vehicles=(v,), obstacles=(Obstacle((0.8, 0.0), 0.15, 2.0),))
     res = runner.run(s, "pd", out_dir=tmp_path / "c", video=False, progress=False)
-    verdict = video.verdict_of(res.metrics)
+    verdict = verdict_of(res.metrics)
     assert res.metrics["vehicles"]["uav1"]["collisions"] > 0 and verdict == "collision"
     prep, log = runner.load_run(tmp_path / "c")
     tile = frames_of(prep, log, size=(320, 240), max_frames=1)[0]

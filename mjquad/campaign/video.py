@@ -30,6 +30,7 @@ from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.files import fsync_replace, read_metrics
+from mjquad.flight.metrics import success
 
 #: Default tile size of the side-by-side video (width, height) [px] and its rate [frames/s].
 DEFAULT_TILE_SIZE = (320, 240)
@@ -87,7 +88,7 @@ def render_tiled(task: VideoTask) -> str:
                 prep, log = runner.load_run(Path(rd))
                 s = prep.scenario
                 # the run's verdict (success, collision, diverged, ...), by the campaign's success rule
-                verdict = video.verdict_of(m, {v.name: scheduled_waypoints(v, s) for v in s.vehicles})
+                verdict = verdict_of(m, {v.name: scheduled_waypoints(v, s) for v in s.vehicles})
                 wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]
                 frames = video.render_frames(prep.world.model, log, wps, [hd.qpos_adr for hd in prep.world.handles],
                                              [c], size=(w, h), fps=task.fps, chase=f"{s.vehicles[0].name}/chase")
@@ -169,3 +170,18 @@ def video_captions(spec: CampaignSpec, seed: int) -> dict[str, str]:
         f"every controller's run of seed {seed} side by side ({cols}), one tile each, at the same time; each tile's band "
         "gives the run's verdict (success green, collision red, diverged amber, controller failed purple, else grey)")
         for s in spec.scenarios}
+
+
+def verdict_of(metrics: dict, scheduled: dict | None = None) -> str:
+    """A run's verdict from its ``metrics.json``: ``collision`` (any vehicle touched something),
+    the exit status when the flight did not complete (``diverged``, ``controller_failed``, ...),
+    else ``success`` or ``missed`` by the one success rule of :func:`mjquad.flight.metrics.success`
+    (``scheduled``: the waypoints a campaign's cut schedule left, per vehicle).
+    """
+    vs = (metrics.get("vehicles") or {}).values()
+    if any(v.get("collisions") for v in vs):
+        return "collision"
+    status = metrics.get("exit_status", "missing")
+    if status != "completed":
+        return status
+    return "success" if success(metrics, scheduled)[0] else "missed"
