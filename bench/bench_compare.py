@@ -30,7 +30,7 @@ WORKERS = (1, 2)
 
 
 def _spec() -> CampaignSpec:
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     s = dataclasses.replace(s, duration_s=DURATION_S, disturbances=Disturbances(wind_mps=(1.0, 0.0, 0.0), gust_std_mps=0.3))
     ctrls = tuple(c for c in ("pd", "mpc") if c in control.names())
     return CampaignSpec((s,), ctrls, tuple(range(SEEDS)))

@@ -60,7 +60,7 @@ def _mujoco_alone(steps: int = BASELINE_STEPS) -> tuple[float, float]:
 
 def _flight(scenario: str, ctrl: str, vehicle: str | None = None, **kw) -> float:
     vals = []
-    s = scenarios.get(scenario)
+    s = scenarios.load_scenario(scenario)
     if vehicle is not None:
         s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
     for _ in range(REPEATS):
@@ -98,7 +98,7 @@ def _formation_profile(mujoco_rtf: float) -> list[tuple[str, float]]:
     same scene. The rest is the physics-rate path in Python: per vehicle and physics step the
     attitude from the quaternion, the inner loop, the torques, the mixer and the recording.
     """
-    prep = prepare(scenarios.get("formation"), "mpc")
+    prep = prepare(scenarios.load_scenario("formation"), "mpc")
     sim = Simulator.from_prepared(prep, progress=False)
     sim.reset()
     plan_s, observe_s = [0.0], [0.0]
@@ -133,12 +133,12 @@ def run() -> str:
         ("`mjquad` loop, square, `pd` with attitude terms at 500 Hz", pd_inner),
         ("`mjquad` loop, formation (3 vehicles), `pd`", _flight("formation", "pd")),
     ]
-    from mjquad.model.catalog import BUILTIN
+    from mjquad.scenario.vehicles import BUILTIN
 
     for name in BUILTIN:  # the loop per built-in vehicle ("ardrone" uses the closed-form "+" mixer)
         if name != "ardrone":
             rows.append((f"`mjquad` loop, square, `pd`, vehicle `{name}` (general mixer)", _flight("square", "pd", vehicle=name)))
-    prep = prepare(scenarios.get("formation"), "pd")
+    prep = prepare(scenarios.load_scenario("formation"), "pd")
     fpy = statistics.median([_python_loop(prep.world, [v.start for v in prep.scenario.vehicles]) for _ in range(3)])
     rows.append(("MuJoCo alone, mj_step from a Python loop (hover, the formation's 3-vehicle scene)", fpy))
     fm = profile = None
@@ -179,7 +179,7 @@ def run() -> str:
         lines += [
             "",
             f"Where the formation's wall time goes (one flight with `mpc` on all three vehicles, {total:.2f} s for "
-            f"{scenarios.get('formation').duration_s:g} s of flight; see `_formation_profile`):",
+            f"{scenarios.load_scenario('formation').duration_s:g} s of flight; see `_formation_profile`):",
             "",
             "| stage | wall s | share |",
             "|---|---:|---:|",

@@ -131,7 +131,7 @@ class CvxpyMPC(MPCController):
 
 
 def _fly(controller):
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     prep = prepare(s, "mpc")
     prep.controllers[0] = controller
     t0 = time.perf_counter()
@@ -166,7 +166,7 @@ def run() -> str:
     st = m["solver"]
     ok_med = med < TARGET_MEDIAN_US
     ok_p95 = p95 < TARGET_P95_RATIO * med
-    dt = scenarios.get("square").control_dt_s
+    dt = scenarios.load_scenario("square").control_dt_s
     hp, hu = p.steps(dt)
     Q, R = p.step_weights(dt)
     lines = [

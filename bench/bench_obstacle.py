@@ -48,7 +48,7 @@ class _Recording(ObstacleMPCController):
 
 
 def _fly(make):
-    s = scenarios.get("obstacle")
+    s = scenarios.load_scenario("obstacle")
     us, metrics, ctrls = [], [], []
     for _ in range(FLIGHTS):
         prep = prepare(s, "obstacle-mpc")

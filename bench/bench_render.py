@@ -40,7 +40,7 @@ TARGET_FPS = 30.0
 
 
 def _setup():
-    prep = prepare(scenarios.get("formation"), "pd")
+    prep = prepare(scenarios.load_scenario("formation"), "pd")
     log, _ = runner.simulate(prep, progress=False)
     s = prep.scenario
     wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]

@@ -38,7 +38,7 @@ DEMO_GIF = ROOT / "docs" / "demo.gif"
 def demo_scenario():
     """The formation with the leader's waypoints after its start, DEMO_WAYPOINTS of them,
     DEMO_DWELL_S each."""
-    s = scenarios.get(SCENARIO)
+    s = scenarios.load_scenario(SCENARIO)
     leader = s.vehicles[0]
     wps = leader.waypoints[1 : 1 + DEMO_WAYPOINTS]
     lead = dataclasses.replace(leader, waypoints=wps, dwell_s=DEMO_DWELL_S)

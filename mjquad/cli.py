@@ -171,7 +171,7 @@ def apply_vehicle_override(s, vehicle: str | None):
     """
     import dataclasses
 
-    from mjquad.model.catalog import is_builtin, resolve_path
+    from mjquad.scenario.vehicles import is_builtin, resolve_path
 
     if vehicle is None:
         return s
@@ -240,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
             from mjquad.scenario import builtin as scenarios
             from mjquad.scenario.disturbances import apply_disturbance_overrides
 
-            s = apply_vehicle_override(apply_disturbance_overrides(scenarios.get(args.scenario), args.disturb), args.vehicle)
+            s = apply_vehicle_override(apply_disturbance_overrides(scenarios.load_scenario(args.scenario), args.disturb), args.vehicle)
             res = runner.run(
                 s,
                 controller=args.controller,

@@ -19,8 +19,8 @@ import dataclasses  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from mjquad.config import Obstacle, Scenario, VehicleSpec  # noqa: E402
 from mjquad.model.world import build_world  # noqa: E402
+from mjquad.scenario import Obstacle, Scenario, VehicleSpec  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

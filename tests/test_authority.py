@@ -22,9 +22,9 @@ from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, AttitudeMPCParams, MPCParams
 from mjquad.control.pd import PDGains, sat
 from mjquad.flight import runner
-from mjquad.model.catalog import resolve_path
 from mjquad.model.world import build_world
 from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.vehicles import resolve_path
 
 WEAK = Path(__file__).parent / "assets" / "weak_moment_quad.xml"
 
@@ -161,7 +161,7 @@ def test_a_vehicle_with_a_hundredth_of_the_authority_flies_the_square_slowed(con
     no collision, tilt within λ² of the original bound, and the mixer (almost) never clipping —
     the law asks at most the authority; only the yaw damping term may ask more, which the yaw
     demand leaves out on purpose (1 % of the steps allowed for it)."""
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     vp = _params(str(WEAK))
     demand = authority.pd_demand(PDGains()) if controller == "pd" else authority.attitude_demand(MPC_ATTITUDE_GAINS)
     lam = authority.fit(vp, demand).time_scale

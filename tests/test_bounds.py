@@ -1,4 +1,4 @@
-"""Limits on a scenario (mjquad.config): log memory, rates, formation geometry, names.
+"""Limits on a scenario (mjquad.scenario): log memory, rates, formation geometry, names.
 
 Each case is reproduced at the command line (exit 2, one line naming the field, nothing written)
 and each bound is checked on both sides.
@@ -12,9 +12,15 @@ import textwrap
 import numpy as np
 import pytest
 
-from mjquad import config
+from mjquad import scenario as config
 from mjquad.cli import main
-from mjquad.config import (
+from mjquad.errors import ConfigError, ExitStatus
+from mjquad.flight import runner
+from mjquad.scenario import Formation, Scenario, VehicleSpec, scenario_from_dict
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.scenario.formation import max_formation_spacing_m, min_formation_spacing_m, virtual_point
+from mjquad.scenario.limits import (
     ARENA_LIMIT_M,
     FORMATION_MARGIN_M,
     MAX_CONTROL_DT_S,
@@ -22,20 +28,9 @@ from mjquad.config import (
     MAX_NAME_LENGTH,
     MAX_PHYSICS_DT_S,
     MIN_PHYSICS_DT_S,
-    Formation,
-    Scenario,
-    VehicleSpec,
-    check_geometry,
     log_size_bytes,
-    max_formation_spacing_m,
-    min_formation_spacing_m,
-    scenario_from_dict,
 )
-from mjquad.errors import ConfigError, ExitStatus
-from mjquad.flight import runner
-from mjquad.reference.formation import virtual_point
-from mjquad.scenario import builtin as scenarios
-from mjquad.scenario.disturbances import Disturbances
+from mjquad.scenario.validate import check_geometry
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 
@@ -134,8 +129,8 @@ def test_largest_duration_in_the_message_fits_and_one_tick_more_does_not():
 
 
 def test_log_bound_counts_vehicles_and_disturbance_arrays():
-    s1 = scenarios.get("square")
-    s3 = scenarios.get("formation")
+    s1 = scenarios.load_scenario("square")
+    s3 = scenarios.load_scenario("formation")
     per_s = [log_size_bytes(1000.0, 0.002, 0.02, v) / 1000.0 for v in (1, 3)]
     assert per_s[1] > 2.5 * per_s[0]  # nearly proportional to V (the time columns are shared)
     base = log_size_bytes(100.0, 0.002, 0.02, 2)
@@ -301,7 +296,7 @@ def test_name_bounds_on_both_sides():
 
 @pytest.mark.parametrize("name", ["square", "obstacle", "formation"])
 def test_builtin_scenarios_are_inside_every_bound(name):
-    s = scenarios.get(name)
+    s = scenarios.load_scenario(name)
     r, h = hull()
     check_geometry(s, r, h)
     assert MIN_PHYSICS_DT_S <= s.physics_dt_s <= MAX_PHYSICS_DT_S and s.control_dt_s <= MAX_CONTROL_DT_S

@@ -128,7 +128,7 @@ def test_run_writes_its_files(tmp_path, capsys):
         for k in ("t", "pos", "vel", "euler", "ref", "command", "thrust", "qpos"):
             assert k in z.files
     # the resolved scenario round-trips and names the controller
-    from mjquad.config import load_scenario_file
+    from mjquad.scenario import load_scenario_file
 
     s = load_scenario_file(out / "scenario.toml")
     assert s.vehicles[0].controller == "pd" and s.duration_s == 1.0

@@ -35,9 +35,9 @@ from mjquad.campaign.physics import check_identical_physics
 from mjquad.campaign.rundir import failure_record
 from mjquad.campaign.worker import execute
 from mjquad.cli import main
-from mjquad.config import Formation
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import TMP_MARK
+from mjquad.scenario import Formation
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.log import Log
 
@@ -90,7 +90,7 @@ def finished(tmp_path_factory):
     toml = write_toml(base)
     out = base / "camp"
     assert main(compare_args(toml, out, "pd,mpc", "0-2", "2", "--no-video")) == 0
-    spec = CampaignSpec((scenarios.get(str(toml)),), ("pd", "mpc"), (0, 1, 2))
+    spec = CampaignSpec((scenarios.load_scenario(str(toml)),), ("pd", "mpc"), (0, 1, 2))
     return toml, out, spec
 
 
@@ -333,7 +333,7 @@ from mjquad import scenarios
 from mjquad.campaign import CampaignSpec, run_campaign
 
 def go():
-    res = run_campaign(CampaignSpec((scenarios.get("hop2.toml"),), ("pd",), (0, 1)), "camp", workers=2,
+    res = run_campaign(CampaignSpec((scenarios.load_scenario("hop2.toml"),), ("pd",), (0, 1)), "camp", workers=2,
                        video=False, report=False, progress=False)
     print("executed", res.executed, "failed", [f[3] for f in res.failed])
 """
@@ -462,7 +462,7 @@ def test_every_output_is_renamed_into_place_and_an_interrupt_leaves_no_half_file
 def displaced_formation():
     """The formation for 1 s, the followers started away from their virtual points, so that
     their MPCs meet constraints (QP solves of their own)."""
-    s = scenarios.get("formation")
+    s = scenarios.load_scenario("formation")
     v = list(s.vehicles)
     # 3.4 m from their slots: the unconstrained move would tilt them beyond the 10° limit
     v[1] = dataclasses.replace(v[1], start=(v[1].start[0] - 3.0, v[1].start[1] + 1.5, 1.0))

@@ -17,7 +17,7 @@ from conftest import hop_toml, short_scenario
 from mjquad.campaign import CampaignSpec, run_campaign, run_dir
 from mjquad.campaign.aggregate import run_success, schedule_cuts, scheduled_waypoints
 from mjquad.cli import main
-from mjquad.config import VehicleSpec, to_toml
+from mjquad.scenario import VehicleSpec, to_toml
 
 #: Two waypoints 0.5 m apart, 2 s each, in a 2 s flight: the second one's turn never begins.
 #: The PD reaches a 0.5 m step within 2 s (the success of tests/test_compare.py's 2 s hop), so

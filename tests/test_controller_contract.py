@@ -24,12 +24,12 @@ import numpy as np
 import pytest
 
 from mjquad import control
-from mjquad.config import Obstacle
 from mjquad.control import params as P
 from mjquad.control.base import Command, ControllerContext
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.scenario import Obstacle
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 
@@ -47,7 +47,7 @@ OBSTACLE = Obstacle(center=(1.2, 0.3), radius=0.15)
 @pytest.fixture(scope="module")
 def vehicle():
     """The shipped vehicle as read back from the compiled MJCF (mass, inertia, allocation)."""
-    return prepare(scenarios.get("square"), "pd").world.vehicles[0]
+    return prepare(scenarios.load_scenario("square"), "pd").world.vehicles[0]
 
 
 def context(vp) -> ControllerContext:

@@ -9,10 +9,10 @@ import pytest
 from conftest import short_scenario
 
 from mjquad import control
-from mjquad.config import scenario_from_dict
 from mjquad.control.base import Command, Controller
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
+from mjquad.scenario import scenario_from_dict
 from mjquad.scenario.disturbances import Disturbances, realise
 from mjquad.simulation.prepare import make_references
 from mjquad.simulation.simulation import Simulator
@@ -171,7 +171,7 @@ def test_bad_disturbance_tables(table, msg):
 def test_disturbances_round_trip_through_the_resolved_scenario():
     import tomllib
 
-    from mjquad.config import to_toml
+    from mjquad.scenario import to_toml
 
     d = Disturbances(wind_mps=(1.0, 0.0, 0.0), noise_angle_rad=0.01, mass_scale=1.1)
     s = short_scenario(1.0, disturbances=d)

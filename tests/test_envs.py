@@ -143,7 +143,7 @@ def test_mpc_through_the_adapter_flies_track_as_mjquad_run():
     """The same controller, the same flight: an env stepped at the physics rate with the MPC's
     outer loop at 50 Hz and its inner loop at every step gives the positions of runner.simulate;
     they differ only by the normalisation of the action (a few ulp per command), so to 1e-9 m."""
-    s = dataclasses.replace(scenarios.get("square"), duration_s=4.0)
+    s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=4.0)
     env = gymnasium.make("mjquad/Track-v0", scenario=s, control_dt_s=0.002)
     policy = ControllerPolicy(env, "mpc")
     obs, _ = env.reset(seed=0)
@@ -176,7 +176,7 @@ def test_mpc_through_the_adapter_holds_hover():
     assert trunc and not term and err[0] > 0.2  # a real offset to recover from
     # from an offset of at most 0.87 m the tilt-limited MPC (a <= g tan 10 deg = 1.7 m/s^2) is
     # back in 2-3 s; from 5 s on the vehicle holds the point well inside the reach tolerance
-    assert err[2500:].max() < 0.1 * scenarios.get("square").reach_tolerance_m
+    assert err[2500:].max() < 0.1 * scenarios.load_scenario("square").reach_tolerance_m
 
 
 def test_inner_loop_controller_needs_the_physics_rate():

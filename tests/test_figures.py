@@ -15,7 +15,6 @@ import pytest
 
 from mjquad import control
 from mjquad.cli import main as cli_main
-from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.control import DangerZone
 from mjquad.errors import ExitStatus
 from mjquad.figures import flight as plots
@@ -23,6 +22,7 @@ from mjquad.figures import style
 from mjquad.figures.sets import run_figures
 from mjquad.flight import runner
 from mjquad.reference.trajectories import Reference
+from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 
@@ -69,7 +69,7 @@ def test_every_run_writes_the_documented_figures_in_png_and_pdf(hop_run):
 
 
 def test_seed_scenarios_get_their_figure_numbers(tmp_path):
-    s = dataclasses.replace(scenarios.get("square"), duration_s=1.0)
+    s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=1.0)
     for ctrl, first in (("pd", 1), ("mpc", 5)):  # the thesis' figures only: the numbered ones
         res = runner.run(s, ctrl, out_dir=tmp_path / ctrl, video=False, progress=False, figures="seed")
         figs = res.metrics["figures"]
@@ -90,7 +90,7 @@ def test_figures_have_paper_size_text_and_a_plain_numbered_title(monkeypatch, tm
         return real(fig, path, formats)
 
     monkeypatch.setattr(style, "save", inspect)
-    s = dataclasses.replace(scenarios.get("square"), duration_s=1.0)
+    s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=1.0)
     runner.run(s, "pd", out_dir=tmp_path / "r", video=False, progress=False)
     assert set(seen) >= {*SEED_ONE, *STANDARD}
     for stem, (w, smallest, _titles) in seen.items():
@@ -165,7 +165,7 @@ def test_danger_zones_are_labelled_with_their_radii():
 
 
 def test_obstacle_mpc_declares_its_zones_from_its_parameters_and_hull():
-    prep = prepare(scenarios.get("obstacle"), "obstacle-mpc")
+    prep = prepare(scenarios.load_scenario("obstacle"), "obstacle-mpc")
     c, o = prep.controllers[0], prep.scenario.obstacles[0]
     c.reset(control.ControllerContext(prep.world.vehicles[0], prep.scenario.control_dt_s, prep.scenario.physics_dt_s,
                                       prep.scenario.obstacles))
@@ -181,7 +181,7 @@ def test_obstacle_mpc_declares_its_zones_from_its_parameters_and_hull():
 def test_only_a_scenario_that_declares_thesis_figures_gets_their_numbers(tmp_path):
     """The numbering is the scenario's declaration, not its name: the built-in square under
     another name keeps 8.5-8.8; with the declaration removed its figures are keyed by file."""
-    s = dataclasses.replace(scenarios.get("square"), name="my-square", duration_s=1.0)
+    s = dataclasses.replace(scenarios.load_scenario("square"), name="my-square", duration_s=1.0)
     assert s.first_seed_figure("mpc") == 5 and s.first_seed_figure("pd") == 1
     plain = dataclasses.replace(s, seed_figures=())
     assert plain.first_seed_figure("mpc") is None
@@ -190,7 +190,7 @@ def test_only_a_scenario_that_declares_thesis_figures_gets_their_numbers(tmp_pat
 
 
 def test_formation_figures_use_the_seed_numbers_and_names(tmp_path):
-    s = dataclasses.replace(scenarios.get("formation"), duration_s=3.0)
+    s = dataclasses.replace(scenarios.load_scenario("formation"), duration_s=3.0)
     res = runner.run(s, "pd", out_dir=tmp_path / "f", video=False, progress=False)
     figs = res.metrics["figures"]
     assert [figs[f"fig8.{n}"] for n in range(13, 24)] == [
@@ -261,10 +261,10 @@ def test_overlaid_paths_never_hide_each_other(monkeypatch, tmp_path):
 
 
 def test_seed_figures_round_trip_and_bad_entries_name_the_field():
-    from mjquad.config import scenario_from_dict, to_toml
     from mjquad.errors import ConfigError
+    from mjquad.scenario import scenario_from_dict, to_toml
 
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     assert scenario_from_dict(tomllib.loads(to_toml(s.to_dict()))) == s  # a run's scenario.toml flies the same figures
     for value, msg in (({"pd": 30}, r"^seed_figures\.pd: expected the number N of a thesis figure 8\.N, 1 to 23, got 30$"),
                        ({"pd": True}, r"^seed_figures\.pd: expected"), ([1], r"^seed_figures: expected a table")):

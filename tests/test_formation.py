@@ -8,8 +8,9 @@ import pytest
 
 from mjquad.errors import ExitStatus
 from mjquad.flight import runner
-from mjquad.reference.formation import VirtualPointReference, virtual_point
+from mjquad.reference.formation import VirtualPointReference
 from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.formation import virtual_point
 from mjquad.simulation.prepare import prepare
 
 LD = 1.3
@@ -73,7 +74,7 @@ def test_virtual_point_velocity_is_its_time_derivative():
 
 @pytest.fixture(scope="module", params=["pd", "mpc"])
 def formation_pd(request):
-    s = scenarios.get("formation")
+    s = scenarios.load_scenario("formation")
     prep = prepare(s, request.param)
     log, sim = runner.simulate(prep, progress=False)
     return prep, log, runner.compute_metrics(prep, log, sim)
@@ -123,7 +124,7 @@ def test_follower_reference_is_computed_from_the_measured_leader(formation_pd):
 
 def test_target_vehicle_is_a_scenario_field():
     """A chain: uav3 places its virtual point from uav2's measured state, not the leader's."""
-    from mjquad.config import scenario_from_dict
+    from mjquad.scenario import scenario_from_dict
 
     d = {
         "duration_s": 1.0,
@@ -144,8 +145,8 @@ def test_target_vehicle_is_a_scenario_field():
 
 
 def test_formation_with_unknown_target_rejected():
-    from mjquad.config import scenario_from_dict
     from mjquad.errors import ConfigError
+    from mjquad.scenario import scenario_from_dict
 
     d = {
         "duration_s": 1.0,
@@ -159,7 +160,7 @@ def test_formation_with_unknown_target_rejected():
 @pytest.mark.slow
 def test_mpc_follower_previews_the_leaders_plan():
     """With an MPC leader, the follower's preview is the leader's predicted path plus the offset."""
-    s = scenarios.get("formation")
+    s = scenarios.load_scenario("formation")
     prep = prepare(dataclasses.replace(s, duration_s=3.0), "mpc")
     log, _ = runner.simulate(prep, progress=False)
     leader, ref2 = prep.controllers[0], prep.references[1]
@@ -176,7 +177,7 @@ def test_formation_scenario_is_the_seeds():
     """The leader starts at (2, 0) and visits (2, 0), (3, -2), (2, 2), (1, 0), (0, 0) at 1 m; the
     followers start on their slots for the leader's start, and the virtual points of the leader's
     waypoints (yaw 0) are the seed's x' = 0.87, 1.87, 0.87, -0.13, -1.13."""
-    s = scenarios.get("formation")
+    s = scenarios.load_scenario("formation")
     lead = s.vehicle(s.formation.leader)
     assert lead.start == (2.0, 0.0, 1.0)
     assert lead.waypoints == ((2.0, 0.0, 1.0), (3.0, -2.0, 1.0), (2.0, 2.0, 1.0), (1.0, 0.0, 1.0), (0.0, 0.0, 1.0))

@@ -50,6 +50,18 @@ def _module_level(body: list[ast.stmt]):
             yield from _module_level(node.body)
 
 
+def _every_level(tree: ast.Module):
+    """Every import statement that can run: at module level, in functions and methods (the
+    function-local ones), but not under ``if TYPE_CHECKING:``, which never runs and names types
+    for annotations only.
+    """
+    skip = set()
+    for n in ast.walk(tree):
+        if isinstance(n, ast.If) and _is_type_checking(n.test):
+            skip.update(id(m) for b in n.body for m in ast.walk(b))
+    return [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom)) and id(n) not in skip]
+
+
 def _targets(name: str, node: ast.Import | ast.ImportFrom) -> set[str]:
     """mjquad modules an import statement of module ``name`` imports."""
     if isinstance(node, ast.Import):
@@ -74,7 +86,7 @@ def import_graph(all_levels: bool = False) -> dict[str, set[str]]:
     graph = {}
     for name, path in MODULES.items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        nodes = [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))] if all_levels else _module_level(tree.body)
+        nodes = _every_level(tree) if all_levels else _module_level(tree.body)
         graph[name] = set().union(*(_targets(name, n) for n in nodes)) - {name}
     return graph
 

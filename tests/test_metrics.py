@@ -4,10 +4,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjquad.config import Obstacle
 from mjquad.dynamics.plant import euler_to_quat
 from mjquad.flight.metrics import clearance, tilt_rad
 from mjquad.model.world import build_world
+from mjquad.scenario import Obstacle
 
 POSES = [
     ((-1.0, 0.0, 1.0), (0.0, 0.0, 0.0)),

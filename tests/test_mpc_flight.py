@@ -32,7 +32,7 @@ def fly(scenario, controller, references=None):
 
 def short_square(duration_s: float):
     """The seed's square cut to its first ``duration_s`` seconds (same physics and schedule)."""
-    return dataclasses.replace(scenarios.get("square"), duration_s=duration_s)
+    return dataclasses.replace(scenarios.load_scenario("square"), duration_s=duration_s)
 
 
 def euler_per_physics_step(log) -> np.ndarray:
@@ -56,7 +56,7 @@ def attitude_l1_gain(gains=MPC_ATTITUDE_GAINS) -> float:
 @pytest.fixture(scope="module")
 def square_runs(tmp_path_factory):
     """The full square with the default ``mpc`` (through runner.run) and with ``pd``."""
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     out = tmp_path_factory.mktemp("square_mpc")
     res = runner.run(s, "mpc", out_dir=out, video=False, progress=False)
     pd = runner.run(s, "pd", out_dir=tmp_path_factory.mktemp("square_pd"), video=False, progress=False)
@@ -107,7 +107,7 @@ def test_mpc_square_tilt_stays_within_the_constraint_plus_the_attitude_loops_err
 @pytest.mark.slow
 def test_two_runs_give_identical_logs(square_runs):
     res, _ = square_runs
-    log2, _, _ = fly(scenarios.get("square"), control.make("mpc"))
+    log2, _, _ = fly(scenarios.load_scenario("square"), control.make("mpc"))
     for f in ("t", "pos", "vel", "euler", "euler_rates", "ref", "command", "thrust", "qpos", "ctrl", "saturated"):
         np.testing.assert_array_equal(getattr(res.log, f), getattr(log2, f), err_msg=f)
 
@@ -158,7 +158,7 @@ def test_forced_solver_failures_engage_the_fallback_without_a_crash():
 def test_nonzero_yaw_is_handled_in_the_yaw_aligned_frame():
     """With ψ_d = 0.6 rad the vehicle turns and still flies its legs; the tilt limit is on body angles."""
     s = dataclasses.replace(
-        scenarios.get("square"), duration_s=20.0, vehicles=(dataclasses.replace(scenarios.get("square").vehicles[0], waypoints=((-2.0, -2.0, 1.0), (-2.0, 2.0, 1.0))),)
+        scenarios.load_scenario("square"), duration_s=20.0, vehicles=(dataclasses.replace(scenarios.load_scenario("square").vehicles[0], waypoints=((-2.0, -2.0, 1.0), (-2.0, 2.0, 1.0))),)
     )
     v = s.vehicles[0]
     ref = [WaypointSchedule(v.waypoints, v.dwell_s, yaw_rad=0.6)]
@@ -259,7 +259,7 @@ def test_mpc_att_flies_the_square_within_its_tilt_limit():
     above); the range-limited tilt command (|φ_d|, |θ_d| ≤ L) then gives |θ| ≤ L·(1 + M), plus the
     same 2% of L for the Euler kinematics as for ``mpc``.
     """
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     log, m, c = fly(s, control.make("mpc-att"))
     v = m["vehicles"]["uav1"]
     assert m["exit_status"] == "completed"

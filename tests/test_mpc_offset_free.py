@@ -18,7 +18,7 @@ DRAG = 0.15  # N s/m
 
 
 def fly(ctrl: str, disturbances: Disturbances, duration_s: float = 50.0):
-    s = dataclasses.replace(scenarios.get("square"), duration_s=duration_s, disturbances=disturbances)
+    s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=duration_s, disturbances=disturbances)
     prep = prepare(s, ctrl)
     log, sim = runner.simulate(prep, progress=False)
     return prep, log, runner.compute_metrics(prep, log, sim)
@@ -45,7 +45,7 @@ def test_observer_estimates_the_drag_of_the_wind(windy):
 
 @pytest.mark.slow
 def test_offset_free_in_wind_where_the_plain_mpc_is_not(windy):
-    tol = scenarios.get("square").reach_tolerance_m
+    tol = scenarios.load_scenario("square").reach_tolerance_m
     plain = windy["mpc"][2]["vehicles"]["uav1"]
     of = windy["mpc-of"][2]["vehicles"]["uav1"]
     # the seed's MPC has no disturbance model: it settles off the waypoint, downwind

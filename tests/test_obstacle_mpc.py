@@ -12,7 +12,6 @@ import pytest
 from conftest import logs_equal, short_scenario
 
 from mjquad import control
-from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController
 from mjquad.control.obstacle_mpc import (
@@ -26,6 +25,7 @@ from mjquad.dynamics.plant import VehicleState, quat_to_euler
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
 from mjquad.flight.metrics import clearance, tilt_rad
+from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 
@@ -50,7 +50,7 @@ def hull_clearance(log, prep) -> np.ndarray:
 
 def with_obstacles(*obstacles: Obstacle, start=(-3.0, 0.0), goal=(2.0, 0.0)) -> Scenario:
     """The seed's obstacle flight (20 s, same physics) with other obstacles or end points."""
-    s = scenarios.get("obstacle")
+    s = scenarios.load_scenario("obstacle")
     v = dataclasses.replace(s.vehicles[0], start=(*start, 1.0), waypoints=((*goal, 1.0),))
     return dataclasses.replace(s, vehicles=(v,), obstacles=tuple(obstacles))
 
@@ -108,7 +108,7 @@ def state(yaw: float = 0.0) -> VehicleState:
 @pytest.fixture(scope="module")
 def head_on(tmp_path_factory):
     """The seed's head-on flight through runner.run (plots, metrics; no video)."""
-    s = scenarios.get("obstacle")
+    s = scenarios.load_scenario("obstacle")
     res = runner.run(s, "obstacle-mpc", out_dir=tmp_path_factory.mktemp("obstacle_mpc"), video=False, progress=False)
     prep = prepare(s, "obstacle-mpc")  # the same world: hull size and qpos layout
     return res, prep
@@ -177,17 +177,17 @@ def test_head_on_metrics_count_the_penalty_and_the_constraint(head_on):
 @pytest.mark.slow
 def test_two_runs_give_bit_identical_logs(head_on):
     res, _ = head_on
-    log2, _, _ = fly(scenarios.get("obstacle"), control.make("obstacle-mpc"))
+    log2, _, _ = fly(scenarios.load_scenario("obstacle"), control.make("obstacle-mpc"))
     assert logs_equal(res.log, log2)
 
 
 @pytest.mark.slow
 def test_plain_mpc_hits_the_obstacle_or_comes_closer_than_the_margin():
     """Without the obstacle terms the same flight fails: the obstacle term is what saves it."""
-    log, m, prep = fly(scenarios.get("obstacle"), MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
+    log, m, prep = fly(scenarios.load_scenario("obstacle"), MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
     v = m["vehicles"]["uav1"]
     assert v["collisions"] > 0 or hull_clearance(log, prep).min() < MARGIN
-    log, m, prep = fly(scenarios.get("obstacle"), control.make("mpc"))
+    log, m, prep = fly(scenarios.load_scenario("obstacle"), control.make("mpc"))
     assert m["vehicles"]["uav1"]["collisions"] > 0
 
 
@@ -225,7 +225,7 @@ def test_two_obstacles_on_the_line_are_both_avoided():
 
 @pytest.mark.slow
 def test_the_clearance_constraint_holds_when_the_penalty_alone_is_too_weak():
-    log, m, prep = fly(scenarios.get("obstacle"), ObstacleMPCController(weight_a=1e-3))
+    log, m, prep = fly(scenarios.load_scenario("obstacle"), ObstacleMPCController(weight_a=1e-3))
     assert_safe_arrival(log, m, prep)
     assert m["solver"]["obstacle_constraint_active_steps"] > 0
 

@@ -16,7 +16,6 @@ from conftest import hop_toml
 
 from mjquad import control
 from mjquad.cli import main
-from mjquad.config import load_scenario_file, scenario_from_dict, to_toml
 from mjquad.control import params as P
 from mjquad.control.mpc import (
     AttitudeMPCController,
@@ -28,6 +27,7 @@ from mjquad.control.obstacle_mpc import ObstacleMPCController
 from mjquad.control.pd import SaturatedPD
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
+from mjquad.scenario import load_scenario_file, scenario_from_dict, to_toml
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import resolve_controllers
 

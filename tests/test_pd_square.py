@@ -14,7 +14,7 @@ from mjquad.simulation.prepare import prepare
 
 
 def fly(**ctrl_kw):
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     prep = prepare(s, "pd")
     if ctrl_kw:
         from mjquad import control

@@ -303,7 +303,7 @@ class _ThreadSpy(MPCController):
 
 
 def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_users_setting():
-    s = dataclasses.replace(scenarios.get("square"), duration_s=0.1)
+    s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=0.1)
     prep = prepare(s, "mpc")
     spy = _ThreadSpy()
     prep.controllers[0] = spy
@@ -321,7 +321,7 @@ def test_a_flight_runs_its_controllers_on_single_threaded_blas_and_restores_the_
 def _one_tick_under_two_user_threads(name: str, spy) -> tuple[list[int], list[int]]:
     """Reset and step once a 0.1 s square whose controller is ``spy`` (built-in ``name``'s
     subclass) under a user's limit of 2 BLAS threads: the threads before, and after the tick."""
-    prep = prepare(dataclasses.replace(scenarios.get("square"), duration_s=0.1), name)
+    prep = prepare(dataclasses.replace(scenarios.load_scenario("square"), duration_s=0.1), name)
     prep.controllers[0] = spy
     sim = Simulation.from_prepared(prep)
     with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):

@@ -29,7 +29,7 @@ REFERENCE_DT_S = 0.02
 
 
 def _fly(controller: str, dt: float):
-    s = dataclasses.replace(scenarios.get("square"), control_dt_s=dt)
+    s = dataclasses.replace(scenarios.load_scenario("square"), control_dt_s=dt)
     prep = prepare(s, controller, 0)
     log, sim = runner.simulate(prep, progress=False)
     return log, runner.compute_metrics(prep, log, sim)

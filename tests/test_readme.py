@@ -71,7 +71,7 @@ def test_every_block_is_accounted_for():
 
 def test_scenario_and_config_blocks_parse(tmp_path):
     from mjquad import control
-    from mjquad.config import load_scenario_file
+    from mjquad.scenario import load_scenario_file
     from mjquad.scenario.disturbances import disturbances_from_dict
 
     tomls = [t for lang, t, skip in blocks() if lang == "toml" and skip is None]

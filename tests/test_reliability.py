@@ -364,7 +364,7 @@ def test_formation_run_reports_every_vehicles_solver(tmp_path):
     from mjquad.flight import runner
     from mjquad.scenario import builtin as scenarios
 
-    s = scenarios.get("formation")
+    s = scenarios.load_scenario("formation")
     import dataclasses
 
     s = dataclasses.replace(s, duration_s=2.0)

@@ -7,10 +7,10 @@ import pytest
 from conftest import logs_equal, short_scenario
 
 from mjquad import control
-from mjquad.config import control_substeps
 from mjquad.control.base import Command, Controller
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
+from mjquad.scenario.limits import control_substeps
 from mjquad.simulation.prepare import make_references
 from mjquad.simulation.simulation import Simulator
 

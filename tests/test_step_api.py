@@ -20,7 +20,7 @@ from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
 
 def _short_square(duration_s: float) -> object:
     """The seed's square cut to its first leg and the switch to the second waypoint."""
-    return dataclasses.replace(scenarios.get("square"), duration_s=duration_s)
+    return dataclasses.replace(scenarios.load_scenario("square"), duration_s=duration_s)
 
 
 def _fields_equal(a: Log, b: Log) -> None:

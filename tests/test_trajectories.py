@@ -12,13 +12,6 @@ import pytest
 
 from mjquad import control
 from mjquad.cli import main
-from mjquad.config import (
-    TrajectorySpec,
-    VehicleSpec,
-    load_scenario_file,
-    scenario_from_dict,
-    to_toml,
-)
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
 from mjquad.flight.metrics import TRACKING_SETTLING_S, success
@@ -32,6 +25,7 @@ from mjquad.reference.trajectories import (
     reference_for,
     sample,
 )
+from mjquad.scenario import TrajectorySpec, VehicleSpec, load_scenario_file, scenario_from_dict, to_toml
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 
@@ -263,8 +257,8 @@ def test_trajectory_paths_are_checked_at_every_control_tick():
     found in the reference the controllers will be asked to track (prepare, before anything is
     written), naming the time."""
     tr = TrajectorySpec(kind="circle", center_m=(0.0, 0.0), radius_m=1.0, speed_mps=0.5, altitude_m=1.0)
-    s = scenarios.get("circle")
-    from mjquad.config import Obstacle
+    s = scenarios.load_scenario("circle")
+    from mjquad.scenario import Obstacle
 
     bad = dataclasses.replace(s, vehicles=(VehicleSpec("uav1", (1.0, 0.0, 1.0), trajectory=tr),),
                               obstacles=(Obstacle((-1.0, 0.0), 0.2),), duration_s=8.0)
@@ -366,7 +360,7 @@ FLIGHT_S = 12.0
 
 
 def fly_circle(name: str, **options):
-    s = dataclasses.replace(scenarios.get("circle"), duration_s=FLIGHT_S)
+    s = dataclasses.replace(scenarios.load_scenario("circle"), duration_s=FLIGHT_S)
     prep = prepare(s, name)
     prep.controllers[0] = control.make(name, **options)
     log, sim = runner.simulate(prep, progress=False)
@@ -414,7 +408,7 @@ def test_pd_tracks_the_circle_with_feed_forward():
 def test_a_trajectory_may_lead_a_formation():
     """The followers' virtual points follow the measured leader on its circle as on its
     waypoints; the followers have no goal of their own, so the run succeeds on the leader's."""
-    from mjquad.config import Formation, Scenario
+    from mjquad.scenario import Formation, Scenario
 
     tr = TrajectorySpec(kind="circle", center_m=(0.0, 0.0), radius_m=2.0, speed_mps=0.6, altitude_m=1.0, ramp_s=2.0)
     back = 2.0 - 1.3 * math.sqrt(3) / 2

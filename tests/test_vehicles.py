@@ -22,9 +22,9 @@ from mjquad.control.pd import PDGains
 from mjquad.dynamics.mixer import GeneralMixer, Mixer, make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, body_torques, read_state_into
 from mjquad.flight import runner
-from mjquad.model.catalog import BUILTIN
 from mjquad.model.world import build_world
 from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.vehicles import BUILTIN
 
 TEST_ASSETS = Path(__file__).resolve().parent / "assets"
 WRENCH = TEST_ASSETS / "wrench_quad.xml"
@@ -206,7 +206,7 @@ def test_state_is_the_centre_of_mass_for_an_offset_com():
 
 
 def _square_with(vehicle: str):
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     return dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
 
 
@@ -428,7 +428,7 @@ def test_a_shipped_run_directory_keeps_the_users_vehicle_file(tmp_path):
     from mjquad.campaign import Job, is_finished
     from mjquad.campaign.rundir import write_shipped
     from mjquad.campaign.worker import execute
-    from mjquad.config import load_scenario_file
+    from mjquad.scenario import load_scenario_file
 
     scen = load_scenario_file(_write_hop(tmp_path))
     scen = dataclasses.replace(scen, vehicles=tuple(dataclasses.replace(v, vehicle=str(WRENCH)) for v in scen.vehicles))

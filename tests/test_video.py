@@ -24,9 +24,9 @@ import pytest
 from mjquad import video
 from mjquad.campaign.video import verdict_of
 from mjquad.cli import main as cli_main
-from mjquad.config import Obstacle, Scenario, VehicleSpec
 from mjquad.errors import ExitStatus, RenderUnavailable
 from mjquad.flight import runner
+from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 from mjquad.video.backend import _unavailable
@@ -329,9 +329,9 @@ def test_vehicles_cover_the_minimum_on_screen_size(name, view):
     frame (segmentation). The shipped vehicle's visible parts span its hull diameter (arm
     0.18 m + rotor 0.08 m = hull radius 0.26 m), so the measured width is the projected hull
     diameter up to pixel rounding: 2 px of tolerance."""
-    from mjquad.reference.formation import virtual_point
+    from mjquad.scenario.formation import virtual_point
 
-    s = scenarios.get(name)
+    s = scenarios.load_scenario(name)
     prep = prepare(s, "pd")
     size = (640, 480)
     m = video.look_model(prep.world.model, size)
@@ -361,7 +361,7 @@ def test_vehicles_cover_the_minimum_on_screen_size(name, view):
 
 def test_overview_frames_the_whole_flight_when_it_can():
     """The square fits at the minimum size: the camera stands still and sees every waypoint."""
-    s = scenarios.get("square")
+    s = scenarios.load_scenario("square")
     prep = prepare(s, "pd")
     log = _still_log(prep, [[w] for w in (s.vehicles[0].start, *s.vehicles[0].waypoints)])
     m = video.look_model(prep.world.model)
@@ -378,7 +378,7 @@ def test_chase_view_never_looks_through_the_obstacle():
     beyond it: a chase camera at the vehicle's fixed offset (2.2 m behind, 1 m up) would sit in
     the cylinder's top there. The chase view turns about the vehicle so that no frame has the
     obstacle in, or within 0.1 m of, its line of sight, and turns smoothly where it can."""
-    s = scenarios.get("obstacle")
+    s = scenarios.load_scenario("obstacle")
     prep = prepare(s, "pd")
     m = video.look_model(prep.world.model)
     fps = 30.0

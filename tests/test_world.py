@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjquad.config import Obstacle
 from mjquad.dynamics.hover import hover_state
 from mjquad.model.world import VEHICLE_XML, build_world
+from mjquad.scenario import Obstacle
 
 
 def test_vehicle_file_holds_only_the_vehicle():

@@ -1,7 +1,7 @@
 """Campaigns: controllers × scenarios × seeds on identical physics (``mjquad compare``).
 
 **Identical physics.** Every run of a cell (one scenario, one seed) is built from the same
-:class:`~mjquad.config.Scenario` object, so every controller of the cell flies the same
+:class:`~mjquad.scenario.Scenario` object, so every controller of the cell flies the same
 compiled model (``scene.xml``), from the same initial state, against the same reference
 schedule, through the same disturbance realisation (drawn from the seed inside the
 :class:`~mjquad.simulation.simulation.Simulator`, independently of the controller). After the runs, the campaign

@@ -27,9 +27,9 @@ import numpy as np
 
 from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
-from mjquad.config import Scenario, VehicleSpec
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import read_metrics
+from mjquad.scenario import Scenario, VehicleSpec
 
 #: Parameters in the ``formation`` block of metrics.json (constants, not results).
 FORMATION_PARAMETERS = frozenset({"settling_time_s", "spacing_m", "hull_diameter_m"})

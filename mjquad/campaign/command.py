@@ -81,7 +81,7 @@ def build_spec(o: CompareOptions) -> CampaignSpec:
     vehicles = parse_list(o.vehicles, "--vehicles", "vehicles") if o.vehicles is not None else None
     scen, labels = [], []
     for n in o.scenarios or scenarios.names():
-        s = apply_disturbance_overrides(scenarios.get(n), list(o.disturb))
+        s = apply_disturbance_overrides(scenarios.load_scenario(n), list(o.disturb))
         if o.duration_s is not None:
             s = dataclasses.replace(s, duration_s=o.duration_s)
         for variant, label in vehicle_variants(s, vehicles):

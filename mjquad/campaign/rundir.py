@@ -267,7 +267,7 @@ def read_campaign(root: Path) -> tuple[CampaignSpec, int | None]:
     """The spec of the campaign in ``root`` (its last request) and its video seed, from
     campaign.json; a ConfigError naming the file when it is not a campaign's.
     """
-    from mjquad.config import scenario_from_dict
+    from mjquad.scenario import scenario_from_dict
 
     cfile = Path(root) / CAMPAIGN_FILE
     try:

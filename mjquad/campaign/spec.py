@@ -14,8 +14,8 @@ import re
 from pathlib import Path
 from typing import Sequence
 
-from mjquad.config import Scenario
 from mjquad.errors import ConfigError
+from mjquad.scenario import Scenario
 
 RUNS_DIR = "runs"
 #: A name that can be one component of a path on every platform.
@@ -46,7 +46,7 @@ def vehicle_label(s: Scenario) -> str:
     """The vehicles of a scenario, as the tables show them: built-in names, a user's file by
     its stem; several different ones joined with ``+``.
     """
-    from mjquad.model.catalog import is_builtin
+    from mjquad.scenario.vehicles import is_builtin
 
     names = [v.vehicle if is_builtin(v.vehicle) else Path(v.vehicle).stem for v in s.vehicles]
     return "+".join(dict.fromkeys(names))
@@ -197,7 +197,7 @@ def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None) -> list[tuple[
     scenario's own name as its label; without vehicles, the scenario as it is. Each variant is
     its own identical-physics cell (the vehicle changes the physics).
     """
-    from mjquad.model.catalog import is_builtin, resolve_path
+    from mjquad.scenario.vehicles import is_builtin, resolve_path
 
     if vehicles is None:
         return [(s, s.name)]

@@ -36,7 +36,7 @@ from mjquad.campaign.aggregate import (
     seeds_matter,
 )
 from mjquad.campaign.spec import CampaignSpec
-from mjquad.config import Scenario
+from mjquad.scenario import Scenario
 
 #: Significant digits of a number in a CSV file (enough to tell two runs apart).
 CSV_DIGITS = 10

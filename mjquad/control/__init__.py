@@ -29,8 +29,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 from mjquad.control import params as _params
 from mjquad.control.base import Command, Controller, ControllerContext, DangerZone
-from mjquad.control.params import Variant, format_spec, parse_param, parse_spec, split_specs
+from mjquad.control.params import Variant
 from mjquad.errors import ConfigError, describe
+from mjquad.scenario.specs import format_spec, parse_param, parse_spec, split_specs
 
 ENTRY_POINT_GROUP = "mjquad.controllers"
 #: Modules of the built-in controllers (imported on first use of the registry).

@@ -35,10 +35,10 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from mjquad.config import Obstacle
 from mjquad.dynamics.plant import VehicleState
 from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.trajectories import Reference
+from mjquad.scenario import Obstacle
 
 
 class DangerZone(NamedTuple):

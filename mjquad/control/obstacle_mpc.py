@@ -110,7 +110,6 @@ from typing import Any
 
 import numpy as np
 
-from mjquad.config import DEFAULT_CONTROL_DT_S, Obstacle
 from mjquad.control import register
 from mjquad.control.base import ControllerContext, DangerZone
 from mjquad.control.mpc import MPCController, MPCParams
@@ -118,6 +117,7 @@ from mjquad.control.mpc_core import SOURCE_QP, ExtraSpec, ExtraStep, LinearMPC, 
 from mjquad.control.params import check_knobs, knob, knob_like
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
+from mjquad.scenario import DEFAULT_CONTROL_DT_S, Obstacle
 
 #: The seed's angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
 SEED_OBSTACLE_ANGLE_DEG = 6.0

@@ -15,11 +15,11 @@ import numpy as np
 from gymnasium import spaces
 
 from mjquad import control
-from mjquad.config import Scenario, VehicleSpec
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.mpc_core import single_threaded_blas
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
+from mjquad.scenario import Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import make_references, prepare
 from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
@@ -111,7 +111,7 @@ class QuadrotorEnv(gymnasium.Env):
     ``mjquad/Track-v0``); the scenario's other vehicles fly with their own controllers.
 
     Args:
-        scenario: a built-in scenario's name, a scenario file, or a :class:`~mjquad.config.Scenario`
+        scenario: a built-in scenario's name, a scenario file, or a :class:`~mjquad.scenario.Scenario`
             (Hover-v0: its own one-vehicle hover at (0, 0, 1) m; Track-v0: ``square``).
         vehicle: a built-in vehicle's name or an MJCF file, for every vehicle (default: the scenario's).
         action: ``"rotor_thrusts"``, ``"thrust_rates"`` or ``"thrust_accels"`` (the table below).
@@ -176,7 +176,7 @@ class QuadrotorEnv(gymnasium.Env):
             raise ConfigError("action", f"expected one of {list(ACTIONS)}, got {action!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError("render_mode", f"expected None or 'rgb_array', got {render_mode!r}")
-        s = scenario if isinstance(scenario, Scenario) else scenarios.get(str(scenario))
+        s = scenario if isinstance(scenario, Scenario) else scenarios.load_scenario(str(scenario))
         self.scenario_control_dt_s = s.control_dt_s  #: the scenario's own control period [s]
         if vehicle is not None:
             s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))

@@ -16,10 +16,10 @@ from typing import Sequence
 
 import numpy as np
 
-from mjquad.config import Scenario
 from mjquad.figures import flight as plots
 from mjquad.figures import style
 from mjquad.figures.style import plt
+from mjquad.scenario import Scenario
 
 #: Instants at which the triangle is drawn, as fractions of the flight's duration.
 SNAPSHOT_FRACTIONS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)

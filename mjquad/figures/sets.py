@@ -1,5 +1,5 @@
 """Which figures a run writes: the thesis' numbered figures for its flights (a scenario says which,
-:meth:`mjquad.config.Scenario.first_seed_figure`), the formation's set for a formation flight,
+:meth:`mjquad.scenario.Scenario.first_seed_figure`), the formation's set for a formation flight,
 and the standard figures of every run (:mod:`mjquad.figures.flight`).
 """
 
@@ -47,7 +47,7 @@ def run_figures(
     time, plans) and writes the thesis' figures only (a campaign's runs, which get its overlays).
 
     The thesis' figures are keyed ``fig8.N`` and titled by its captions where the scenario says
-    which they are (:meth:`~mjquad.config.Scenario.first_seed_figure`: the built-in square 8.1–8.4
+    which they are (:meth:`~mjquad.scenario.Scenario.first_seed_figure`: the built-in square 8.1–8.4
     with ``pd``, 8.5–8.8 otherwise; obstacle 8.9–8.12; formation 8.13–8.23); the others, and every
     figure of a flight that is not the thesis', by their file stem.
     """

@@ -30,9 +30,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from mjquad.config import Obstacle, Scenario
 from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.scenario import Obstacle, Scenario
 
 #: Time [s] from the start after which a trajectory's tracking error is measured: three
 #: closed-loop time constants of the slowest position loop here, the PD's, 1/(ζ_p ω_p) =

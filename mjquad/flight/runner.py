@@ -33,12 +33,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mjquad.config import Scenario, scenario_from_dict, to_toml, with_vehicle_paths
 from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
 from mjquad.figures.sets import run_figures
 from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
 from mjquad.flight.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
 from mjquad.model.world import build_scenario_world
+from mjquad.scenario import Scenario, scenario_from_dict, to_toml
+from mjquad.scenario.files import with_vehicle_paths
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
 from mjquad.simulation.simulation import Simulator
@@ -248,7 +249,7 @@ def _ship_vehicle(v, out: Path) -> str:
     """A user's vehicle file copied into the run directory (with what it includes); returns the
     path the resolved scenario records (relative to the run directory). Built-ins keep their name.
     """
-    from mjquad.model.catalog import copy_vehicle_files, is_builtin, resolve_path
+    from mjquad.scenario.vehicles import copy_vehicle_files, is_builtin, resolve_path
 
     if is_builtin(v.vehicle):
         return v.vehicle

@@ -41,10 +41,10 @@ def _import_mjcf():
 
 mjcf = _import_mjcf()
 
-from mjquad.config import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
 from mjquad.errors import ConfigError, describe, one_line
-from mjquad.model.catalog import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, is_builtin_path, resolve_path
 from mjquad.model.vehicle import GRAVITY_MPS2, VehicleHandles, VehicleParams, read_vehicle  # noqa: F401  (re-exported)
+from mjquad.scenario import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
+from mjquad.scenario.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, is_builtin_path, resolve_path
 
 VEHICLE_XML = BUILTIN[DEFAULT_VEHICLE].path
 ARENA_XML = ASSETS_DIR / "arena.xml"
@@ -70,7 +70,7 @@ class World:
     handles: tuple[VehicleHandles, ...]
     obstacles: tuple[Obstacle, ...]
     obstacle_geom_ids: tuple[int, ...]
-    #: per vehicle: what the composition changed in its file (see mjquad.model.catalog); empty for built-ins
+    #: per vehicle: what the composition changed in its file (see mjquad.scenario.vehicles); empty for built-ins
     notes: tuple[tuple[str, ...], ...] = ()
 
     def params(self, name: str) -> VehicleParams:
@@ -92,7 +92,7 @@ class World:
 
 def make_vehicle(name: str, path: Path | str = VEHICLE_XML, field: str = "vehicle") -> tuple[mjcf.RootElement, list[str], str | None]:
     """A fresh copy of a vehicle MJCF with model name ``name`` (never attach one twice), made
-    ready to attach by the rules of :mod:`mjquad.model.catalog`.
+    ready to attach by the rules of :mod:`mjquad.scenario.vehicles`.
 
     Returns the root, the notes (what was removed or added, one line each) and the file's angle
     unit (None for a built-in vehicle, which uses no angle-valued attribute).

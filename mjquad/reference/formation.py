@@ -20,22 +20,10 @@ with the offset at the target's current yaw), else extrapolated along that veloc
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from mjquad.reference.trajectories import Reference
-
-SQRT3_2 = math.sqrt(3.0) / 2.0
-
-
-def virtual_point(x1: float, y1: float, yaw1: float, spacing_m: float, slot: int) -> tuple[float, float]:
-    """Virtual point (x′, y′) [m] of a follower in ``slot`` (+1 left/follower 2, −1 right/follower 3)."""
-    if slot not in (1, -1):
-        raise ValueError(f"slot must be +1 or -1, got {slot}")
-    c, s = math.cos(yaw1), math.sin(yaw1)
-    back, side = -SQRT3_2 * spacing_m, 0.5 * spacing_m * slot
-    return x1 + c * back - s * side, y1 + s * back + c * side
+from mjquad.scenario.formation import virtual_point
 
 
 class VirtualPointReference(Reference):

@@ -574,7 +574,7 @@ def min_snap_segment_times(knots, speed_mps: float) -> np.ndarray:
 
 
 def reference_for(v, field: str = "vehicle") -> Reference:
-    """The reference of a :class:`~mjquad.config.VehicleSpec` with its own reference (not a
+    """The reference of a :class:`~mjquad.scenario.VehicleSpec` with its own reference (not a
     formation follower): its waypoint steps, or its trajectory (``field``, e.g.
     ``vehicles[0]``, names it in a :class:`~mjquad.errors.ConfigError`, e.g. for a CSV file
     that cannot be read).

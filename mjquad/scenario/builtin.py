@@ -11,8 +11,9 @@ import math
 from pathlib import Path
 from typing import Callable
 
-from mjquad.config import ANY_CONTROLLER, Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec, load_scenario_file
 from mjquad.errors import ConfigError
+from mjquad.scenario.files import load_scenario_file
+from mjquad.scenario.schema import ANY_CONTROLLER, Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec
 
 #: Hover altitude of all the seed's flights [m] (thesis §8).
 HOVER_ALTITUDE_M = 1.0
@@ -39,7 +40,7 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def get(name_or_path: str) -> Scenario:
+def load_scenario(name_or_path: str) -> Scenario:
     """A built-in scenario by name, or a TOML scenario file by path."""
     if name_or_path in _REGISTRY:
         return _REGISTRY[name_or_path]()

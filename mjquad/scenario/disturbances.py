@@ -186,7 +186,7 @@ def realise(dist: Disturbances, seed: int, n_ticks: int, n_vehicles: int, contro
 
 
 def apply_disturbance_overrides(s, items: Sequence[str]):
-    """``s`` (a :class:`~mjquad.config.Scenario`) with ``--disturb KEY=VALUE`` items (VALUE in
+    """``s`` (a :class:`~mjquad.scenario.Scenario`) with ``--disturb KEY=VALUE`` items (VALUE in
     TOML syntax) over its [disturbances]; a ConfigError naming the key for a bad item.
     """
     import tomllib

@@ -12,12 +12,12 @@ from typing import Sequence
 
 import numpy as np
 
-from mjquad.config import MAX_LOG_BYTES
-from mjquad.config import log_size_bytes as arrays_bytes
 from mjquad.control.base import Controller, ControllerContext
 from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.files import atomic_path
 from mjquad.model.world import World
+from mjquad.scenario.limits import MAX_LOG_BYTES
+from mjquad.scenario.limits import log_size_bytes as arrays_bytes
 
 
 @dataclasses.dataclass
@@ -117,7 +117,7 @@ class Log:
 
 def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) -> int:
     """Bytes of the arrays of the :class:`Log` of scenario ``s`` flown by ``controllers``:
-    :func:`mjquad.config.log_size_bytes` plus the plans, 3 floats per predicted position per
+    :func:`mjquad.scenario.limits.log_size_bytes` plus the plans, 3 floats per predicted position per
     vehicle per tick (:meth:`~mjquad.control.base.Controller.plan_steps`).
     """
     d = s.disturbances
@@ -128,7 +128,7 @@ def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) ->
 
 def check_log_size(s, world: World, controllers: Sequence[Controller | None]) -> None:
     """A one-line :class:`ConfigError` naming ``duration_s`` when the log of ``s`` with these
-    controllers' plans would exceed :data:`mjquad.config.MAX_LOG_BYTES` (the longest duration
+    controllers' plans would exceed :data:`mjquad.scenario.limits.MAX_LOG_BYTES` (the longest duration
     that fits in the message).
     """
     est = log_size_bytes(s, world, controllers)

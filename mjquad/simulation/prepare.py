@@ -14,13 +14,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from mjquad import control
-from mjquad.config import Scenario, check_geometry
 from mjquad.control.model_check import MAX_ERROR, hover_model_error
 from mjquad.errors import ConfigError, MjquadError
-from mjquad.model.catalog import is_builtin
 from mjquad.model.world import World, build_scenario_world
 from mjquad.reference.formation import VirtualPointReference
 from mjquad.reference.trajectories import Reference, Trajectory, reference_for
+from mjquad.scenario import Scenario
+from mjquad.scenario.validate import check_geometry
+from mjquad.scenario.vehicles import is_builtin
 from mjquad.simulation.log import check_log_size
 
 #: Controller used when neither the command line nor the scenario names one.

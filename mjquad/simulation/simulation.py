@@ -33,7 +33,6 @@ from typing import Any, Callable, Mapping, NamedTuple, Sequence
 import mujoco
 import numpy as np
 
-from mjquad.config import ARENA_HALF_EXTENT_M, Scenario, control_substeps
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.mpc_core import single_threaded_blas
 from mjquad.dynamics.hover import hover_state
@@ -42,8 +41,10 @@ from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, eu
 from mjquad.errors import ExitStatus, one_line
 from mjquad.model.world import World
 from mjquad.reference.trajectories import Reference
+from mjquad.scenario import Scenario
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances, Realisation, realise
+from mjquad.scenario.limits import ARENA_HALF_EXTENT_M, control_substeps
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 
@@ -216,11 +217,11 @@ class Simulation:
     @classmethod
     def from_scenario(cls, scenario, controller: str | None = None, seed: int = 0, vehicle: str | None = None, **kw: Any) -> "Simulation":
         """From a built-in scenario's name, a scenario file's path or a
-        :class:`~mjquad.config.Scenario`, validated and compiled as ``mjquad run`` does
+        :class:`~mjquad.scenario.Scenario`, validated and compiled as ``mjquad run`` does
         (:func:`mjquad.simulation.prepare.prepare`); ``controller`` and ``vehicle`` (a built-in name or an
         MJCF file) apply to every vehicle, as on the command line.
         """
-        s = scenario if isinstance(scenario, Scenario) else scenarios.get(str(scenario))
+        s = scenario if isinstance(scenario, Scenario) else scenarios.load_scenario(str(scenario))
         if vehicle is not None:
             s = dataclasses.replace(s, vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
         return cls.from_prepared(prepare(s, controller, seed), **kw)
