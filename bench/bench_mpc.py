@@ -25,7 +25,8 @@ import scipy.sparse as sp
 
 from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPCController
-from mjquad.control.mpc_core import SOURCE_QP, Solution, SolverSettings
+from mjquad.control.mpc_core import SOURCE_QP, Solution
+from mjquad.control.qp import SolverSettings
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare

@@ -20,8 +20,8 @@ import os
 import numpy as np
 
 from mjquad.control.mpc import MPCController
-from mjquad.control.mpc_core import SolverSettings
 from mjquad.control.obstacle_mpc import SEED_OBSTACLE_ANGLE_DEG, ObstacleMPCController
+from mjquad.control.qp import SolverSettings
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare

@@ -37,7 +37,9 @@ import osqp
 import scipy.sparse as sp
 
 from mjquad.control.linear_model import LinearModel, hover_model, zoh
-from mjquad.control.mpc_core import LinearMPC, SolverSettings, single_threaded_blas
+from mjquad.control.mpc_core import LinearMPC
+from mjquad.control.qp import SolverSettings
+from mjquad.control.threads import single_threaded_blas
 from mjquad.flight.metrics import merge_solver_stats
 from mjquad.model.vehicle import VehicleParams
 

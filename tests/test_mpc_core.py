@@ -9,16 +9,8 @@ import pytest
 
 from mjquad.control import mpc_core
 from mjquad.control.linear_model import LinearModel
-from mjquad.control.mpc_core import (
-    SOURCE_QP,
-    SOURCE_SAFE,
-    SOURCE_SHIFTED,
-    SOURCE_UNCONSTRAINED,
-    ExtraSpec,
-    ExtraStep,
-    LinearMPC,
-    SolverSettings,
-)
+from mjquad.control.mpc_core import SOURCE_QP, SOURCE_SAFE, SOURCE_SHIFTED, SOURCE_UNCONSTRAINED, ExtraSpec, ExtraStep, LinearMPC
+from mjquad.control.qp import QP_SOLVERS, SolverSettings
 from mjquad.errors import ConfigError
 
 EPS_MACH = np.finfo(float).eps
@@ -198,7 +190,7 @@ def test_the_step_never_factors_or_inverts(monkeypatch):
 
 
 # ---------------------------------------------------------------------- OSQP vs least squares
-@pytest.mark.parametrize("solver", mpc_core.QP_SOLVERS)
+@pytest.mark.parametrize("solver", QP_SOLVERS)
 def test_qp_equals_least_squares_when_no_constraint_is_active(solver):
     model = random_model(6, radius=0.9)
     kw = dict(Q=1.0, R=0.3, u_min=-50.0, u_max=50.0, du_min=-20.0, du_max=20.0)

@@ -11,7 +11,7 @@ import pytest
 
 from mjquad import control
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController, MPCParams, rotate_xy
-from mjquad.control.mpc_core import SolverSettings
+from mjquad.control.qp import SolverSettings
 from mjquad.dynamics.plant import quat_to_euler
 from mjquad.errors import ConfigError
 from mjquad.flight import runner

@@ -19,16 +19,8 @@ import threadpoolctl
 
 from mjquad.control.linear_model import LinearModel
 from mjquad.control.mpc import MPCController
-from mjquad.control.mpc_core import (
-    QP_SOLVERS,
-    SOURCE_QP,
-    SOURCE_SAFE,
-    SOURCE_SHIFTED,
-    ExtraSpec,
-    ExtraStep,
-    LinearMPC,
-    SolverSettings,
-)
+from mjquad.control.mpc_core import SOURCE_QP, SOURCE_SAFE, SOURCE_SHIFTED, ExtraSpec, ExtraStep, LinearMPC
+from mjquad.control.qp import QP_SOLVERS, SolverSettings
 from mjquad.flight import runner
 from mjquad.model.vehicle import VehicleParams
 from mjquad.model.world import build_world

@@ -92,7 +92,7 @@ class Controller(abc.ABC):
     #: True if ``inner`` must be called at every physics step.
     inner_loop: ClassVar[bool] = False
     #: True if ``reset``/``compute`` multiply or factor matrices (numpy's ``@``, solvers): the
-    #: step API then computes the tick on one BLAS thread (:func:`mjquad.control.mpc_core.single_threaded_blas`,
+    #: step API then computes the tick on one BLAS thread (:func:`mjquad.control.threads.single_threaded_blas`,
     #: a few µs per tick). False for a law of scalar arithmetic, which that would only slow down.
     uses_blas: ClassVar[bool] = True
     #: The user-facing parameters: a frozen dataclass whose fields are declared with

@@ -79,9 +79,10 @@ import numpy as np
 from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.linear_model import attitude_model, position_model, with_acceleration_disturbance
-from mjquad.control.mpc_core import QP_SOLVERS, SOURCE_SAFE, LinearMPC, Solution, SolverSettings
+from mjquad.control.mpc_core import SOURCE_SAFE, LinearMPC, Solution
 from mjquad.control.params import check_knobs, derive, knob, knob_like
 from mjquad.control.pd import PDGains, attitude_terms, sat, wrap_angle
+from mjquad.control.qp import QP_SOLVERS, SolverSettings
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.trajectories import Reference

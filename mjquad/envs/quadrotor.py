@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from mjquad import control
 from mjquad.control.base import Command, Controller, ControllerContext
-from mjquad.control.mpc_core import single_threaded_blas
+from mjquad.control.threads import single_threaded_blas
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.scenario import Scenario, VehicleSpec

@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from mjquad.control.base import Command, Controller, ControllerContext
-from mjquad.control.mpc_core import single_threaded_blas
+from mjquad.control.threads import single_threaded_blas
 from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
