@@ -14,8 +14,14 @@ import signal
 import sys
 from pathlib import Path
 
-import mjquad  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe
+from mjquad.gl import VIEWER_GL
+
+__all__ = [
+    "build_parser",
+    "apply_vehicle_override",
+    "main",
+]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -198,11 +204,11 @@ def _mujoco_importable() -> str:
 
 def _viewer_backend() -> None:
     """``mjquad view``: MuJoCo's viewer draws with GLFW whatever off-screen backend videos use,
-    so MUJOCO_GL is set to :data:`mjquad.VIEWER_GL` while mujoco is not imported yet (otherwise
+    so MUJOCO_GL is set to :data:`mjquad.gl.VIEWER_GL` while mujoco is not imported yet (otherwise
     :func:`mjquad.video.view_run` says why it cannot open the viewer).
     """
     if "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = mjquad.VIEWER_GL
+        os.environ["MUJOCO_GL"] = VIEWER_GL
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -263,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
             return res.status.code
         if args.cmd == "compare":
-            from mjquad.campaign import CompareOptions, compare
+            from mjquad.campaign import CompareOptions
+            from mjquad.campaign import runner as compare
 
             return compare(CompareOptions(
                 scenarios=tuple(args.scenarios), controllers=args.controllers, sweep=tuple(args.sweep), vehicles=args.vehicles, seeds=args.seeds,

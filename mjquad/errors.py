@@ -11,6 +11,18 @@ from __future__ import annotations
 
 import enum
 
+__all__ = [
+    "ExitStatus",
+    "RunState",
+    "MjquadError",
+    "ConfigError",
+    "ControllerError",
+    "RenderUnavailable",
+    "MAX_LINE_CHARS",
+    "one_line",
+    "describe",
+]
+
 
 class ExitStatus(enum.Enum):
     """How a run ended, with the process exit code that goes with it."""

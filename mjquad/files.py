@@ -19,6 +19,22 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator
 
+__all__ = [
+    "TMP_MARK",
+    "tmp_name",
+    "atomic_path",
+    "fsync_replace",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_with",
+    "remove_leftovers",
+    "describe_os_error",
+    "read_metrics",
+    "prepare_out_dir",
+    "unique_dir",
+    "deferred_interrupts",
+]
+
 #: Marker in the names of temporary files (``.<stem>.tmp.<pid><suffix>``); see :func:`remove_leftovers`.
 TMP_MARK = ".tmp."
 

@@ -128,7 +128,7 @@ def test_the_cycle_finder_finds_cycles():
 def test_imports_are_acyclic_at_every_level():
     """Function-local imports count: a cycle hidden inside a function is still a cycle."""
     graph = import_graph(all_levels=True)
-    assert len(graph) > 30 and "mjquad.campaign.compare" in graph  # every module was read
+    assert len(graph) > 30 and "mjquad.campaign.runner" in graph  # every module was read
     assert "mjquad.campaign.spec" in graph["mjquad.campaign.rundir"]  # and its imports
     assert find_cycle(graph) == []
 
@@ -176,3 +176,57 @@ def test_a_leaf_of_the_campaign_does_not_need_the_simulator(name):
                 seen.add(m)
                 todo.append(m)
     assert "mjquad.simulation.simulation" not in seen and "mjquad.flight.runner" not in seen
+
+
+#: The layers, bottom up (docs/architecture.md): a module imports its own layer and the layers
+#: below it, never one above. A prefix names a package and everything in it; the longest wins.
+LAYERS = (
+    ("foundation", ("mjquad", "mjquad.errors", "mjquad.files", "mjquad.gl", "mjquad.version")),
+    ("scenario", ("mjquad.scenario",)),
+    ("reference", ("mjquad.reference",)),
+    ("model", ("mjquad.model",)),
+    ("dynamics", ("mjquad.dynamics",)),
+    ("control", ("mjquad.control",)),
+    ("simulation", ("mjquad.simulation",)),
+    ("output", ("mjquad.figures", "mjquad.video")),
+    ("flight", ("mjquad.flight",)),
+    ("front", ("mjquad.campaign", "mjquad.envs", "mjquad.cli")),
+)
+#: What the figures and the video may import besides themselves: they draw a log (handed to them
+#: as data) and the scenario it flew, so nothing of the model, the controllers or the loop.
+OUTPUT_MAY_IMPORT = ("foundation", "scenario")
+
+
+def layer_of(module: str) -> int:
+    best = None
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and (best is None or len(p) > best[1]):
+                best = (i, len(p))
+    assert best is not None, f"{module} is in no layer: add it to LAYERS and docs/architecture.md"
+    return best[0]
+
+
+def layer_violations(graph: dict[str, set[str]]) -> list[str]:
+    out = []
+    output = [n for n, _ in LAYERS].index("output")
+    allowed = {[n for n, _ in LAYERS].index(x) for x in OUTPUT_MAY_IMPORT} | {output}
+    for m, deps in sorted(graph.items()):
+        for d in sorted(deps):
+            lm, ld = layer_of(m), layer_of(d)
+            if ld > lm or (lm == output and ld not in allowed):
+                out.append(f"{m} ({LAYERS[lm][0]}) imports {d} ({LAYERS[ld][0]})")
+    return out
+
+
+def test_the_layer_checker_finds_an_upward_import():
+    assert layer_violations({"mjquad.scenario.schema": {"mjquad.control.params"}}) == [
+        "mjquad.scenario.schema (scenario) imports mjquad.control.params (control)"]
+    assert layer_violations({"mjquad.video.render": {"mjquad.flight.metrics"}}) != []
+    assert layer_violations({"mjquad.figures.flight": {"mjquad.control.base"}}) != []  # below, but not the log's
+    assert layer_violations({"mjquad.flight.runner": {"mjquad.video", "mjquad.scenario"}}) == []
+
+
+def test_every_import_follows_the_layers():
+    """At every level, function-local imports included: no module reaches up."""
+    assert layer_violations(import_graph(all_levels=True)) == []

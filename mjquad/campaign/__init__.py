@@ -34,14 +34,14 @@ The modules, one job each:
 - :mod:`~mjquad.campaign.tables`: the tables as data, rendered to CSV and Markdown;
 - :mod:`~mjquad.campaign.physics`: the identical-physics check; :mod:`~mjquad.campaign.plots`,
   :mod:`~mjquad.campaign.video`, :mod:`~mjquad.campaign.report` (HTML, from a jinja2 template);
-- :mod:`~mjquad.campaign.compare`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``
+- :mod:`~mjquad.campaign.runner`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``
   from plain options.
 """
 
 from mjquad.campaign.command import CompareOptions, compare
-from mjquad.campaign.compare import CampaignResult, run_campaign
 from mjquad.campaign.report import rebuild_report
 from mjquad.campaign.rundir import is_finished, run_state
+from mjquad.campaign.runner import CampaignResult, run_campaign
 from mjquad.campaign.spec import (
     CampaignSpec,
     ControllerEntry,

@@ -31,6 +31,31 @@ from mjquad.errors import ExitStatus, RunState
 from mjquad.files import read_metrics
 from mjquad.scenario import Scenario, VehicleSpec
 
+__all__ = [
+    "FORMATION_PARAMETERS",
+    "SOLVER_PARAMETERS",
+    "UNIT_SUFFIXES",
+    "SUCCESS_RATE",
+    "metric_unit",
+    "scheduled_waypoints",
+    "schedule_cuts",
+    "run_success",
+    "miss_reason",
+    "is_timing",
+    "run_values",
+    "Row",
+    "collect",
+    "Stat",
+    "Cell",
+    "Aggregate",
+    "metric_order",
+    "aggregate",
+    "seeds_matter",
+    "HEADLINE_METRICS",
+    "headline_values",
+    "headline_stats",
+]
+
 #: Parameters in the ``formation`` block of metrics.json (constants, not results).
 FORMATION_PARAMETERS = frozenset({"settling_time_s", "spacing_m", "hull_diameter_m"})
 #: Blocks of a controller's stats() that are its settings, not results (left out of the tables).

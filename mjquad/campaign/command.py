@@ -8,7 +8,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from mjquad.campaign.compare import run_campaign, summary_text
+from mjquad.campaign.runner import run_campaign, summary_text
 from mjquad.campaign.spec import (
     CampaignSpec,
     ControllerEntry,
@@ -21,6 +21,12 @@ from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS
 from mjquad.control.plugins import load_plugins, normalise_plugins
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.simulation.prepare import prepare
+
+__all__ = [
+    "CompareOptions",
+    "build_spec",
+    "compare",
+]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -32,6 +32,21 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 from mjquad.campaign import worker
 from mjquad.errors import ConfigError, MjquadError, one_line
 
+__all__ = [
+    "INFLIGHT_PER_WORKER",
+    "RAY_PROBE_TIMEOUT_S",
+    "EXECUTORS",
+    "WorkerCrashed",
+    "WorkersCouldNotStart",
+    "how_it_died",
+    "default_workers",
+    "LocalExecutor",
+    "RayExecutor",
+    "probe_address",
+    "check_executor",
+    "make_executor",
+]
+
 #: Jobs kept in flight per local worker (a bounded queue: an interrupt or a crash has little to undo).
 INFLIGHT_PER_WORKER = 2
 #: Seconds to wait for a Ray head's port to answer before giving up (Ray itself retries for minutes).

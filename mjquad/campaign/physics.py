@@ -17,6 +17,13 @@ from mjquad.campaign.tables import Code, Paragraph, Strong, inline_md
 from mjquad.errors import ExitStatus, RunState, describe
 from mjquad.files import read_metrics
 
+__all__ = [
+    "COMPARED",
+    "load_arrays",
+    "physics_paragraph",
+    "check_identical_physics",
+]
+
 #: The arrays of log.npz compared across the controllers of a cell.
 COMPARED = ("qpos_initial", "wind_mps", "sensor_noise")
 

@@ -13,6 +13,17 @@ from mjquad.campaign.physics import load_arrays
 from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.files import atomic_path
 
+__all__ = [
+    "VEHICLE_STYLES",
+    "MAIN_LW",
+    "FAINT_LW",
+    "MAIN_ERROR_LW",
+    "FAINT_ERROR_LW",
+    "FAINT_ALPHA",
+    "write_overlay_plots",
+    "plot_captions",
+]
+
 #: Line styles of the vehicles of a scenario, in order.
 VEHICLE_STYLES = ("-", "--", ":", "-.")
 #: Line widths [pt] of the chosen seed's paths and of the other seeds', the same for the

@@ -28,6 +28,13 @@ from mjquad.campaign.spec import CampaignSpec
 from mjquad.campaign.tables import Code, Column, Document, Strong, Table, cell_text
 from mjquad.files import atomic_write_text
 
+__all__ = [
+    "MAX_VIDEO_MB",
+    "TEMPLATE",
+    "write_report",
+    "rebuild_report",
+]
+
 #: Videos above this size [MB] are linked instead of embedded.
 MAX_VIDEO_MB = 40.0
 TEMPLATE = "report.html.j2"
@@ -77,9 +84,9 @@ def write_report(root: Path, spec: CampaignSpec, headline: Document, results: Do
     """Write ``report.html`` for a campaign directory from its documents (``video_seed``: the
     seed its plots and videos show, default the first); returns its path.
     """
-    from mjquad import __version__
     from mjquad.campaign.plots import plot_captions
     from mjquad.campaign.video import video_captions
+    from mjquad.version import __version__
 
     root = Path(root)
     out = Path(out) if out is not None else root / "report.html"

@@ -26,6 +26,29 @@ from mjquad.campaign.spec import CampaignSpec, ControllerEntry, Job, run_dir
 from mjquad.errors import ConfigError, ExitStatus, RunState, describe
 from mjquad.files import TMP_MARK, atomic_write_bytes, atomic_write_text
 
+__all__ = [
+    "CAMPAIGN_FORMAT",
+    "CAMPAIGN_FILE",
+    "LOG_MEMBERS",
+    "RUN_FILES",
+    "DISK_ERRNOS",
+    "FRAME_DIR",
+    "log_problem",
+    "run_state",
+    "is_finished",
+    "clear_partial",
+    "failure_record",
+    "write_failure_record",
+    "is_io_error",
+    "write_shipped",
+    "sweep",
+    "scan_runs",
+    "campaign_data",
+    "write_campaign_dir",
+    "read_campaign",
+    "default_campaign_dir",
+]
+
 #: Format version of campaign.json.
 CAMPAIGN_FORMAT = 1
 CAMPAIGN_FILE = "campaign.json"
@@ -215,7 +238,7 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
     """Check that ``root`` is new, empty or a campaign that this spec may resume (nothing is
     written); returns the campaign.json to write.
     """
-    from mjquad import __version__
+    from mjquad.version import __version__
 
     root = Path(root)
     old: dict[str, Any] = {}

@@ -17,6 +17,20 @@ from typing import Sequence
 from mjquad.errors import ConfigError
 from mjquad.scenario import Scenario
 
+__all__ = [
+    "RUNS_DIR",
+    "SAFE_NAME",
+    "MAX_SEED_RANGE",
+    "ControllerEntry",
+    "vehicle_label",
+    "Job",
+    "CampaignSpec",
+    "run_dir",
+    "parse_seeds",
+    "parse_list",
+    "vehicle_variants",
+]
+
 RUNS_DIR = "runs"
 #: A name that can be one component of a path on every platform.
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")

@@ -38,6 +38,43 @@ from mjquad.campaign.aggregate import (
 from mjquad.campaign.spec import CampaignSpec
 from mjquad.scenario import Scenario
 
+__all__ = [
+    "CSV_DIGITS",
+    "MEAN_DIGITS",
+    "STD_DIGITS",
+    "OVERRUN_MARK",
+    "OVERRUN_KEY",
+    "Code",
+    "Strong",
+    "Inline",
+    "Paragraph",
+    "Column",
+    "Table",
+    "Section",
+    "Document",
+    "READABLE_MAX",
+    "READABLE_MIN",
+    "number_text",
+    "stat_text",
+    "cell_text",
+    "csv_text",
+    "to_csv",
+    "inline_md",
+    "table_md",
+    "to_markdown",
+    "results_table",
+    "runs_table",
+    "results_document",
+    "TIMING_COLUMNS",
+    "timing_values",
+    "timing_table",
+    "overrun_sentence",
+    "timing_document",
+    "headline_table",
+    "overrun_runs_table",
+    "headline_document",
+]
+
 #: Significant digits of a number in a CSV file (enough to tell two runs apart).
 CSV_DIGITS = 10
 #: Significant digits of a mean in the readable tables, and of a standard deviation.

@@ -32,6 +32,18 @@ from mjquad.errors import ConfigError, ExitStatus, one_line
 from mjquad.files import fsync_replace, read_metrics
 from mjquad.flight.metrics import success
 
+__all__ = [
+    "DEFAULT_TILE_SIZE",
+    "DEFAULT_VIDEO_FPS",
+    "MAX_TILE_COLUMNS",
+    "VideoTask",
+    "tile_grid",
+    "render_tiled",
+    "make_videos",
+    "video_captions",
+    "verdict_of",
+]
+
 #: Default tile size of the side-by-side video (width, height) [px] and its rate [frames/s].
 DEFAULT_TILE_SIZE = (320, 240)
 DEFAULT_VIDEO_FPS = 30.0

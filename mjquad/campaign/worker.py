@@ -20,6 +20,21 @@ from mjquad.campaign.spec import Job
 from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, describe
 
+__all__ = [
+    "PARENT_POLL_S",
+    "EXIT_UNGUARDED_MAIN",
+    "EXIT_PARENT_GONE",
+    "STARTING",
+    "LOADING_PLUGINS",
+    "READY",
+    "JobResult",
+    "PluginFailed",
+    "execute",
+    "worker_init",
+    "check_not_bootstrapping",
+    "sigint_blocked",
+]
+
 #: A worker checks this often [s] that the campaign's process is still alive (besides waiting on it).
 PARENT_POLL_S = 1.0
 #: Exit status of a spawned worker that was asked to start a campaign while it imported the

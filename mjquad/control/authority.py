@@ -46,6 +46,17 @@ import numpy as np
 from mjquad.control.params import derive
 from mjquad.model.vehicle import VehicleParams
 
+__all__ = [
+    "angular_authority",
+    "time_scale",
+    "pd_demand",
+    "attitude_demand",
+    "scale_gains",
+    "Fit",
+    "fit",
+    "fit_mpc_params",
+]
+
 #: Rows of the allocation matrix for (yaw, pitch, roll) torques (see mjquad.model.vehicle.AXES).
 _ROW = {"yaw": 1, "pitch": 2, "roll": 3}
 #: Index of each axis in the diagonal of the inertia tensor (Ixx, Iyy, Izz).

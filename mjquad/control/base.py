@@ -40,6 +40,13 @@ from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.trajectories import Reference
 from mjquad.scenario import Obstacle
 
+__all__ = [
+    "DangerZone",
+    "Command",
+    "ControllerContext",
+    "Controller",
+]
+
 
 class DangerZone(NamedTuple):
     """A zone about an obstacle where a controller changes its behaviour (drawn on the plan views).

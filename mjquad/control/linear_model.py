@@ -29,6 +29,23 @@ import scipy.signal
 from mjquad.errors import ConfigError
 from mjquad.model.vehicle import VehicleParams
 
+__all__ = [
+    "ATTITUDE_STATES",
+    "ATTITUDE_INPUTS",
+    "ATTITUDE_OUTPUTS",
+    "POSITION_STATES",
+    "POSITION_INPUTS",
+    "POSITION_OUTPUTS",
+    "LinearModel",
+    "zoh",
+    "attitude_model",
+    "position_model",
+    "with_acceleration_disturbance",
+    "hover_model",
+    "attitude_model_discrete",
+    "position_model_discrete",
+]
+
 #: Names of the attitude model's states, inputs and outputs (units in brackets).
 ATTITUDE_STATES = ("phi [rad]", "theta [rad]", "psi [rad]", "dphi [rad/s]", "dtheta [rad/s]", "dpsi [rad/s]")
 ATTITUDE_INPUTS = ("acc_phi [rad/s^2]", "acc_theta [rad/s^2]", "acc_psi [rad/s^2]")

@@ -23,6 +23,12 @@ from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import body_torques
 
+__all__ = [
+    "FD_EPS",
+    "MAX_ERROR",
+    "hover_model_error",
+]
+
 #: Finite-difference step of mjd_transitionFD [state units] (centred differences).
 FD_EPS = 1e-6
 #: Largest entry-wise difference accepted between the hover model and MuJoCo's Jacobians. Centred

@@ -87,6 +87,20 @@ from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.trajectories import Reference
 
+__all__ = [
+    "MPC_ATTITUDE_GAINS",
+    "MIN_FEEDBACK_FRACTION",
+    "MPCParams",
+    "horizon_steps",
+    "rotate_xy",
+    "MPCController",
+    "OFFSET_FREE_GAIN",
+    "OffsetFreeMPCParams",
+    "OffsetFreeMPCController",
+    "AttitudeMPCParams",
+    "AttitudeMPCController",
+]
+
 #: Inner attitude loop of the MPC: ω_a = √400 = 20 rad/s, ζ = 28/(2·20) = 0.7. The position
 #: model (A_T, B_T) treats the tilt command as the tilt; the residual lag of the attitude loop
 #: (≈ 2ζ/ω_a = 0.07 s) must be small against the position loop. With the PD's own attitude gains

@@ -121,6 +121,25 @@ from mjquad.control.qp import (
 )
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "SOURCE_UNCONSTRAINED",
+    "SOURCE_QP",
+    "SOURCE_SHIFTED",
+    "SOURCE_SAFE",
+    "FALLBACK_WARNINGS",
+    "REUSE_MIN_ENTRIES",
+    "RANK_RTOL",
+    "PSD_RTOL",
+    "ExtraSpec",
+    "ExtraStep",
+    "Solution",
+    "all_true",
+    "any_true",
+    "min_of",
+    "max_of",
+    "LinearMPC",
+]
+
 log = logging.getLogger("mjquad.mpc")
 
 

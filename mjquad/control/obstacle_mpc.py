@@ -119,6 +119,20 @@ from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.scenario import DEFAULT_CONTROL_DT_S, Obstacle
 
+__all__ = [
+    "SEED_OBSTACLE_ANGLE_DEG",
+    "ACTIVE_TOL_M",
+    "SLACK_TOL_M",
+    "RELEASE_HYSTERESIS_M",
+    "ROW_REFRESH_DEG",
+    "PASSED",
+    "ObstacleParams",
+    "hull_reach_m",
+    "seed_penalty",
+    "ObstacleMPCParams",
+    "ObstacleMPCController",
+]
+
 #: The seed's angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
 SEED_OBSTACLE_ANGLE_DEG = 6.0
 #: A clearance row counts as binding when within this of its bound [m] (OSQP's eps is 1e-6).

@@ -38,6 +38,31 @@ from typing import Any
 from mjquad.errors import ConfigError
 from mjquad.scenario.specs import KEY_RE, NAME_RE, NONE_WORD, _split_top, format_spec, format_value, parse_spec, parse_value
 
+__all__ = [
+    "KNOB",
+    "Interval",
+    "Knob",
+    "knob",
+    "Param",
+    "groups",
+    "group_parameters",
+    "parameters",
+    "check_knobs",
+    "derive",
+    "defaults",
+    "coerce",
+    "resolve",
+    "build",
+    "split",
+    "values_of",
+    "Variant",
+    "parse_sweep",
+    "label_value",
+    "expand_sweeps",
+    "knob_like",
+    "markdown",
+]
+
 #: Key of a knob's :class:`Knob` in its field's metadata.
 KNOB = "mjquad.knob"
 _INTERVAL_RE = re.compile(r"^([\[(])\s*([^,\s]+)\s*,\s*([^,\s]+)\s*([\])])$")

@@ -58,6 +58,14 @@ from mjquad.control.params import check_knobs, knob
 from mjquad.dynamics.plant import VehicleState
 from mjquad.reference.trajectories import Reference
 
+__all__ = [
+    "PDGains",
+    "sat",
+    "wrap_angle",
+    "attitude_terms",
+    "SaturatedPD",
+]
+
 
 @dataclasses.dataclass(frozen=True)
 class PDGains:

@@ -18,6 +18,11 @@ from typing import Iterable
 
 from mjquad.errors import ConfigError, describe
 
+__all__ = [
+    "load_plugins",
+    "normalise_plugins",
+]
+
 
 def _is_file(spec: str) -> bool:
     return spec.endswith(".py") or os.sep in spec

@@ -18,6 +18,12 @@ import scipy.sparse as sp
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "OSQP_INFTY",
+    "QP_SOLVERS",
+    "SolverSettings",
+]
+
 #: DAQP's constraint flags (constants.h): in the working set, and there at the lower bound.
 _DAQP_ACTIVE, _DAQP_LOWER = 1, 2
 

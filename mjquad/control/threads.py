@@ -9,6 +9,10 @@ import contextlib
 
 import threadpoolctl
 
+__all__ = [
+    "single_threaded_blas",
+]
+
 _BLAS_LIBRARIES: list | None = None  # threadpoolctl's controllers of the BLAS libraries, found once
 
 

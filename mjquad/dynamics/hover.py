@@ -9,6 +9,10 @@ import mujoco
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.model.world import World
 
+__all__ = [
+    "hover_state",
+]
+
 
 def hover_state(world: World, data: mujoco.MjData, starts: Sequence[Sequence[float]]) -> None:
     """Put every vehicle at rest, level, at its start; thrusts at hover (m g / 4 each)."""

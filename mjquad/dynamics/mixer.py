@@ -31,6 +31,12 @@ import numpy as np
 
 from mjquad.model.vehicle import VehicleParams
 
+__all__ = [
+    "Mixer",
+    "make_mixer",
+    "GeneralMixer",
+]
+
 
 class Mixer:
     """Allocation for one vehicle.

@@ -20,6 +20,21 @@ import math
 
 import numpy as np
 
+__all__ = [
+    "VehicleState",
+    "quat_to_euler",
+    "euler_to_quat",
+    "euler_rates",
+    "w_matrix",
+    "rotation_matrix",
+    "STATE_ROW_SIZE",
+    "read_state_into",
+    "read_state",
+    "quat_to_matrix",
+    "body_torques",
+    "noisy_state",
+]
+
 
 @dataclasses.dataclass(frozen=True)
 class VehicleState:

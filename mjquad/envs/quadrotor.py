@@ -24,6 +24,26 @@ from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import make_references, prepare
 from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
 
+__all__ = [
+    "ACTIONS",
+    "PREVIEW_S",
+    "ERROR_SCALE_M",
+    "CRASH_PENALTY",
+    "MAX_RATE_RADPS",
+    "RATE_TIME_CONSTANT_S",
+    "HOVER_TARGET_M",
+    "HOVER_DURATION_S",
+    "HOVER_START_OFFSET_M",
+    "RENDER_SIZE",
+    "hover_scenario",
+    "attitude_authority",
+    "RateLoop",
+    "QuadrotorEnv",
+    "HoverEnv",
+    "TrackEnv",
+    "ControllerPolicy",
+]
+
 #: Action spaces (the constructor's ``action``).
 ACTIONS = ("rotor_thrusts", "thrust_rates", "thrust_accels")
 #: The observation's reference preview: r(t + PREVIEW_S) − r(t) [s].

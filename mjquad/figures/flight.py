@@ -33,6 +33,39 @@ import numpy as np
 from mjquad.figures import style
 from mjquad.figures.style import plt
 
+__all__ = [
+    "FIGSIZE_IN",
+    "DPI",
+    "COLORS",
+    "PLANS_SHOWN",
+    "PLAN_FIELDS",
+    "SEED_TITLES",
+    "draw_obstacles",
+    "seed_title",
+    "reference_samples",
+    "waypoints_of",
+    "saturation_at_ticks",
+    "shade",
+    "collision_points",
+    "log_plans",
+    "plot_xy",
+    "plot_axis",
+    "ANGLE_NAMES",
+    "plot_angles",
+    "plot_3d",
+    "plot_states",
+    "plot_error",
+    "axis_bounds",
+    "INPUT_LABELS",
+    "plot_inputs",
+    "plot_rotors",
+    "plot_compute_time",
+    "plan_array",
+    "plot_plans",
+    "plot_paths_overlay",
+    "danger_zones",
+]
+
 #: Kept for code that sized its own figures after these (the campaign's overlays).
 FIGSIZE_IN = (style.COLUMN_WIDTH_IN, style.PLAN_HEIGHT_IN)
 DPI = style.PNG_DPI

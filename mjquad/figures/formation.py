@@ -21,6 +21,16 @@ from mjquad.figures import style
 from mjquad.figures.style import plt
 from mjquad.scenario import Scenario
 
+__all__ = [
+    "SNAPSHOT_FRACTIONS",
+    "roles_of",
+    "reference_names",
+    "SETTLE_SEARCH_FROM",
+    "settle_marks",
+    "formation_figures",
+    "plot_formation_plane",
+]
+
 #: Instants at which the triangle is drawn, as fractions of the flight's duration.
 SNAPSHOT_FRACTIONS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
 

@@ -29,6 +29,10 @@ from mjquad.figures.flight import (
 )
 from mjquad.figures.formation import formation_figures, reference_names, roles_of
 
+__all__ = [
+    "run_figures",
+]
+
 
 def run_figures(
     log,

@@ -30,6 +30,41 @@ import matplotlib.pyplot as plt  # noqa: E402
 from mjquad.errors import ConfigError  # noqa: E402
 from mjquad.files import atomic_path  # noqa: E402
 
+__all__ = [
+    "COLUMN_WIDTH_IN",
+    "PLAN_HEIGHT_IN",
+    "SERIES_HEIGHT_IN",
+    "PANEL_HEIGHT_IN",
+    "FONT_PT",
+    "TITLE_PT",
+    "PNG_DPI",
+    "FORMATS",
+    "DEFAULT_FORMATS",
+    "PALETTE",
+    "LINESTYLES",
+    "MARKERS",
+    "REFERENCE_COLOR",
+    "REFERENCE_STYLE",
+    "REFERENCE_WIDTH_PT",
+    "PATH_WIDTH_PT",
+    "OVERLAY_MAX_WIDTH_PT",
+    "OVERLAY_MIN_WIDTH_PT",
+    "OBSTACLE_COLOR",
+    "ZONE_COLORS",
+    "LIMIT_COLOR",
+    "SATURATION_COLOR",
+    "SATURATION_ALPHA",
+    "RC",
+    "figure_style",
+    "color",
+    "linestyle",
+    "marker",
+    "overlay_width",
+    "parse_formats",
+    "figure",
+    "save",
+]
+
 #: Width of one column of a two-column paper [in]; every figure is this wide.
 COLUMN_WIDTH_IN = 3.5
 #: Heights [in]: a square-ish plan view, a time series, and one panel of a stacked figure.

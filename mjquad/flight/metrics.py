@@ -34,6 +34,22 @@ from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.trajectories import WaypointSchedule
 from mjquad.scenario import Obstacle, Scenario
 
+__all__ = [
+    "TRACKING_SETTLING_S",
+    "tilt_rad",
+    "clearance",
+    "vehicle_metrics",
+    "tracking_metrics",
+    "success",
+    "SOLVER_SETTINGS",
+    "merge_solver_stats",
+    "finite_or_none",
+    "percentiles_us",
+    "overrun_ticks",
+    "FORMATION_SETTLING_S",
+    "formation_metrics",
+]
+
 #: Time [s] from the start after which a trajectory's tracking error is measured: three
 #: closed-loop time constants of the slowest position loop here, the PD's, 1/(ζ_p ω_p) =
 #: 1/(0.6 · 1.0 rad/s) ≈ 1.7 s (the MPCs' are shorter), so a start-up transient (a vehicle that

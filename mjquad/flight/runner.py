@@ -44,6 +44,25 @@ from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
 from mjquad.simulation.simulation import Simulator
 
+__all__ = [
+    "FIGURE_SETS",
+    "RunResult",
+    "default_out_dir",
+    "simulate",
+    "compute_metrics",
+    "write_plots",
+    "check_camera",
+    "write_video",
+    "OutputsInterrupted",
+    "VEHICLES_DIR",
+    "TRAJECTORIES_DIR",
+    "PENDING",
+    "write_metrics",
+    "run",
+    "load_run",
+    "vehicle_summary",
+]
+
 #: Which figures a run writes: ``all`` (the thesis' and the standard ones) or ``seed`` (the thesis' only).
 FIGURE_SETS = ("all", "seed")
 

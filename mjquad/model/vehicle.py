@@ -36,6 +36,20 @@ import numpy as np
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "GRAVITY_MPS2",
+    "MIN_THRUST_TO_WEIGHT",
+    "REL_TOL",
+    "AXES",
+    "VehicleParams",
+    "VehicleHandles",
+    "subtree",
+    "mass_properties",
+    "max_collective_thrust",
+    "hover_controls",
+    "read_vehicle",
+]
+
 #: Standard gravity [m/s^2]; the arena's <option gravity> must agree (checked at build).
 GRAVITY_MPS2 = 9.81
 #: Smallest thrust-to-weight ratio accepted: the largest total thrust with zero torque over m g.

@@ -46,6 +46,18 @@ from mjquad.model.vehicle import GRAVITY_MPS2, VehicleHandles, VehicleParams, re
 from mjquad.scenario import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
 from mjquad.scenario.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, is_builtin_path, resolve_path
 
+__all__ = [
+    "VEHICLE_XML",
+    "ARENA_XML",
+    "CHASE_DISTANCE_RADII",
+    "MJCF_ERROR_CHARS",
+    "World",
+    "make_vehicle",
+    "build_world",
+    "build_scenario_world",
+    "describe_builtin_vehicles",
+]
+
 VEHICLE_XML = BUILTIN[DEFAULT_VEHICLE].path
 ARENA_XML = ASSETS_DIR / "arena.xml"
 #: Chase camera of a vehicle that has none: behind and above it, this many hull radii away

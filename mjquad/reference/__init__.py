@@ -1,1 +1,23 @@
-"""The reference signals a vehicle follows: waypoint schedules, trajectories, formation points."""
+"""The reference signals a vehicle follows: waypoint schedules, trajectories (circle, lemniscate,
+minimum snap, CSV), and a formation follower's virtual point. Every reference gives position,
+velocity and acceleration at a time and a preview ahead (:class:`Reference`).
+"""
+
+from mjquad.reference.formation import VirtualPointReference
+from mjquad.reference.trajectories import (
+    Circle,
+    CsvTrajectory,
+    Lemniscate,
+    MinimumSnap,
+    Reference,
+    Trajectory,
+    WaypointSchedule,
+    read_csv_trajectory,
+    reference_for,
+    sample,
+)
+
+__all__ = [
+    "Circle", "CsvTrajectory", "Lemniscate", "MinimumSnap", "Reference", "Trajectory", "VirtualPointReference", "WaypointSchedule",
+    "read_csv_trajectory", "reference_for", "sample",
+]

@@ -25,6 +25,10 @@ import numpy as np
 from mjquad.reference.trajectories import Reference
 from mjquad.scenario.formation import virtual_point
 
+__all__ = [
+    "VirtualPointReference",
+]
+
 
 class VirtualPointReference(Reference):
     """The reference of one follower: its virtual point, updated from the target's measured state.

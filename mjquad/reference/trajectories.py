@@ -30,6 +30,27 @@ from typing import ClassVar
 
 import numpy as np
 
+__all__ = [
+    "PEAK_SEARCH_STEP_S",
+    "PEAK_SEARCH_POINTS_PER_SEGMENT",
+    "Reference",
+    "sample",
+    "WaypointSchedule",
+    "Trajectory",
+    "ramp_phase",
+    "Circle",
+    "Lemniscate",
+    "MIN_SNAP_DEGREE",
+    "MIN_SNAP_END_DERIVATIVES",
+    "MinimumSnap",
+    "CSV_SPLINE_DEGREE",
+    "CSV_PEAK_POINTS_PER_INTERVAL",
+    "CsvTrajectory",
+    "read_csv_trajectory",
+    "min_snap_segment_times",
+    "reference_for",
+]
+
 #: Grid step [s] on which a circle's or lemniscate's largest acceleration is searched
 #: (:meth:`Trajectory.peak_acceleration_mps2`): their accelerations vary on the scale of the
 #: start-up ramp and the period (seconds), so 5 ms resolves the peak to a few parts in 10⁴.

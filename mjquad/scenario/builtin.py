@@ -15,6 +15,22 @@ from mjquad.errors import ConfigError
 from mjquad.scenario.files import load_scenario_file
 from mjquad.scenario.schema import ANY_CONTROLLER, Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec
 
+__all__ = [
+    "HOVER_ALTITUDE_M",
+    "SEED_DWELL_S",
+    "register",
+    "names",
+    "load_scenario",
+    "square",
+    "obstacle",
+    "formation",
+    "CIRCLE_RADIUS_M",
+    "CIRCLE_SPEED_MPS",
+    "CIRCLE_RAMP_S",
+    "CIRCLE_LAPS",
+    "circle",
+]
+
 #: Hover altitude of all the seed's flights [m] (thesis §8).
 HOVER_ALTITUDE_M = 1.0
 #: How long each waypoint is the reference [s] (thesis §8).

@@ -51,6 +51,17 @@ import numpy as np
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "ARDRONE_DRAG_NSPM",
+    "ARDRONE_MASS_KG",
+    "DEFAULT_DRAG_TIME_CONSTANT_S",
+    "Disturbances",
+    "disturbances_from_dict",
+    "Realisation",
+    "realise",
+    "apply_disturbance_overrides",
+]
+
 #: Linear drag coefficient identified for AR.Drone-class vehicles [N s/m], at their mass [kg].
 ARDRONE_DRAG_NSPM = 0.15
 ARDRONE_MASS_KG = 0.42

@@ -27,6 +27,14 @@ from mjquad.scenario.specs import parse_spec
 from mjquad.scenario.validate import _point, check_scenario_name
 from mjquad.scenario.vehicles import is_builtin
 
+__all__ = [
+    "trajectory_from_dict",
+    "scenario_from_dict",
+    "load_scenario_file",
+    "with_vehicle_paths",
+    "to_toml",
+]
+
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",

@@ -12,6 +12,14 @@ from mjquad.scenario.limits import ARENA_LIMIT_M, FORMATION_MARGIN_M
 if TYPE_CHECKING:  # the schema's dataclasses call these checks: only their names are needed here
     from mjquad.scenario.schema import Formation, Scenario
 
+__all__ = [
+    "slot_offsets",
+    "max_formation_spacing_m",
+    "min_formation_spacing_m",
+    "SQRT3_2",
+    "virtual_point",
+]
+
 
 def slot_offsets(fm: Formation) -> dict[str, tuple[str, tuple[float, float]]]:
     """follower → (root, offset) at unit spacing and yaw 0 [m per m of spacing_m].

@@ -9,6 +9,26 @@ import re
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "SEED_FIGURE_NUMBERS",
+    "RATE_RATIO_TOLERANCE",
+    "ARENA_HALF_EXTENT_M",
+    "MAX_ALTITUDE_M",
+    "ARENA_LIMIT_M",
+    "MIN_PHYSICS_DT_S",
+    "MAX_PHYSICS_DT_S",
+    "MAX_CONTROL_DT_S",
+    "MAX_LOG_BYTES",
+    "FORMATION_MARGIN_M",
+    "MAX_NAME_LENGTH",
+    "SCENARIO_NAME_RE",
+    "TRAJECTORY_KEYS",
+    "control_substeps",
+    "log_size_bytes",
+    "MAX_TRAJECTORY_TILT_RAD",
+    "STANDARD_GRAVITY_MPS2",
+]
+
 #: The numbers N of the thesis' chapter-8 figures (Fig. 8.N) that flights can reproduce.
 SEED_FIGURE_NUMBERS = range(1, 24)
 

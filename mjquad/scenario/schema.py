@@ -47,6 +47,19 @@ from mjquad.scenario.disturbances import Disturbances
 from mjquad.scenario.limits import TRAJECTORY_KEYS, control_substeps
 from mjquad.scenario.validate import validate
 
+__all__ = [
+    "DEFAULT_PHYSICS_DT_S",
+    "DEFAULT_CONTROL_DT_S",
+    "ANY_CONTROLLER",
+    "DEFAULT_REACH_TOLERANCE_M",
+    "Obstacle",
+    "TrajectorySpec",
+    "VehicleSpec",
+    "Formation",
+    "Scenario",
+    "controller_entry",
+]
+
 #: Default physics step [s] (500 Hz).
 DEFAULT_PHYSICS_DT_S = 0.002
 

@@ -13,6 +13,18 @@ from typing import Any, Mapping
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "NAME_RE",
+    "KEY_RE",
+    "NONE_WORD",
+    "parse_value",
+    "parse_spec",
+    "format_value",
+    "format_spec",
+    "parse_param",
+    "split_specs",
+]
+
 #: A controller name: letters, digits, '_', '-' (a registered name or an entry point's).
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 

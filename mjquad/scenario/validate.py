@@ -34,6 +34,15 @@ from mjquad.scenario.limits import (
 if TYPE_CHECKING:  # the schema's dataclasses call these checks: only their names are needed here
     from mjquad.scenario.schema import Formation, Scenario, VehicleSpec
 
+__all__ = [
+    "check_scenario_name",
+    "check_trajectory",
+    "validate",
+    "check_geometry",
+    "check_trajectory_path",
+    "check_formation_spacing",
+]
+
 
 def _positive(field: str, x: float, unit: str) -> None:
     if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):

@@ -32,6 +32,19 @@ from pathlib import Path
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "ASSETS_DIR",
+    "DEFAULT_VEHICLE",
+    "BuiltinVehicle",
+    "BUILTIN",
+    "is_builtin",
+    "is_builtin_path",
+    "resolve_path",
+    "check_vehicle_spec",
+    "referenced_files",
+    "copy_vehicle_files",
+]
+
 #: The MJCF assets: inside the package when installed (pyproject.toml maps assets/ to
 #: mjquad/assets), the repository's top-level assets/ in a checkout or an editable install.
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]  # mjquad/

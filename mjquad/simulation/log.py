@@ -19,6 +19,12 @@ from mjquad.model.world import World
 from mjquad.scenario.limits import MAX_LOG_BYTES
 from mjquad.scenario.limits import log_size_bytes as arrays_bytes
 
+__all__ = [
+    "Log",
+    "log_size_bytes",
+    "check_log_size",
+]
+
 
 @dataclasses.dataclass
 class Log:

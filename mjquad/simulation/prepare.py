@@ -24,6 +24,17 @@ from mjquad.scenario.validate import check_geometry
 from mjquad.scenario.vehicles import is_builtin
 from mjquad.simulation.log import check_log_size
 
+__all__ = [
+    "DEFAULT_CONTROLLER",
+    "Prepared",
+    "resolve_controllers",
+    "make_controllers",
+    "make_references",
+    "trajectory_paths",
+    "check_model",
+    "prepare",
+]
+
 #: Controller used when neither the command line nor the scenario names one.
 DEFAULT_CONTROLLER = "pd"
 

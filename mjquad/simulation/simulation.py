@@ -48,6 +48,15 @@ from mjquad.scenario.limits import ARENA_HALF_EXTENT_M, control_substeps
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 
+__all__ = [
+    "PROGRESS_EVERY_TICKS",
+    "ArenaLimits",
+    "Status",
+    "RotorThrusts",
+    "Simulation",
+    "Simulator",
+]
+
 #: The progress bar (on a terminal) advances every this many control ticks.
 PROGRESS_EVERY_TICKS = 50
 

@@ -16,6 +16,15 @@ import mujoco
 
 from mjquad.errors import RenderUnavailable, describe
 
+__all__ = [
+    "INSTALL_HINT",
+    "unavailable_message",
+    "check_backend",
+    "osmesa_available",
+    "render_in_subprocess",
+    "ensure_ffmpeg",
+]
+
 INSTALL_HINT = (
     "install Mesa's EGL (apt-get install libegl1 libgl1-mesa-dri; MUJOCO_GL=egl, the default) "
     "or OSMesa (apt-get install libosmesa6; MUJOCO_GL=osmesa), or skip the video with --no-video"

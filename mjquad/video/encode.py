@@ -17,6 +17,15 @@ from mjquad.files import tmp_name
 from mjquad.video.backend import ensure_ffmpeg
 from mjquad.video.framing import DEFAULT_FPS
 
+__all__ = [
+    "X264_PRESET",
+    "X264_CRF",
+    "GIF_FPS",
+    "GIF_WIDTH_PX",
+    "GifFrames",
+    "write_video",
+]
+
 #: H.264 encoding through libx264: preset and constant rate factor (lower = better, 23 is
 #: x264's default). ``veryfast`` is about 2× cheaper than the default ``medium`` at about the
 #: same size for these mostly static scenes; the encoder shares the CPU with llvmpipe.

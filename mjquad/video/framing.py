@@ -12,6 +12,38 @@ import numpy as np
 
 from mjquad.errors import ConfigError
 
+__all__ = [
+    "DEFAULT_SIZE",
+    "DEFAULT_FPS",
+    "DEFAULT_CAMERA",
+    "VIEWS",
+    "OVERVIEW_ELEVATION_DEG",
+    "TOP_ELEVATION_DEG",
+    "VIEW_AZIMUTH_DEG",
+    "FRAME_MARGIN",
+    "MIN_VEHICLE_FRACTION",
+    "FLOOR_VIEW_M",
+    "DEFAULT_HULL_RADIUS_M",
+    "INSET_FRACTION",
+    "INSET_MARGIN_PX",
+    "INSET_BORDER_PX",
+    "CHASE_DEFAULT_AZIMUTH_DEG",
+    "CHASE_DEFAULT_DISTANCE_M",
+    "CHASE_DEFAULT_ELEVATION_DEG",
+    "CHASE_TURN_DEG_PER_S",
+    "CHASE_CLEARANCE_M",
+    "CHASE_AZIMUTH_STEP_DEG",
+    "SIGHT_SAMPLES",
+    "fit_distance",
+    "vehicle_pixels",
+    "min_vehicle_px",
+    "AutoView",
+    "sight_blocked",
+    "ChaseView",
+    "check_camera",
+    "make_views",
+]
+
 #: Default video size (width, height) [px] and rate [frames/s].
 DEFAULT_SIZE = (640, 480)
 

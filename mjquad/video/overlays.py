@@ -11,6 +11,36 @@ import numpy as np
 
 from mjquad.video.framing import DEFAULT_HULL_RADIUS_M
 
+__all__ = [
+    "TRAIL_SPACING_S",
+    "TRAIL_MAX_SEGMENTS",
+    "INSET_TRAIL_S",
+    "TRAIL_WIDTH_PX",
+    "PATH_WIDTH_PX",
+    "WAYPOINT_RADIUS_M",
+    "ACTIVE_WAYPOINT_RADIUS_M",
+    "VIRTUAL_POINT_RADIUS_M",
+    "PATH_ALPHA",
+    "WAYPOINT_RGBA",
+    "ACTIVE_ALPHA",
+    "VIRTUAL_RGBA",
+    "BLOB_SHADOW_RGBA",
+    "BLOB_SHADOW_THICKNESS_M",
+    "KEY_TEXT_FRACTION",
+    "KEY_MIN_PX",
+    "KEY_BG_ALPHA",
+    "VERDICT_FRACTION",
+    "VERDICT_MIN_PX",
+    "VERDICT_RGB",
+    "VERDICT_OTHER_RGB",
+    "vehicle_rgba",
+    "Overlay",
+    "blend_patch",
+    "make_key",
+    "draw_verdict",
+    "verdict_region",
+]
+
 #: Trails: each vehicle's whole flight in its own colour, a point every TRAIL_SPACING_S or, for
 #: long flights, spaced so that a trail has at most TRAIL_MAX_SEGMENTS segments.
 TRAIL_SPACING_S = 0.1

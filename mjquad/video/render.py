@@ -76,6 +76,24 @@ from mjquad.video.backend import _unavailable
 from mjquad.video.framing import DEFAULT_CAMERA, DEFAULT_FPS, DEFAULT_SIZE, INSET_BORDER_PX, INSET_FRACTION, INSET_MARGIN_PX, make_views
 from mjquad.video.overlays import INSET_TRAIL_S, Overlay, _label_lines, blend_patch, make_key, vehicle_rgba
 
+__all__ = [
+    "MAX_SCENE_GEOMS",
+    "FONT_SCALE_BY_HEIGHT",
+    "DEFAULT_LOOK_SAMPLES",
+    "FULL_LOOK_SAMPLES",
+    "DEFAULT_LOOK_SLICES",
+    "FULL_LOOK_SHADOW_PX",
+    "FULL_LOOK_FLOOR_REFLECTANCE",
+    "FULL_LOOK_HEADLIGHT",
+    "FULL_LOOK_LIGHT_DIFFUSE",
+    "STAGES",
+    "frame_indices",
+    "look_model",
+    "replay_state",
+    "FrameRenderer",
+    "render_frames",
+]
+
 #: Most geoms per scene: the model's (a few dozen) plus the overlays (≈ 420 per vehicle).
 MAX_SCENE_GEOMS = 3000
 

@@ -13,6 +13,23 @@ import numpy as np
 from mjquad.errors import ConfigError
 from mjquad.video.render import replay_state
 
+__all__ = [
+    "KEY_SPACE",
+    "KEY_RIGHT",
+    "KEY_LEFT",
+    "KEY_HOME",
+    "KEY_END",
+    "KEY_PERIOD",
+    "KEY_COMMA",
+    "SCRUB_S",
+    "VIEW_PERIOD_S",
+    "VIEW_HELP",
+    "Replay",
+    "has_display",
+    "VIEW_CLOSE_TIMEOUT_S",
+    "view_run",
+]
+
 #: GLFW key codes the replay answers to (MuJoCo's viewer passes GLFW's codes to key callbacks).
 KEY_SPACE, KEY_RIGHT, KEY_LEFT, KEY_HOME, KEY_END, KEY_PERIOD, KEY_COMMA = 32, 262, 263, 268, 269, 46, 44
 
@@ -110,9 +127,9 @@ def view_run(model: mujoco.MjModel, log, run_dir: Path, once: bool = False) -> R
     until its window is closed; keys as :data:`VIEW_HELP`. ``once``: play it once from the
     start to the end at real time, then close the viewer. Returns the replay as it ended (the
     physics step last shown: ``index``). Raises ConfigError (one line) when there is no
-    display, or when mujoco was imported with another backend than :data:`mjquad.VIEWER_GL`.
+    display, or when mujoco was imported with another backend than :data:`mjquad.gl.VIEWER_GL`.
     """
-    from mjquad import VIEWER_GL
+    from mjquad.gl import VIEWER_GL
 
     if not has_display():
         raise ConfigError(

@@ -72,6 +72,13 @@ from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, describe
 from mjquad.files import atomic_write_text
 
+__all__ = [
+    "CampaignResult",
+    "write_results",
+    "run_campaign",
+    "summary_text",
+]
+
 
 @dataclasses.dataclass
 class CampaignResult:
