@@ -115,19 +115,19 @@ def limits(vp) -> tuple[tuple[float, float], np.ndarray]:
 @pytest.mark.parametrize("name", NAMES)
 def test_reset_clears_state(name, vehicle):
     """Fly, reset, fly the same inputs: bit-identical commands (and equal to a fresh instance's)."""
-    c = control.create(name)
+    c = control.make(name)
     c.reset(context(vehicle))
     first = flight(c, vehicle)
     c.reset(context(vehicle))
     second = flight(c, vehicle)
-    fresh = control.create(name)
+    fresh = control.make(name)
     fresh.reset(context(vehicle))
     assert first == second == flight(fresh, vehicle)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_commands_are_finite_and_within_the_vehicle(name, vehicle):
-    c = control.create(name)
+    c = control.make(name)
     c.reset(context(vehicle))
     (u_lo, u_hi), acc_max = limits(vehicle)
     cmds = np.array(flight(c, vehicle))
@@ -138,7 +138,7 @@ def test_commands_are_finite_and_within_the_vehicle(name, vehicle):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_stats_are_json(name, vehicle):
-    c = control.create(name)
+    c = control.make(name)
     c.reset(context(vehicle))
     flight(c, vehicle)
     st = c.stats()
@@ -172,7 +172,7 @@ def test_every_parameter_is_declared_with_unit_bounds_and_doc(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_unknown_key_and_out_of_bounds_rejected(name):
     with pytest.raises(ConfigError) as e:
-        control.create(name, {"no_such_knob": 1.0})
+        control.make(name, {"no_such_knob": 1.0})
     assert str(e.value).startswith("controller.no_such_knob: unknown parameter") and "\n" not in str(e.value)
     for p in control.parameters(name):
         if p.bounds is None or p.kind == "bool":
@@ -181,4 +181,4 @@ def test_unknown_key_and_out_of_bounds_rejected(name):
         if bad is None:
             continue
         with pytest.raises(ConfigError, match=rf"^controller\.{p.name}: expected .* in [\[(]"):
-            control.create(name, {p.name: [bad] if p.kind == "tuple" else bad})
+            control.make(name, {p.name: [bad] if p.kind == "tuple" else bad})

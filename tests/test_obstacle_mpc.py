@@ -367,10 +367,12 @@ def test_without_obstacles_it_flies_exactly_like_mpc_with_the_same_parameters():
     ],
 )
 def test_bad_obstacle_parameters_are_rejected_with_a_one_line_error(kw, field):
-    for make in (lambda: ObstacleParams(**kw), lambda: control.make("obstacle-mpc", **kw)):
+    # the dataclass names its own field; the factory the field of a scenario file's controller entry
+    key_field = field.replace("obstacle-mpc.", "controller.")
+    for make, expected in ((lambda: ObstacleParams(**kw), field), (lambda: control.make("obstacle-mpc", **kw), key_field)):
         with pytest.raises(ConfigError) as e:
             make()
-        assert e.value.field == field and "\n" not in str(e.value)
+        assert e.value.field == expected and "\n" not in str(e.value)
 
 
 def test_options_beyond_the_horizon_or_unknown_are_rejected():

@@ -52,27 +52,27 @@ def write(tmp_path, text, name="s.toml"):
 # ----------------------------------------------------------------------------- defaults are today's
 
 def test_defaults_are_the_controllers_own():
-    """create(name) builds exactly what the classes build without arguments (the seed flights)."""
+    """make(name) builds exactly what the classes build without arguments (the seed flights)."""
     t = dataclasses.astuple
-    assert control.create("pd").gains == SaturatedPD().gains
-    assert t(control.create("mpc").params) == t(MPCController().params)
-    assert t(control.create("mpc-of").params) == t(OffsetFreeMPCController().params)
-    a, b = control.create("mpc-att"), AttitudeMPCController()
+    assert control.make("pd").gains == SaturatedPD().gains
+    assert t(control.make("mpc").params) == t(MPCController().params)
+    assert t(control.make("mpc-of").params) == t(OffsetFreeMPCController().params)
+    a, b = control.make("mpc-att"), AttitudeMPCController()
     assert t(a.params) == t(b.params) and a.attitude_mpc == b.attitude_mpc
-    a, b = control.create("obstacle-mpc"), ObstacleMPCController()
+    a, b = control.make("obstacle-mpc"), ObstacleMPCController()
     assert t(a.params) == t(b.params) and a.obstacle == b.obstacle
     assert control.resolve("obstacle-mpc")[1]["angle_limit_deg"] == 6.0
     assert control.resolve("mpc-of")[1]["disturbance_gain"] == 0.1
 
 
 def test_overrides_reach_the_controller():
-    c = control.create("mpc[horizon_s=1.5]", {"q_xy": 20})
+    c = control.make("mpc[horizon_s=1.5]", {"q_xy": 20})
     assert c.params.horizon_s == 1.5 and c.params.q_xy == 20.0 and isinstance(c.params.q_xy, float)
-    o = control.create("obstacle-mpc", {"danger_m": 0.7, "horizon_s": 1.5, "constraint_times_s": [0.1, 0.5]})
+    o = control.make("obstacle-mpc", {"danger_m": 0.7, "horizon_s": 1.5, "constraint_times_s": [0.1, 0.5]})
     assert o.obstacle.danger_m == 0.7 and o.params.horizon_s == 1.5 and o.obstacle.constraint_times_s == (0.1, 0.5)
     assert o.params.angle_limit_deg == 6.0  # its own default kept
-    assert control.create("pd", {"kp_xy": 5}).gains.kp_xy == 5.0
-    assert control.create("mpc-att[att_horizon_s=0.08,att_control_horizon_s=0.008]").attitude_mpc.steps(0.002) == (40, 4)
+    assert control.make("pd", {"kp_xy": 5}).gains.kp_xy == 5.0
+    assert control.make("mpc-att[att_horizon_s=0.08,att_control_horizon_s=0.008]").attitude_mpc.steps(0.002) == (40, 4)
 
 
 # ----------------------------------------------------------------------------- specs
@@ -125,18 +125,18 @@ def test_format_value_round_trips(v):
 ])
 def test_bad_values(over, msg):
     with pytest.raises(ConfigError) as e:
-        control.create("mpc", over)
+        control.make("mpc", over)
     assert str(e.value).startswith(msg) and "\n" not in str(e.value)
 
 
 def test_none_and_text_values():
     assert control.resolve("mpc", {"tilt_slew_deg_s": "none"})[1]["tilt_slew_deg_s"] is None
     assert control.resolve("mpc", {"tilt_slew_deg_s": "30"})[1]["tilt_slew_deg_s"] == 30.0
-    assert control.create("mpc[tilt_slew_deg_s=30]").params.tilt_slew_deg_s == 30.0
+    assert control.make("mpc[tilt_slew_deg_s=30]").params.tilt_slew_deg_s == 30.0
     with pytest.raises(ConfigError, match=r"^controller\.constraint_times_s: expected a list of numbers each in \("):
-        control.create("obstacle-mpc", {"constraint_times_s": [0.1, -0.2]})
+        control.make("obstacle-mpc", {"constraint_times_s": [0.1, -0.2]})
     with pytest.raises(ConfigError, match=r"^controller\.constraint_times_s: expected a non-empty, strictly"):
-        control.create("obstacle-mpc", {"constraint_times_s": [0.2, 0.1]})
+        control.make("obstacle-mpc", {"constraint_times_s": [0.2, 0.1]})
 
 
 def test_unknown_controller_names_the_field():
@@ -309,7 +309,7 @@ def test_sweep_expansion_and_labels():
     for v in vs:
         assert SAFE_NAME.match(v.label), v.label
         assert control.resolve(v.spec)[0] == v.label.split("+")[0]
-        assert control.create(v.spec) is not None
+        assert control.make(v.spec) is not None
     # a base spec keeps its values; the sweep adds to them
     (v,) = control.expand_sweep(["mpc[q_z=100]"], ["mpc.horizon_s=1"])
     assert v.spec == "mpc[q_z=100,horizon_s=1]" and v.label == "mpc+q_z-100+horizon_s-1"

@@ -15,7 +15,7 @@ skipped broken controller by name is a :class:`~mjquad.errors.ConfigError` with 
 (exit 2). Registering a name twice from code is an error; an unknown name is a ConfigError
 that lists the valid ones.
 
-Parameters (:mod:`mjquad.control.params`): :func:`create` builds a controller from a name or a
+Parameters (:mod:`mjquad.control.params`): :func:`make` builds a controller from a name or a
 spec string (``mpc[horizon_s=1.5]``) plus overrides, :func:`resolve` gives the complete values
 it would fly with, :func:`expand_sweep` turns ``mpc.horizon_s=0.5,1,2`` into campaign variants.
 """
@@ -42,7 +42,7 @@ _REGISTRY: dict[str, type[Controller]] = {}
 _BROKEN: dict[str, str] = {}
 _loaded = False
 
-__all__ = ["Command", "Controller", "ControllerContext", "DangerZone", "register", "names", "get", "make", "create", "resolve",
+__all__ = ["Command", "Controller", "ControllerContext", "DangerZone", "register", "names", "get", "make", "resolve",
            "parse_spec", "format_spec", "parse_param", "expand_sweep", "split_specs", "parameters",
            "parameters_markdown", "Variant"]
 
@@ -108,9 +108,6 @@ def get(name: str) -> type[Controller]:
         raise ConfigError("controller", f"unknown controller {name!r}; expected one of {sorted(_REGISTRY)}") from None
 
 
-def make(name: str, **options: Any) -> Controller:
-    """A new instance of controller ``name``; options go to its constructor."""
-    return get(name)(**options)
 
 
 def resolve(spec: str, overrides: Mapping[str, Any] | None = None, where: str = "controller",
@@ -127,13 +124,29 @@ def resolve(spec: str, overrides: Mapping[str, Any] | None = None, where: str = 
     return name, _params.resolve(cls, {**over, **(overrides or {})}, key_where or where)
 
 
-def create(spec: str, overrides: Mapping[str, Any] | None = None, where: str = "controller",
-           key_where: str | None = None) -> Controller:
-    """A new controller from a name or spec string (``mpc[horizon_s=1.5]``) and overrides,
-    validated against its declared parameters (see :func:`resolve`).
+def make(spec: str, params: Mapping[str, Any] | None = None, *, where: str = "controller", key_where: str | None = None,
+         **options: Any) -> Controller:
+    """A new controller: the one factory, for the command line, scenario files and Python alike.
+
+    Args:
+        spec: a registered name or a spec string (``"mpc[horizon_s=1.5]"``).
+        params: declared parameter values on top of the spec's (see :mod:`mjquad.control.params`).
+        where: the field a bad spec or name is reported under (a ConfigError).
+        key_where: the field a bad key or value is reported under, as ``<key_where>.<key>``
+            (default ``where``).
+        **options: declared parameters (validated like ``params``) or, for a keyword that is not
+            one, a construction option of the class (``pd``'s ``attitude_at_physics_rate``, a
+            plugin's own argument), passed to its constructor as given.
+
+    The parameter values are checked against the class's declaration (unknown keys, types,
+    bounds): the same checks as a scenario file's, so ``make("pd", kp_xy=-1)`` is the one-line
+    error that ``controller = "pd[kp_xy=-1]"`` is.
     """
-    name, values = resolve(spec, overrides, where, key_where)
-    return _params.build(get(name), values, key_where or where)
+    cls = get(parse_spec(spec, where)[0]) if isinstance(spec, str) else None
+    declared = {p.name for p in _params.parameters(cls)} if cls is not None else set()
+    extra = {k: v for k, v in options.items() if k not in declared}
+    name, values = resolve(spec, {**(params or {}), **{k: v for k, v in options.items() if k in declared}}, where, key_where)
+    return _params.build(get(name), values, key_where or where, **extra)
 
 
 def expand_sweep(controllers: Sequence[str], sweeps: Sequence[str], where: str = "--sweep") -> list[Variant]:

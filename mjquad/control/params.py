@@ -329,14 +329,15 @@ def resolve(cls: type, overrides: Mapping[str, Any] | None = None, where: str = 
     return out
 
 
-def build(cls: type, values: Mapping[str, Any] | None = None, where: str = "controller"):
+def build(cls: type, values: Mapping[str, Any] | None = None, where: str = "controller", **options: Any):
     """A new controller of class ``cls`` with the parameter ``values`` (defaults for those
     missing), validated by :func:`resolve` and then by the dataclasses themselves; a
     cross-field error of theirs (``mpc.control_horizon_s: …``) is reported as ``<where>.<key>``.
+    ``options``: construction keywords that are not parameters, passed to the constructor.
     """
     vals = resolve(cls, values, where)
     try:
-        return cls(*split(cls, vals))
+        return cls(*split(cls, vals), **options)
     except ConfigError as e:
         key = e.field.rsplit(".", 1)[-1]
         if key in vals:

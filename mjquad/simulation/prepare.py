@@ -96,7 +96,7 @@ def resolve_controllers(s: Scenario, override: str | None = None,
 
 def make_controllers(names: Sequence[str], values: Sequence[dict[str, Any]]) -> list:
     """One new controller per vehicle from its name and complete parameter values."""
-    return [control.create(n, vals) for n, vals in zip(names, values)]
+    return [control.make(n, vals) for n, vals in zip(names, values)]
 
 
 def make_references(s: Scenario, controllers: Sequence | None = None) -> list[Reference]:
