@@ -254,3 +254,16 @@ def test_plans_count_against_the_log_size_limit():
     prepare(s, "pd", 0)  # no plan: fits
     with pytest.raises(ConfigError, match=r"duration_s: .* plans .* expected duration_s <= 60[0-9]{2} s"):
         prepare(s, "mpc", 0)
+
+
+def test_one_status_vocabulary_the_exit_status_follows_from_the_state():
+    """Status.exit_status is the one mapping: every state has exactly one exit status, the
+    terminal failures keep their own, and the ones still flying have not failed."""
+    from mjquad.errors import ExitStatus
+    from mjquad.simulation.simulation import Status
+
+    assert {s: s.exit_status for s in Status} == {
+        Status.RUNNING: ExitStatus.COMPLETED, Status.COLLIDED: ExitStatus.COMPLETED, Status.COMPLETED: ExitStatus.COMPLETED,
+        Status.LEFT_ARENA: ExitStatus.DIVERGED, Status.DIVERGED: ExitStatus.DIVERGED,
+        Status.CONTROLLER_FAILED: ExitStatus.CONTROLLER_FAILED, Status.INTERRUPTED: ExitStatus.INTERRUPTED}
+    assert all(s.exit_status.flew or s is Status.INTERRUPTED for s in Status)

@@ -107,6 +107,25 @@ class Status(enum.Enum):
         """True when the flight is over (no more steps)."""
         return self not in (Status.RUNNING, Status.COLLIDED)
 
+    @property
+    def exit_status(self) -> ExitStatus:
+        """The run's exit status this state gives (the log's and ``metrics.json``'s): the one
+        mapping between the two vocabularies. A flight still running, or running with contacts,
+        has not failed: ``completed`` (what it will be if nothing else happens).
+        """
+        return _EXIT_STATUS[self]
+
+
+_EXIT_STATUS = {
+    Status.RUNNING: ExitStatus.COMPLETED,
+    Status.COLLIDED: ExitStatus.COMPLETED,
+    Status.COMPLETED: ExitStatus.COMPLETED,
+    Status.LEFT_ARENA: ExitStatus.DIVERGED,
+    Status.DIVERGED: ExitStatus.DIVERGED,
+    Status.CONTROLLER_FAILED: ExitStatus.CONTROLLER_FAILED,
+    Status.INTERRUPTED: ExitStatus.INTERRUPTED,
+}
+
 
 class RotorThrusts(NamedTuple):
     """A command of a vehicle's actuator controls, bypassing the mixer: rotor thrusts [N] in the
@@ -293,7 +312,6 @@ class Simulation:
         self._active_pairs: set = set()
         self._status = Status.RUNNING
         self._over = False  # self._status.done, kept as a plain bool for the loop
-        self.exit_status = ExitStatus.COMPLETED
         self.message = ""
         self.k = 0  # the current tick (the next step acts on it)
         self.n = 0  # physics steps done
@@ -423,7 +441,7 @@ class Simulation:
         return self.status
 
     def _interrupted(self) -> None:
-        self._status, self.exit_status, self._over = Status.INTERRUPTED, ExitStatus.INTERRUPTED, True
+        self._status, self._over = Status.INTERRUPTED, True
         self.message = f"interrupted at t = {self.data.time:.3f} s"
         self.n = self.k * self.substeps  # keep whole ticks only: the tick in progress is dropped
 
@@ -504,7 +522,7 @@ class Simulation:
                     bad, kind = f"{names[i]} left the arena at ({x:.2f}, {y:.2f}, {z:.2f}) m", Status.LEFT_ARENA
                     break
         if bad:
-            self._status, self.exit_status, self.message = kind, ExitStatus.DIVERGED, f"t = {t:.3f} s: {bad}"
+            self._status, self.message = kind, f"t = {t:.3f} s: {bad}"
             self._over = True
             return
         # -- 3. references
@@ -579,7 +597,7 @@ class Simulation:
             if sat:
                 sat_log[n : n + S, i] = True
         if failed:
-            self._status, self.exit_status, self._over = Status.CONTROLLER_FAILED, ExitStatus.CONTROLLER_FAILED, True
+            self._status, self._over = Status.CONTROLLER_FAILED, True
             self.message = f"t = {t:.3f} s: {failed}"
             return
         # -- 5. physics steps; inner loops at the physics rate
@@ -631,6 +649,11 @@ class Simulation:
         self.k, self.n = k + 1, n
 
     # ------------------------------------------------------------------ access
+    @property
+    def exit_status(self) -> ExitStatus:
+        """The run's exit status so far (:attr:`Status.exit_status` of the flight's state)."""
+        return self._status.exit_status
+
     @property
     def status(self) -> Status:
         """:class:`Status` at the current tick (``collided`` once a vehicle has touched anything)."""
@@ -724,7 +747,7 @@ class Simulation:
             ctrl=self._ctrl_log[:n],
             saturated=self._sat_log[:n],
             contacts=list(self.contacts),
-            exit_status=self.exit_status,
+            exit_status=self._status.exit_status,
             message=self.message,
             qpos_initial=self.qpos_initial,
             wind_mps=self.realisation.wind_mps[:kk].copy() if wind_on else None,
