@@ -139,7 +139,7 @@ def test_the_attitude_mpc_limits_never_exceed_the_vehicles_authority():
     p = _params(str(WEAK))
     f = authority.fit(p, authority.attitude_demand(MPC_ATTITUDE_GAINS))
     a = AttitudeMPCParams().fitted(f)
-    assert a.acc_limit_tilt <= min(f.authority_rps2[:2]) and a.acc_limit_yaw <= f.authority_rps2[2]
+    assert a.acc_limit_tilt <= min(f.authority_radps2[:2]) and a.acc_limit_yaw <= f.authority_radps2[2]
     assert a.att_horizon_s == pytest.approx(AttitudeMPCParams().att_horizon_s / f.time_scale)
 
 

@@ -129,7 +129,7 @@ def test_an_active_range_constraint_holds_at_every_control_tick():
 @pytest.mark.slow
 def test_an_active_slew_constraint_holds_at_every_control_tick():
     slew = 10.0  # deg/s on φ_d, θ_d: 0.2° per 20 ms tick
-    log, m, c = fly(short_square(14.0), MPCController(tilt_slew_deg_s=slew))
+    log, m, c = fly(short_square(14.0), MPCController(tilt_slew_degps=slew))
     du = c.applied - c.previous_inputs
     step = math.radians(slew) * 0.02
     assert np.abs(du[:, :2]).max() <= step * (1 + 1e-12)
@@ -188,7 +188,7 @@ def test_mpc_is_registered_and_exposes_its_angle_limit():
         (dict(r_tilt=-1.0), "mpc.r_tilt"),
         (dict(angle_limit_deg=50.0), "mpc.angle_limit_deg"),
         (dict(thrust_delta_fraction=1.0), "mpc.thrust_delta_fraction"),
-        (dict(tilt_slew_deg_s=0.0), "mpc.tilt_slew_deg_s"),
+        (dict(tilt_slew_degps=0.0), "mpc.tilt_slew_degps"),
         (dict(attitude="fast"), "mpc.attitude"),
         (dict(nonsense=1), "mpc"),
     ],

@@ -119,7 +119,7 @@ def test_format_value_round_trips(v):
     ({"horizon_s": float("nan")}, "controller.horizon_s: expected a number in (0, 10] s, got nan"),
     ({"hw": 1.5}, "controller.hw: expected an integer in [1, inf) steps, got 1.5"),
     ({"angle_limit_deg": 45}, "controller.angle_limit_deg: expected a number in (0, 45) deg, got 45"),
-    ({"tilt_slew_deg_s": -1}, "controller.tilt_slew_deg_s: expected a number in (0, inf) deg/s or none, got -1"),
+    ({"tilt_slew_degps": -1}, "controller.tilt_slew_degps: expected a number in (0, inf) deg/s or none, got -1"),
     ({"horizn_s": 1}, "controller.horizn_s: unknown parameter of mpc; expected one of ['horizon_s',"),
     ({"control_horizon_s": 3.0}, "controller.control_horizon_s: the control horizon (3.0 s) must not exceed"),
 ])
@@ -130,9 +130,9 @@ def test_bad_values(over, msg):
 
 
 def test_none_and_text_values():
-    assert control.resolve("mpc", {"tilt_slew_deg_s": "none"})[1]["tilt_slew_deg_s"] is None
-    assert control.resolve("mpc", {"tilt_slew_deg_s": "30"})[1]["tilt_slew_deg_s"] == 30.0
-    assert control.make("mpc[tilt_slew_deg_s=30]").params.tilt_slew_deg_s == 30.0
+    assert control.resolve("mpc", {"tilt_slew_degps": "none"})[1]["tilt_slew_degps"] is None
+    assert control.resolve("mpc", {"tilt_slew_degps": "30"})[1]["tilt_slew_degps"] == 30.0
+    assert control.make("mpc[tilt_slew_degps=30]").params.tilt_slew_degps == 30.0
     with pytest.raises(ConfigError, match=r"^controller\.constraint_times_s: expected a list of numbers each in \("):
         control.make("obstacle-mpc", {"constraint_times_s": [0.1, -0.2]})
     with pytest.raises(ConfigError, match=r"^controller\.constraint_times_s: expected a non-empty, strictly"):

@@ -103,11 +103,11 @@ def angular_authority(params: VehicleParams) -> dict[str, float]:
     return out
 
 
-def time_scale(authority_rps2: float, demand_rps2: float, power: float) -> float:
+def time_scale(authority_radps2: float, demand_radps2: float, power: float) -> float:
     """λ = min(1, α/D)^(1/power) [-]: 4 for the roll/pitch cascade, 2 for yaw (module docstring)."""
-    if authority_rps2 >= demand_rps2:
+    if authority_radps2 >= demand_radps2:
         return 1.0
-    return (authority_rps2 / demand_rps2) ** (1.0 / power)
+    return (authority_radps2 / demand_radps2) ** (1.0 / power)
 
 
 def pd_demand(g) -> tuple[float, float]:
@@ -142,14 +142,14 @@ class Fit:
     """How a controller's attitude loop was fitted to a vehicle.
 
     Attributes:
-        authority_rps2: (roll, pitch, yaw) authority of the vehicle [rad/s²].
-        demand_rps2: (roll/pitch, yaw) demand of the law as requested [rad/s²].
+        authority_radps2: (roll, pitch, yaw) authority of the vehicle [rad/s²].
+        demand_radps2: (roll/pitch, yaw) demand of the law as requested [rad/s²].
         time_scale: λ of the roll/pitch cascade [-] (1: unchanged).
         time_scale_yaw: λ_ψ of the yaw loop [-] (1: unchanged).
     """
 
-    authority_rps2: tuple[float, float, float]
-    demand_rps2: tuple[float, float]
+    authority_radps2: tuple[float, float, float]
+    demand_radps2: tuple[float, float]
     time_scale: float
     time_scale_yaw: float
 
@@ -160,16 +160,16 @@ class Fit:
     def as_dict(self) -> dict:
         """For metrics.json: the numbers, and a sentence when the loop was slowed."""
         out = {
-            "authority_rad_s2": {"roll": self.authority_rps2[0], "pitch": self.authority_rps2[1], "yaw": self.authority_rps2[2]},
-            "demand_rad_s2": {"roll_pitch": self.demand_rps2[0], "yaw": self.demand_rps2[1]},
+            "authority_radps2": {"roll": self.authority_radps2[0], "pitch": self.authority_radps2[1], "yaw": self.authority_radps2[2]},
+            "demand_radps2": {"roll_pitch": self.demand_radps2[0], "yaw": self.demand_radps2[1]},
             "time_scale": self.time_scale,
             "time_scale_yaw": self.time_scale_yaw,
         }
         if self.scaled:
             out["note"] = (
-                f"the vehicle's angular authority (roll/pitch {min(self.authority_rps2[:2]):.3g}, yaw "
-                f"{self.authority_rps2[2]:.3g} rad/s²) is below what the law asks ({self.demand_rps2[0]:.3g}, "
-                f"{self.demand_rps2[1]:.3g} rad/s²): it flies on a time axis stretched by "
+                f"the vehicle's angular authority (roll/pitch {min(self.authority_radps2[:2]):.3g}, yaw "
+                f"{self.authority_radps2[2]:.3g} rad/s²) is below what the law asks ({self.demand_radps2[0]:.3g}, "
+                f"{self.demand_radps2[1]:.3g} rad/s²): it flies on a time axis stretched by "
                 f"{1 / self.time_scale:.3g} (roll/pitch) and {1 / self.time_scale_yaw:.3g} (yaw)"
             )
         return out
@@ -195,7 +195,7 @@ def fit_mpc_params(p, f: Fit):
         p,
         attitude=scale_gains(p.attitude, lam, f.time_scale_yaw),
         angle_limit_deg=p.angle_limit_deg * lam**2,
-        tilt_slew_deg_s=None if p.tilt_slew_deg_s is None else p.tilt_slew_deg_s * lam**3,
+        tilt_slew_degps=None if p.tilt_slew_degps is None else p.tilt_slew_degps * lam**3,
         horizon_s=p.horizon_s / lam,
         control_horizon_s=p.control_horizon_s / lam,
         safe_brake_time_s=p.safe_brake_time_s / lam,

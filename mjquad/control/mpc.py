@@ -153,7 +153,7 @@ class MPCParams:
             square (about ±10°); the obstacle flight uses 6°.
         thrust_delta_fraction: range limit |δf| ≤ this × m·g [-]; 0.5 keeps the total thrust
             within the rotors' 4·f_max ≈ 1.9·m·g with room for the attitude torques.
-        tilt_slew_deg_s: slew limit on φ_d and θ_d [deg/s]; None: no slew constraint.
+        tilt_slew_degps: slew limit on φ_d and θ_d [deg/s]; None: no slew constraint.
         thrust_slew_n_s: slew limit on δf [N/s]; None: no slew constraint.
         safe_brake_time_s: time constant [s] of the braking hover used as the last fallback.
         attitude: gains of the inner attitude loop (only the attitude and yaw terms of the
@@ -181,7 +181,7 @@ class MPCParams:
     r_thrust: float = knob(0.01, "s/N²", "[0, inf)", "weight on the rate of δf")
     angle_limit_deg: float = knob(10.0, "deg", "(0, 45)", "range limit on φ_d and θ_d")
     thrust_delta_fraction: float = knob(0.5, "-", "(0, 1)", "range limit |δf| ≤ this × m·g")
-    tilt_slew_deg_s: float | None = knob(None, "deg/s", "(0, inf)", "slew limit on φ_d and θ_d (none: no limit)")
+    tilt_slew_degps: float | None = knob(None, "deg/s", "(0, inf)", "slew limit on φ_d and θ_d (none: no limit)")
     thrust_slew_n_s: float | None = knob(None, "N/s", "(0, inf)", "slew limit on δf (none: no limit)")
     safe_brake_time_s: float = knob(1.0, "s", "(0, inf)", "time constant of the braking hover (last fallback)")
     attitude: PDGains = MPC_ATTITUDE_GAINS
@@ -333,8 +333,8 @@ class MPCController(Controller):
         model = cont.discretise(ctx.control_dt_s)
         u_lim = self.input_limits(ctx) if u_limit is None else np.asarray(u_limit, dtype=float)
         du_lim = np.full(3, np.inf)
-        if p.tilt_slew_deg_s is not None:
-            du_lim[:2] = math.radians(p.tilt_slew_deg_s) * ctx.control_dt_s
+        if p.tilt_slew_degps is not None:
+            du_lim[:2] = math.radians(p.tilt_slew_degps) * ctx.control_dt_s
         if p.thrust_slew_n_s is not None:
             du_lim[2] = p.thrust_slew_n_s * ctx.control_dt_s
         self.hp, self.hu = p.steps(ctx.control_dt_s)
@@ -743,8 +743,8 @@ class AttitudeMPCParams:
     def fitted(self, f: authority.Fit) -> "AttitudeMPCParams":
         """These parameters on a vehicle of fit ``f`` (see the class docstring)."""
         lam = f.time_scale
-        tilt = min(self.acc_limit_tilt * lam**4, min(f.authority_rps2[:2]))
-        yaw = min(self.acc_limit_yaw * f.time_scale_yaw**2, f.authority_rps2[2])
+        tilt = min(self.acc_limit_tilt * lam**4, min(f.authority_radps2[:2]))
+        yaw = min(self.acc_limit_yaw * f.time_scale_yaw**2, f.authority_radps2[2])
         if not f.scaled and tilt == self.acc_limit_tilt and yaw == self.acc_limit_yaw:
             return self
         return derive(self, acc_limit_tilt=tilt, acc_limit_yaw=yaw, att_horizon_s=self.att_horizon_s / lam,
