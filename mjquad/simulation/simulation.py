@@ -140,6 +140,52 @@ def _finite4(c) -> bool:
     return math.isfinite(c[0] + c[1] + c[2] + c[3])
 
 
+class _ComputeContext(NamedTuple):
+    """What step 4 of a tick reads (built at reset: per-vehicle lists and persistent views)."""
+
+    n_vehicles: int
+    substeps: int
+    names: tuple
+    ctrl_adr: list
+    four_rotors: list
+    inertia: list
+    mix: list
+    controllers: list
+    references: list
+    ctrl: np.ndarray
+    noise_on: bool
+    state_log: np.ndarray
+    thrust_log: np.ndarray
+    saturated_log: np.ndarray
+    plan_log: np.ndarray | None
+    plan_idx: list
+    compute_time: np.ndarray
+
+
+class _PhysicsContext(NamedTuple):
+    """What step 5 of a tick reads (built at reset: the model, data, views and log buffers)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    n_vehicles: int
+    substeps: int
+    qvel_adr: list
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    xfrc_applied: np.ndarray
+    wind_on: bool
+    wind_mps: np.ndarray
+    drag_nspm: list
+    frame_ids: list
+    thrust_log: np.ndarray
+    qpos_log: np.ndarray
+    ctrl_log: np.ndarray
+    saturated_log: np.ndarray
+    contacts: list
+    active_pairs: set
+
+
 class Simulation:
     """A flight advanced one control period at a time: the step API.
 
@@ -336,6 +382,7 @@ class Simulation:
         # quaternion and body rates sit in qpos/qvel, its inner loop, inertia, mixer, controls
         inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i])
                  for i in inner_idx]
+        self._inner = inner
         self._hot_observe = (
             warn, V, self.names, qadr, vadr,
             [p.com_m if any(p.com_m) else None for p in params],
@@ -344,16 +391,19 @@ class Simulation:
             self.limits.half_extent_m, self.limits.z_min_m, self.limits.z_max_m,
             self._t, self._state_log, self._ref,
         )
-        self._hot_act = (
-            m, d, V, S, self.names, qadr, vadr, self._cadr,
-            four, inertia, mix, controllers, self.references, inner,
-            d.qpos, d.qvel, d.ctrl, d.xfrc_applied,  # persistent views into MjData
+        self._hot_compute = _ComputeContext(
+            V, S, self.names, self._cadr, four, inertia, mix, controllers, self.references,
+            d.ctrl,  # a persistent view into MjData
             self.disturbances.noise_on,
+            self._state_log, self._thr, self._sat_log, self._plan_log, self._plan_idx, self._compute_time,
+        )
+        self._hot_physics = _PhysicsContext(
+            m, d, V, S, vadr,
+            d.qpos, d.qvel, d.ctrl, d.xfrc_applied,  # persistent views into MjData
             self.disturbances.wind_on, self.realisation.wind_mps,
             [self.disturbances.drag_nspm(p.mass_kg) for p in params],  # drag coefficient [N s/m] per vehicle
             [x.core_body_id for x in handles],  # the body carrying the mass (its COM)
-            self._state_log, self._thr, self._qpos_log, self._ctrl_log, self._sat_log,
-            self._plan_log, self._plan_idx, self._compute_time, self.contacts, self._active_pairs,
+            self._thr, self._qpos_log, self._ctrl_log, self._sat_log, self.contacts, self._active_pairs,
         )
         self._reset_done = True
         mujoco.set_mju_user_warning(sink)
@@ -536,18 +586,28 @@ class Simulation:
 
     def _act(self, cmds: list | None) -> None:
         """Steps 4-5 of the current tick: controllers or commands, then the physics steps."""
-        (m, d, V, S, names, qadr, vadr, cadr, four, inertia, mix, controllers, references, inner, qpos_v,
-         qvel_v, ctrl_v, xfrc_v, noise_on, wind_on, wind, drag, frame_ids, state_log, thr, qpos_log, ctrl_log, sat_log,
-         plan_log, plan_idx, compute_time, contacts, active_pairs) = self._hot_act
+        inner = self._inner
+        if cmds is not None:
+            inner = [e for e in inner if cmds[e[0]] is None]
+        failed = self._compute(cmds)
+        if failed:
+            self._status, self._over = Status.CONTROLLER_FAILED, True
+            self.message = f"t = {self.k * self.control_dt_s:.3f} s: {failed}"
+            return
+        self._step_physics(inner)
+
+    def _compute(self, cmds: list | None) -> str:
+        """Step 4: each vehicle's command (its controller's, on the measured state, or the one
+        given), turned into actuator controls once and held for the period. Returns what a
+        failing controller did ("" when none failed).
+        """
+        (V, S, names, cadr, four, inertia, mix, controllers, references, ctrl_v, noise_on, state_log, thr, sat_log,
+         plan_log, plan_idx, compute_time) = self._hot_compute
         k, n = self.k, self.n
         t = k * self.control_dt_s
         states = self._state_list
         perf = time.perf_counter
         isfinite = math.isfinite
-        if cmds is not None:
-            inner = [e for e in inner if cmds[e[0]] is None]
-        # -- 4. controllers (they see the measured state: true state + sensor noise)
-        failed = ""
         for i in range(V):
             out = None if cmds is None else cmds[i]
             if out is None:
@@ -557,9 +617,8 @@ class Simulation:
                 try:
                     out = c.compute(t, meas, references[i])
                 except Exception as e:  # a controller bug must not lose the flight's log
-                    # one line (the message is printed as one and fills a table cell): the first
-                    failed = f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
-                    break
+                    # one line (the message is printed as one and fills a table cell)
+                    return f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
                 compute_time[k, i] = perf() - tc
                 if plan_log is not None and i in plan_idx:
                     p = c.plan()
@@ -568,12 +627,10 @@ class Simulation:
                         plan_log[k, i, :h] = p[:h]
                 if out is None:
                     if not c.inner_loop:
-                        failed = f"{names[i]}: compute returned None but the controller has no inner loop"
-                        break
+                        return f"{names[i]}: compute returned None but the controller has no inner loop"
                     continue
                 if not isfinite(out[0] + out[1] + out[2] + out[3]):
-                    failed = f"{names[i]}: non-finite command {tuple(out)}"
-                    break
+                    return f"{names[i]}: non-finite command {tuple(out)}"
             elif type(out) is RotorThrusts:
                 a = cadr[i]
                 f = out.controls
@@ -596,11 +653,15 @@ class Simulation:
                 thr[k, i, : len(fs)] = fs
             if sat:
                 sat_log[n : n + S, i] = True
-        if failed:
-            self._status, self._over = Status.CONTROLLER_FAILED, True
-            self.message = f"t = {t:.3f} s: {failed}"
-            return
-        # -- 5. physics steps; inner loops at the physics rate
+        return ""
+
+    def _step_physics(self, inner: list) -> None:
+        """Step 5: the physics steps of the period, each vehicle's inner loop (``inner``: those
+        that run theirs this tick) before every step, wind drag, contacts, the physics-rate log.
+        """
+        (m, d, V, S, vadr, qpos_v, qvel_v, ctrl_v, xfrc_v, wind_on, wind, drag, frame_ids, thr, qpos_log, ctrl_log, sat_log,
+         contacts, active_pairs) = self._hot_physics
+        k, n = self.k, self.n
         step = mujoco.mj_step
         after_step = self.after_step
         n0 = n
