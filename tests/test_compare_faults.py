@@ -329,11 +329,11 @@ def test_a_plugin_that_fails_only_in_the_workers_stops_the_campaign_with_its_mes
 SCRIPT = """
 import os
 os.environ.setdefault("MUJOCO_GL", "egl")
-from mjquad import scenarios
+from mjquad import load_scenario
 from mjquad.campaign import CampaignSpec, run_campaign
 
 def go():
-    res = run_campaign(CampaignSpec((scenarios.load_scenario("hop2.toml"),), ("pd",), (0, 1)), "camp", workers=2,
+    res = run_campaign(CampaignSpec((load_scenario("hop2.toml"),), ("pd",), (0, 1)), "camp", workers=2,
                        video=False, report=False, progress=False)
     print("executed", res.executed, "failed", [f[3] for f in res.failed])
 """
