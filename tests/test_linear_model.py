@@ -187,3 +187,30 @@ def test_zoh_rejects_a_bad_period():
         zoh(np.zeros((1, 1)), np.zeros((1, 1)), 0.0)
     with pytest.raises(ConfigError):
         LinearModel(np.zeros((1, 1)), np.zeros((1, 1)), np.eye(1), 0.1).discretise(0.1)
+
+
+def test_zoh_is_bit_identical_to_scipy_signal_cont2discrete():
+    """:func:`zoh` builds the augmented exponential itself (so a flight need not import
+    ``scipy.signal``); on every model a controller discretises (position, attitude, the
+    offset-free augmentation, the whole vehicle), of every built-in vehicle, at the physics step
+    and the control periods the suite flies, it gives scipy's zero-order hold bit for bit, so
+    every flight is unchanged.
+    """
+    import scipy.signal
+
+    from mjquad.control.linear_model import with_acceleration_disturbance
+    from mjquad.model.world import describe_builtin_vehicles
+
+    checked = 0
+    for _name, params, _what in describe_builtin_vehicles():
+        models = (position_model(params), attitude_model(params), with_acceleration_disturbance(position_model(params)),
+                  hover_model(params))
+        for model in models:
+            n, m = model.B.shape
+            for dt in (0.001, 0.002, 0.005, 0.01, 0.02, 0.04, 0.1):
+                Ad, Bd = zoh(model.A, model.B, dt)
+                Ref_A, Ref_B, *_ = scipy.signal.cont2discrete((model.A, model.B, np.zeros((0, n)), np.zeros((0, m))), dt,
+                                                              method="zoh")
+                assert np.array_equal(Ad, Ref_A) and np.array_equal(Bd, Ref_B), (model.states, dt)
+                checked += 1
+    assert checked >= 4 * 7 * 3

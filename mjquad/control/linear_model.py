@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 from mjquad.errors import ConfigError
 from mjquad.model.vehicle import VehicleParams
@@ -120,9 +120,11 @@ def zoh(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarr
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     n, m = B.shape
-    # scipy's zero-order hold: the exponential of the augmented matrix [[A, B], [0, 0]]·T
-    Ad, Bd, *_ = scipy.signal.cont2discrete((A, B, np.zeros((0, n)), np.zeros((0, m))), dt_s, method="zoh")
-    return np.ascontiguousarray(Ad), np.ascontiguousarray(Bd)
+    # the exponential of the augmented matrix [[A, B], [0, 0]]·T, built and sliced exactly as
+    # scipy.signal.cont2discrete(method="zoh") does (bit-identical; importing scipy.signal costs ~1 s)
+    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    ms = scipy.linalg.expm(dt_s * em)[:n, :]
+    return np.ascontiguousarray(ms[:, :n]), np.ascontiguousarray(ms[:, n:])
 
 
 def _double_integrator(acc_rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
