@@ -17,6 +17,9 @@ from pathlib import Path
 import mjquad  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe
 
+#: ``--figures`` values: :data:`mjquad.runner.FIGURE_SETS` (spelled out: the parser imports no flight code).
+FIGURE_CHOICES = ("all", "seed", "none")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse prints usage + error otherwise)
@@ -93,6 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figure file formats, comma-separated: png, pdf, svg (default png)")
     r.add_argument("--camera", type=_camera, default=None, metavar="overview|top|chase|NAME",
                    help="video view: overview (framed on the flight, default), top, chase, or a camera of the scene")
+    r.add_argument("--figures", choices=FIGURE_CHOICES, default="all",
+                   help="figures to write: all (default), seed (the thesis' only) or none (log, metrics and video only)")
     r.add_argument("--disturb", action="append", default=[], metavar="KEY=VALUE",
                    help="override a [disturbances] key, e.g. wind_mps=[2,0,0] or mass_scale=1.1 (repeatable)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -141,6 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--video-size", type=_size, default=(320, 240), help="size of one tile WIDTHxHEIGHT [px] (default 320x240)")
     c.add_argument("--fps", type=_fps, default=30.0, help="video frame rate [1/s] (default 30)")
     c.add_argument("--no-report", action="store_true", help="skip report.html")
+    c.add_argument("--figures", choices=FIGURE_CHOICES, default="seed",
+                   help="each run's own figures: seed (the thesis', default), all, or none (the campaign's plots are made either way)")
     c.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return p
 
@@ -253,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
                 params=args.param,
                 figure_formats=args.figure_format,
                 camera=args.camera,
+                figures=args.figures,
             )
             if not args.quiet:
                 print(runner.vehicle_summary(res.metrics))
@@ -267,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
                 scenarios=tuple(args.scenarios), controllers=args.controllers, sweep=tuple(args.sweep), vehicles=args.vehicles, seeds=args.seeds,
                 out=args.out, workers=args.workers, executor=args.executor, address=args.address, plugins=tuple(args.plugin),
                 disturb=tuple(args.disturb), duration_s=args.duration, video=not args.no_video, video_seed=args.video_seed,
-                video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet))
+                video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet,
+                figures=args.figures))
         if args.cmd == "view":
             from mjquad import runner, video
 

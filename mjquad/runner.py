@@ -47,8 +47,16 @@ from mjquad.sim import Log, Simulator, check_log_size
 DEFAULT_CONTROLLER = "pd"
 
 
-#: Which figures a run writes: ``all`` (the thesis' and the standard ones) or ``seed`` (the thesis' only).
-FIGURE_SETS = ("all", "seed")
+#: Which figures a run writes: ``all`` (the thesis' and the standard ones), ``seed`` (the thesis' only)
+#: or ``none`` (no figure: the flight, its log and metrics only; ``metrics["figures"]`` is ``{}``).
+FIGURE_SETS = ("all", "seed", "none")
+
+
+def check_figures(figures: str, where: str = "figures") -> None:
+    """A ConfigError unless ``figures`` is one of :data:`FIGURE_SETS`."""
+    if figures not in FIGURE_SETS:
+        raise ConfigError(where, f"expected one of {', '.join(FIGURE_SETS)}, got {figures!r}")
+
 
 @dataclasses.dataclass
 class Prepared:
@@ -285,12 +293,15 @@ def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("
     standard ones) in each of ``formats`` (png, pdf, svg); returns figure key → file name (first
     format). ``compute_time_s``: the controllers' compute time per tick (K, V) [s], the
     Simulator's ``compute_time_s`` (not part of the Log); without it no compute-time figure.
-    ``figures``: ``all``, or ``seed`` for the thesis' figures only (:data:`FIGURE_SETS`).
+    ``figures``: ``all``, ``seed`` for the thesis' figures only, or ``none`` (nothing drawn,
+    ``{}``; :data:`FIGURE_SETS`).
     """
-    from mjquad import plots
-
     if figures not in FIGURE_SETS:
         raise ValueError(f"figures: expected one of {FIGURE_SETS}, got {figures!r}")
+    if figures == "none":
+        return {}
+    from mjquad import plots
+
     refs = make_references(prep.scenario)
     return plots.run_figures(log, prep.scenario, refs, prep.world.vehicles, prep.controller_names, prep.controllers,
                              out, formats, compute_time_s, standard=figures == "all")
@@ -442,6 +453,7 @@ def run(
     params: Sequence[str] = (),
     figure_formats: Sequence[str] = ("png",),
     camera: str | None = None,
+    *,
     figures: str = "all",
 ) -> RunResult:
     """Fly a scenario and write its run directory (see the module docstring).
@@ -460,13 +472,16 @@ def run(
       the file;
     - temporary files of this process are removed on every exit path.
 
-    ``figures``: ``all`` (the thesis' and the standard figures) or ``seed`` (the thesis' only;
-    a campaign's runs: each figure costs about half a second to draw).
+    ``figures`` (keyword-only): ``all`` (the thesis' and the standard figures), ``seed`` (the
+    thesis' only) or ``none`` (no figure, nothing else changes: ``metrics["figures"]`` is ``{}``);
+    each figure costs about half a second to draw, so a campaign's runs and the tests that do
+    not look at figures fly without them.
 
     ``controller`` (a name or spec) and ``params`` (``--param`` items) as in
     :func:`resolve_controllers`; the complete values flown go into ``scenario.toml`` and
     ``metrics.json`` (``controllers``).
     """
+    check_figures(figures)  # bad input: refused before anything is flown or written
     prep = prepare(s, controller, seed, render_size=video_size, params=params)
     if camera is not None:  # bad input: refused before anything is flown or written
         check_camera(prep.world.model, camera)

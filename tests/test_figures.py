@@ -264,3 +264,59 @@ def test_seed_figures_round_trip_and_bad_entries_name_the_field():
                        ({"pd": True}, r"^seed_figures\.pd: expected"), ([1], r"^seed_figures: expected a table")):
         with pytest.raises(ConfigError, match=msg):
             scenario_from_dict({**s.to_dict(), "seed_figures": value})
+
+
+#: metrics.json keys that measure this machine's wall time (they differ between any two runs).
+_TIMING_KEYS = ("wall_time_s", "realtime_factor")
+
+
+def _without_timing(m):
+    """metrics with the wall-clock measurements left out (``solve_time_*`` are compute times)."""
+    if isinstance(m, dict):
+        return {k: _without_timing(v) for k, v in m.items() if k not in _TIMING_KEYS and not k.startswith("solve_time")}
+    if isinstance(m, list):
+        return [_without_timing(v) for v in m]
+    return m
+
+
+def _figure_files(out):
+    return sorted(p.name for p in out.iterdir() if p.suffix in (".png", ".pdf", ".svg"))
+
+
+def test_figures_none_writes_no_figure_and_changes_nothing_else(hop_run, tmp_path, capsys):
+    """``figures="none"`` (runner.run and ``mjquad run --figures none``): no figure file, an
+    empty ``figures`` mapping, and the same flight, log and metrics as the default run, which
+    writes them all (``hop_run``: the default figures)."""
+    import json
+
+    from conftest import logs_equal
+
+    from mjquad.sim import Log
+
+    default = hop_run.out_dir
+    assert _figure_files(default) and all((default / f).is_file() for f in hop_run.metrics["figures"].values())
+    res = runner.run(hop(), "pd", out_dir=tmp_path / "none", video=False, progress=False, figure_formats=("png", "pdf"),
+                     figures="none")
+    out = res.out_dir
+    assert res.status is ExitStatus.COMPLETED and _figure_files(out) == []
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["figures"] == {} and res.metrics["figures"] == {}
+    d = json.loads((default / "metrics.json").read_text())
+    assert _without_timing({**m, "figures": None}) == _without_timing({**d, "figures": None})
+    assert logs_equal(Log.load(out / "log.npz"), Log.load(default / "log.npz"))
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in default.iterdir() if p.name not in _figure_files(default))
+    # the command line: --figures none, and a value it does not know is one line, exit 2
+    from mjquad import cli
+
+    assert cli.FIGURE_CHOICES == runner.FIGURE_SETS
+    toml = tmp_path / "hop.toml"
+    toml.write_text(runner.to_toml(hop().to_dict(), []))
+    assert cli_main(["run", str(toml), "--figures", "none", "--out", str(tmp_path / "cli"), "--no-video", "--quiet"]) == 0
+    assert _figure_files(tmp_path / "cli") == [] and json.loads((tmp_path / "cli" / "metrics.json").read_text())["figures"] == {}
+    capsys.readouterr()
+    assert cli_main(["run", str(toml), "--figures", "some", "--out", str(tmp_path / "bad"), "--no-video", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--figures" in err[0] and not (tmp_path / "bad").exists()
+    with pytest.raises(runner.ConfigError, match="figures"):
+        runner.run(hop(), "pd", out_dir=tmp_path / "bad2", video=False, progress=False, figures="some")
+    assert not (tmp_path / "bad2").exists()

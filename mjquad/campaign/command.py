@@ -47,6 +47,7 @@ class CompareOptions:
         video_fps: video frame rate [1/s].
         report: write report.html.
         quiet: no progress bar, no summary.
+        figures: each run's own figures: ``seed`` (the thesis', default), ``all`` or ``none``.
     """
 
     scenarios: tuple[str, ...] = ()
@@ -67,6 +68,7 @@ class CompareOptions:
     video_fps: float = DEFAULT_VIDEO_FPS
     report: bool = True
     quiet: bool = False
+    figures: str = "seed"
 
 
 def build_spec(o: CompareOptions) -> CampaignSpec:
@@ -92,7 +94,7 @@ def build_spec(o: CompareOptions) -> CampaignSpec:
     ctrls = tuple(ControllerEntry(v.label, v.spec) for v in control.expand_sweep(names, list(o.sweep)))
     for c in ctrls:
         control.resolve(c.spec, where="--controllers")  # names, keys and bounds, before anything is written
-    return CampaignSpec(tuple(scen), ctrls, parse_seeds(o.seeds), tuple(plugins), tuple(labels))
+    return CampaignSpec(tuple(scen), ctrls, parse_seeds(o.seeds), tuple(plugins), tuple(labels), figures=o.figures)
 
 
 def compare(o: CompareOptions) -> int:

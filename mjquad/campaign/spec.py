@@ -64,6 +64,8 @@ class Job:
         plugins: modules or ``.py`` files to import in the worker first.
         ship: run in a temporary directory and return the files (remote workers) instead of
             writing ``run_dir``.
+        figures: the run's own figures, as :func:`mjquad.runner.run`'s ``figures``: ``seed``
+            (the thesis' figures, the default), ``all`` or ``none``.
     """
 
     scenario: Scenario
@@ -72,6 +74,7 @@ class Job:
     run_dir: str
     plugins: tuple[str, ...] = ()
     ship: bool = False
+    figures: str = "seed"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", ControllerEntry.of(self.controller))
@@ -97,6 +100,9 @@ class CampaignSpec:
         scenario_labels: per scenario, the name of the scenario it was made from (the
             ``scenario`` column of the tables); default its own name. :func:`vehicle_variants`
             sets it.
+        figures: each run's own figures (``--figures``): ``seed`` (the thesis' figures, the
+            default), ``all`` or ``none`` (no per-run figure; the campaign's tables, overlay
+            plots, videos and report are made from the logs either way).
     """
 
     scenarios: tuple[Scenario, ...]
@@ -104,6 +110,7 @@ class CampaignSpec:
     seeds: tuple[int, ...]
     plugins: tuple[str, ...] = ()
     scenario_labels: tuple[str, ...] = ()
+    figures: str = "seed"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
@@ -137,6 +144,9 @@ class CampaignSpec:
                 raise ConfigError("--seeds", f"expected non-negative integers, got {s!r}")
         if len(set(self.seeds)) != len(self.seeds):
             raise ConfigError("--seeds", f"a seed is listed twice in {list(self.seeds)}")
+        from mjquad.runner import check_figures
+
+        check_figures(self.figures, "--figures")
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -151,7 +161,7 @@ class CampaignSpec:
         """Every run, cell by cell (scenario, seed), every controller within a cell."""
         root = Path(root).resolve()
         return [
-            Job(s, c, seed, str(run_dir(root, s.name, c.label, seed)), self.plugins, ship)
+            Job(s, c, seed, str(run_dir(root, s.name, c.label, seed)), self.plugins, ship, self.figures)
             for s in self.scenarios
             for seed in self.seeds
             for c in self.controllers

@@ -61,9 +61,10 @@ def _run_into(job: Job, out: Path) -> JobResult:
 
     t0 = time.perf_counter()
     try:
-        # the thesis' figures per run (the campaign draws its own overlays of every run)
+        # the run's own figures as the campaign asks (the thesis' by default; the campaign draws
+        # its own overlays of every run from the logs)
         res = runner.run(job.scenario, controller=job.controller.spec, out_dir=out, seed=job.seed, video=False, progress=False,
-                         figures="seed")
+                         figures=job.figures)
         return JobResult(res.status, res.metrics.get("message", ""), time.perf_counter() - t0)
     except KeyboardInterrupt:
         raise
