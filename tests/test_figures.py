@@ -307,8 +307,11 @@ def test_figures_none_writes_no_figure_and_changes_nothing_else(hop_run, tmp_pat
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in default.iterdir() if p.name not in _figure_files(default))
     # the command line: --figures none, and a value it does not know is one line, exit 2
     from mjquad import cli
+    from mjquad.campaign import spec
 
-    assert cli.FIGURE_CHOICES == runner.FIGURE_SETS
+    assert cli.FIGURE_CHOICES == spec.FIGURE_SETS == runner.FIGURE_SETS
+    with pytest.raises(runner.ConfigError, match="--figures"):
+        spec.CampaignSpec((hop(),), ("pd",), (0,), figures="some")
     toml = tmp_path / "hop.toml"
     toml.write_text(runner.to_toml(hop().to_dict(), []))
     assert cli_main(["run", str(toml), "--figures", "none", "--out", str(tmp_path / "cli"), "--no-video", "--quiet"]) == 0

@@ -22,6 +22,8 @@ RUNS_DIR = "runs"
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: A seed range longer than this is a typo, not a campaign.
 MAX_SEED_RANGE = 100000
+#: A run's own figures: :data:`mjquad.runner.FIGURE_SETS` (spelled out: the spec imports no flight code).
+FIGURE_SETS = ("all", "seed", "none")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,9 +146,8 @@ class CampaignSpec:
                 raise ConfigError("--seeds", f"expected non-negative integers, got {s!r}")
         if len(set(self.seeds)) != len(self.seeds):
             raise ConfigError("--seeds", f"a seed is listed twice in {list(self.seeds)}")
-        from mjquad.runner import check_figures
-
-        check_figures(self.figures, "--figures")
+        if self.figures not in FIGURE_SETS:
+            raise ConfigError("--figures", f"expected one of {', '.join(FIGURE_SETS)}, got {self.figures!r}")
 
     @property
     def labels(self) -> tuple[str, ...]:
