@@ -21,10 +21,11 @@ demo: $(STAMP)
 	$(BIN)/mjquad run formation --controller mpc --out runs/demo
 
 # The linter (configuration in pyproject.toml), then the whole test suite, headless (rendering included),
-# on every core (pytest-xdist; a test file's tests stay on one worker, so its module fixtures fly once).
+# on every core (pytest-xdist; a test file's tests stay on one worker, so its module fixtures fly once,
+# except the files tests/conftest.py lets spread, the README's examples), with the 15 slowest tests.
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup --durations=15
 
 # Speed, measured (never asserted in tests); writes BENCHMARKS.md.
 bench: $(STAMP)

@@ -23,6 +23,20 @@ from mjquad.config import Obstacle, Scenario, VehicleSpec  # noqa: E402
 from mjquad.model.world import build_world  # noqa: E402
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under ``pytest -n N --dist loadgroup`` (the Makefile's ``make test``), a test file's tests
+    stay on one worker, so its module fixtures fly once (what ``--dist loadfile`` does), except
+    in a file that sets ``SPREAD_OVER_WORKERS = True`` (independent cases, e.g. the README's
+    examples), whose tests the workers share out one by one. An explicit ``xdist_group`` wins.
+    """
+    for item in items:
+        module = getattr(item, "module", None)
+        if module is None or getattr(module, "SPREAD_OVER_WORKERS", False) or item.get_closest_marker("xdist_group"):
+            continue
+        item.add_marker(pytest.mark.xdist_group(module.__name__))
+
+
 @pytest.fixture(autouse=True)
 def _no_mujoco_log(tmp_path, monkeypatch):
     """Run every test in its own directory so a stray MUJOCO_LOG.TXT never lands in the repo."""

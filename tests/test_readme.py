@@ -6,7 +6,12 @@ order, each with exit status 0; each ``python`` block as a script; each ``toml``
 by what reads it (the scenario example is the ``my_scenario.toml`` the commands fly). A block is
 left out only where the README itself says why, in a ``<!-- readme-test: skip (...) -->``
 comment right above it. The Makefile's ``demo`` recipe, the README's main job, is run too.
+
+The examples run in groups that share no run or campaign directory (:func:`example_groups`),
+each a test case of its own, so that the test workers share them out; within a group they run
+in the README's order.
 """
+
 
 import json
 import os
@@ -23,6 +28,10 @@ ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 BIN = Path(sys.executable).parent
 SKIP = re.compile(r"<!-- readme-test: skip \((.+)\) -->\s*$")
+
+#: The cases of this file are independent (no module fixture): spread them over the workers
+#: (tests/conftest.py keeps every other file's tests on one worker).
+SPREAD_OVER_WORKERS = True
 
 
 def blocks() -> list[tuple[str, str, str | None]]:
@@ -107,35 +116,110 @@ def test_layout_block_names_files_that_exist():
         assert (ROOT / p).exists(), p
 
 
-@pytest.mark.slow
-@pytest.mark.render
-def test_sh_and_python_examples_run_as_written(tmp_path):
-    """The commands run as from a clone's root: the scratch directory links the repository's
-    read-only inputs (``tests/assets`` holds the README's example vehicle file)."""
-    scen = [t for lang, t, skip in blocks() if lang == "toml" and skip is None and "vehicles" in tomllib.loads(t)][0]
-    (tmp_path / "my_scenario.toml").write_text(scen)
-    (tmp_path / "tests").symlink_to(ROOT / "tests", target_is_directory=True)
-    ran = []
+#: A path the examples write and read (a run or campaign directory of the scratch directory).
+EXAMPLE_PATH = re.compile(r"\b(?:runs|campaigns)/[A-Za-z0-9_.+-]+")
+
+
+def examples() -> list[tuple[str, object, str]]:
+    """Every runnable example in the README's order: ("sh", words) for each command line of a
+    ``sh`` block, ("python", text) for each ``python`` block, each with its text."""
+    out = []
     for lang, text, skip in blocks():
         if skip is not None:
             continue
         if lang == "sh":
-            for words in commands(text):
-                r = _run(words, tmp_path)
-                assert r.returncode == 0, f"{' '.join(words)}: exit {r.returncode}\n{r.stderr[-3000:]}"
-                ran.append(words)
+            out.extend(("sh", words, shlex.join(words)) for words in commands(text))
         elif lang == "python":
-            script = tmp_path / f"readme_example_{len(ran)}.py"
-            script.write_text(text)
+            out.append(("python", text, text))
+    return out
+
+
+def example_groups() -> list[list[int]]:
+    """The examples (indices into :func:`examples`) in groups that share no run or campaign
+    directory: an example that names a directory an earlier one named joins that one's group
+    (``mjquad render runs/mine`` runs after the ``--out runs/mine`` that writes it), so each
+    group runs in the README's order in a scratch directory of its own, and the groups, which
+    cannot see each other's files, run side by side on the test workers."""
+    groups: list[list[int]] = []
+    owner: dict[str, int] = {}
+    for i, (_kind, _payload, text) in enumerate(examples()):
+        paths = set(EXAMPLE_PATH.findall(text))
+        joined = sorted({owner[p] for p in paths if p in owner})
+        if joined:  # merge every group it touches into the first (kept in README order)
+            g = joined[0]
+            for other in joined[1:]:
+                groups[g].extend(groups[other])
+                groups[other] = []
+            groups[g] = sorted(groups[g] + [i])
+        else:
+            g = len(groups)
+            groups.append([i])
+        for p in paths:
+            owner[p] = g
+        for p, o in list(owner.items()):
+            if o in joined[1:]:
+                owner[p] = g
+    return [g for g in groups if g]
+
+
+def _group_id(group: list[int]) -> str:
+    kind, payload, _ = examples()[group[0]]
+    words = payload[1:3] if kind == "sh" else ["python"]
+    return "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", w) for w in words)[:40] + f"-{group[0]}"
+
+
+def _check_mine(d: Path) -> None:
+    m = json.loads((d / "runs" / "mine" / "metrics.json").read_text())
+    assert m["exit_status"] == "completed" and m["seed"] == 3 and (d / "runs" / "mine" / "video.mp4").exists()
+
+
+#: What the commands promise is on disk, checked after the group that names the directory.
+PROMISES = {
+    "runs/mine": _check_mine,
+    "campaigns/windy": lambda d: ("Identical physics: verified" in (d / "campaigns" / "windy" / "table.md").read_text()) or pytest.fail(
+        "campaigns/windy/table.md does not say the physics was identical"),
+    "campaigns/mine": lambda d: (d / "campaigns" / "mine" / "table.csv").exists() or pytest.fail("no campaigns/mine/table.csv"),
+}
+
+
+def test_the_examples_cover_run_compare_python_and_every_promise():
+    """The examples hold a ``run``, a ``compare`` and a Python script, every directory one reads
+    is one an earlier example of its group writes, and every promise above is checked by a group."""
+    ex = examples()
+    assert any(k == "sh" and w[1:2] == ["run"] for k, w, _ in ex) and any(k == "sh" and w[1:2] == ["compare"] for k, w, _ in ex)
+    assert any(k == "python" for k, _, _ in ex)
+    groups = example_groups()
+    assert sorted(i for g in groups for i in g) == list(range(len(ex)))  # every example once
+    assert any(len(g) > 1 for g in groups)  # the render of runs/mine goes with the run that writes it
+    named = {p for g in groups for i in g for p in EXAMPLE_PATH.findall(ex[i][2])}
+    assert set(PROMISES) <= named
+
+
+@pytest.mark.slow
+@pytest.mark.render
+@pytest.mark.parametrize("group", example_groups(), ids=_group_id)
+def test_sh_and_python_examples_run_as_written(group, tmp_path):
+    """The commands run as from a clone's root: the scratch directory links the repository's
+    read-only inputs (``tests/assets`` holds the README's example vehicle file) and holds the
+    README's ``my_scenario.toml``; each example with exit status 0 (a script without a traceback)."""
+    scen = [t for lang, t, skip in blocks() if lang == "toml" and skip is None and "vehicles" in tomllib.loads(t)][0]
+    (tmp_path / "my_scenario.toml").write_text(scen)
+    (tmp_path / "tests").symlink_to(ROOT / "tests", target_is_directory=True)
+    ex = examples()
+    for i in group:
+        kind, payload, _ = ex[i]
+        if kind == "sh":
+            r = _run(payload, tmp_path)
+            assert r.returncode == 0, f"{' '.join(payload)}: exit {r.returncode}\n{r.stderr[-3000:]}"
+        else:
+            script = tmp_path / f"readme_example_{i}.py"
+            script.write_text(payload)
             r = _run([sys.executable, str(script)], tmp_path)
             assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
-            ran.append(["python", script.name])
-    assert any(w[1:2] == ["run"] for w in ran) and any(w[1:2] == ["compare"] for w in ran) and any(w[0] == "python" for w in ran)
-    # what the commands promise is on disk
-    m = json.loads((tmp_path / "runs" / "mine" / "metrics.json").read_text())
-    assert m["exit_status"] == "completed" and m["seed"] == 3 and (tmp_path / "runs" / "mine" / "video.mp4").exists()
-    assert "Identical physics: verified" in (tmp_path / "campaigns" / "windy" / "table.md").read_text()
-    assert (tmp_path / "campaigns" / "mine" / "table.csv").exists()
+    named = {p for i in group for p in EXAMPLE_PATH.findall(ex[i][2])}
+    for path, check in PROMISES.items():
+        if path in named:
+            check(tmp_path)
 
 
 @pytest.mark.slow
