@@ -167,7 +167,7 @@ def test_a_vehicle_with_a_hundredth_of_the_authority_flies_the_square_slowed(con
     assert lam < 0.35  # the vehicle really is weak: this test is about a large stretch
     v = tuple(dataclasses.replace(x, vehicle=str(WEAK), dwell_s=x.dwell_s / lam) for x in s.vehicles)
     s = dataclasses.replace(s, vehicles=v, duration_s=s.duration_s / lam)
-    res = runner.run(s, controller=controller, out_dir=tmp_path / "r", video=False, progress=False)
+    res = runner.run(s, controller=controller, out_dir=tmp_path / "r", video=False, progress=False, figures="none")
     m = res.metrics["vehicles"]["uav1"]
     assert res.metrics["exit_status"] == "completed"
     assert m["waypoints_reached"] == m["waypoints_total"] == 5 and m["collisions"] == 0

@@ -55,7 +55,7 @@ def write_toml(d: Path) -> Path:
 
 def compare_args(toml, out, controllers="pd", seeds="0", workers="1", *extra):
     return ["compare", str(toml), "--controllers", controllers, "--seeds", seeds, "--workers", workers,
-            "--out", str(out), "--no-report", "--quiet", *extra]
+            "--out", str(out), "--no-report", "--quiet", "--figures", "none", *extra]
 
 
 def cli(args, cwd, env=None, timeout=120):
@@ -90,7 +90,7 @@ def finished(tmp_path_factory):
     toml = write_toml(base)
     out = base / "camp"
     assert main(compare_args(toml, out, "pd,mpc", "0-2", "2", "--no-video")) == 0
-    spec = CampaignSpec((scenarios.get(str(toml)),), ("pd", "mpc"), (0, 1, 2))
+    spec = CampaignSpec((scenarios.get(str(toml)),), ("pd", "mpc"), (0, 1, 2), figures="none")
     return toml, out, spec
 
 
@@ -333,7 +333,7 @@ from mjquad import scenarios
 from mjquad.campaign import CampaignSpec, run_campaign
 
 def go():
-    res = run_campaign(CampaignSpec((scenarios.get("hop2.toml"),), ("pd",), (0, 1)), "camp", workers=2,
+    res = run_campaign(CampaignSpec((scenarios.get("hop2.toml"),), ("pd",), (0, 1), figures="none"), "camp", workers=2,
                        video=False, report=False, progress=False)
     print("executed", res.executed, "failed", [f[3] for f in res.failed])
 """
@@ -472,7 +472,7 @@ def displaced_formation():
 
 
 def test_formation_tables_report_each_vehicles_solver_counters(tmp_path):
-    spec = CampaignSpec((displaced_formation(),), ("mpc",), (0,))
+    spec = CampaignSpec((displaced_formation(),), ("mpc",), (0,), figures="none")
     for d in ("a", "b"):
         res = run_campaign(spec, tmp_path / d, workers=1, video=False, report=False, progress=False)
         m = json.loads((run_dir(tmp_path / d, "formation1s", "mpc", 0) / "metrics.json").read_text())

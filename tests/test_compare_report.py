@@ -92,7 +92,7 @@ def report(tmp_path_factory):
         with pytest.MonkeyPatch.context() as mp:
             mp.chdir(base)
             code = main(["compare", "hop.toml", "--controllers", "pd,overrun-pd", "--seeds", "0", "--workers", "2",
-                         "--plugin", PLUGIN, "--out", str(out), "--no-video", "--quiet"])
+                         "--plugin", PLUGIN, "--out", str(out), "--no-video", "--quiet", "--figures", "none"])
     finally:
         control._REGISTRY.clear()
         control._REGISTRY.update(saved)

@@ -52,11 +52,12 @@ def attitude_l1_gain(gains=MPC_ATTITUDE_GAINS) -> float:
 
 @pytest.fixture(scope="module")
 def square_runs(tmp_path_factory):
-    """The full square with the default ``mpc`` (through runner.run) and with ``pd``."""
+    """The full square with the default ``mpc`` (through runner.run, with its figures) and with
+    ``pd`` (its metrics and log only: no figures)."""
     s = scenarios.get("square")
     out = tmp_path_factory.mktemp("square_mpc")
     res = runner.run(s, "mpc", out_dir=out, video=False, progress=False)
-    pd = runner.run(s, "pd", out_dir=tmp_path_factory.mktemp("square_pd"), video=False, progress=False)
+    pd = runner.run(s, "pd", out_dir=tmp_path_factory.mktemp("square_pd"), video=False, progress=False, figures="none")
     return res, pd
 
 

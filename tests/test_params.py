@@ -253,7 +253,7 @@ def test_a_run_records_what_flew_and_a_rerun_flies_it_again(tmp_path, capsys):
     scenario.toml again (no options) gives a bit-identical log; `render` rebuilds them."""
     a, b = tmp_path / "a", tmp_path / "b"
     code, err = run_cli(["run", write(tmp_path, TWO), "--out", a, "--no-video", "--quiet", "--param", "mpc.q_xy=20",
-                         "--param", "pd.kd_xy=7"], capsys)
+                         "--param", "pd.kd_xy=7", "--figures", "none"], capsys)
     assert code == 0, err
     m = json.loads((a / "metrics.json").read_text())
     c1, c2 = m["controllers"]["uav1"], m["controllers"]["uav2"]
@@ -262,7 +262,7 @@ def test_a_run_records_what_flew_and_a_rerun_flies_it_again(tmp_path, capsys):
     assert c2 == {"name": "pd", "params": control.resolve("pd", {"kp_xy": 5, "kd_xy": 7})[1]}
     s = load_scenario_file(a / "scenario.toml")
     assert dict(s.vehicles[0].controller_params) == {k: v for k, v in c1["params"].items() if v is not None}
-    code, err = run_cli(["run", a / "scenario.toml", "--out", b, "--no-video", "--quiet"], capsys)
+    code, err = run_cli(["run", a / "scenario.toml", "--out", b, "--no-video", "--quiet", "--figures", "none"], capsys)
     assert code == 0, err
     assert json.loads((b / "metrics.json").read_text())["controllers"] == m["controllers"]
     la, lb = _log_arrays(a / "log.npz"), _log_arrays(b / "log.npz")

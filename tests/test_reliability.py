@@ -81,14 +81,17 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
 
 @pytest.mark.slow
 @pytest.mark.render
-@pytest.mark.parametrize("phase,sig", [("figures", signal.SIGINT), ("video", signal.SIGTERM), ("video", signal.SIGINT)])
-def test_interrupt_after_the_flight_keeps_log_and_metrics(tmp_path, phase, sig):
+@pytest.mark.parametrize("phase,sig,figures", [("figures", signal.SIGINT, "all"), ("video", signal.SIGTERM, "all"),
+                                               ("video", signal.SIGINT, "none")])
+def test_interrupt_after_the_flight_keeps_log_and_metrics(tmp_path, phase, sig, figures):
+    """An interrupt while the figures or the video are made; the figures of a video-phase
+    interrupt are on disk (SIGTERM: every figure drawn first; SIGINT: a run without figures)."""
     scen = _write(tmp_path, "hop.toml", HOP)
     plugin = _write(tmp_path, "hold.py", HOLD)
     out, mark = tmp_path / "run", tmp_path / "mark"
     env = dict(os.environ, HOLD_PHASE=phase, HOLD_MARK=str(mark))
-    p = subprocess.Popen([EXE, "run", str(scen), "--out", str(out), "--quiet", "--plugin", str(plugin), "--video-size", "160x120"],
-                         stderr=subprocess.PIPE, text=True, env=env)
+    p = subprocess.Popen([EXE, "run", str(scen), "--out", str(out), "--quiet", "--plugin", str(plugin), "--video-size", "160x120",
+                          "--figures", figures], stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 120
     while not mark.exists():
         assert p.poll() is None and time.monotonic() < deadline, p.stderr.read() if p.poll() is not None else "timeout"
@@ -103,7 +106,7 @@ def test_interrupt_after_the_flight_keeps_log_and_metrics(tmp_path, phase, sig):
     if phase == "figures":
         assert m["video"] == "not made" and not (out / "video.mp4").exists()
     else:
-        assert set(m["figures"].values()) <= set(_files(out))
+        assert set(m["figures"].values()) <= set(_files(out)) and (figures == "none") == (m["figures"] == {})
         assert not (out / "video.mp4").exists()
     with np.load(out / "log.npz") as z:  # the whole flight: 2 s at 500 Hz
         assert len(z["qpos"]) == round(2.0 / 0.002) and str(z["exit_status"]) == "completed"
@@ -208,7 +211,7 @@ def test_full_disk_while_writing_the_video(tmp_path, monkeypatch, capsys):
 def finished_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("finished")
     out = d / "run"
-    assert main(["run", str(_write(d, "hop.toml", HOP)), "--out", str(out), "--no-video", "--quiet"]) == 0
+    assert main(["run", str(_write(d, "hop.toml", HOP)), "--out", str(out), "--no-video", "--quiet", "--figures", "none"]) == 0
     return out
 
 
@@ -315,7 +318,8 @@ def test_plugin_option_on_run_and_render(tmp_path, capsys):
     plugin = _write(tmp_path, "mine.py", OWN_CTRL)
     out = tmp_path / "run"
     scen = _write(tmp_path, "hop.toml", HOP)
-    assert main(["run", str(scen), "--controller", "my-pd", "--plugin", str(plugin), "--out", str(out), "--no-video", "--quiet"]) == 0
+    assert main(["run", str(scen), "--controller", "my-pd", "--plugin", str(plugin), "--out", str(out), "--no-video", "--quiet",
+                 "--figures", "none"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert m["controller"] == "my-pd" and m["vehicles"]["uav1"]["waypoints_reached"] == 1
     # render rebuilds the run's controllers: the plugin must be given again
@@ -367,7 +371,7 @@ def test_formation_run_reports_every_vehicles_solver(tmp_path):
     import dataclasses
 
     s = dataclasses.replace(s, duration_s=2.0)
-    res = runner.run(s, controller="mpc", out_dir=tmp_path / "f", video=False, progress=False)
+    res = runner.run(s, controller="mpc", out_dir=tmp_path / "f", video=False, progress=False, figures="none")
     m = res.metrics
     ticks = [v["solver"]["control_ticks"] for v in m["vehicles"].values()]
     assert len(ticks) == 3 and m["solver"]["control_ticks"] == sum(ticks)
@@ -434,14 +438,18 @@ def test_wheel_installed_non_editable_flies_from_another_directory(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     r = subprocess.run([str(py), "-c", "import mjquad; print(mjquad.__file__)"], capture_output=True, text=True, cwd=elsewhere, env=env)
     assert r.returncode == 0 and r.stdout.strip().startswith(str(site)), r.stdout + r.stderr
+    # r1 draws the figures from the installed package; the others fly without (r2: the whole
+    # square and its video, at 10 frames/s: the renderer from the installed package)
     for cmd in (["run", "hop.toml", "--controller", "mpc", "--no-video", "--quiet", "--out", "r1"],
-                ["run", "square", "--controller", "pd", "--quiet", "--out", "r2", "--video-size", "160x120"],
-                ["run", "hop.toml", "--vehicle", "micro-x", "--no-video", "--quiet", "--out", "r3"],
-                ["run", "hop.toml", "--vehicle", "heavy-x", "--no-video", "--quiet", "--out", "r4"]):
+                ["run", "square", "--controller", "pd", "--quiet", "--out", "r2", "--video-size", "160x120", "--fps", "10",
+                 "--figures", "none"],
+                ["run", "hop.toml", "--vehicle", "micro-x", "--no-video", "--quiet", "--out", "r3", "--figures", "none"],
+                ["run", "hop.toml", "--vehicle", "heavy-x", "--no-video", "--quiet", "--out", "r4", "--figures", "none"]):
         r = subprocess.run([str(venv / "bin" / "mjquad"), *cmd], capture_output=True, text=True, cwd=elsewhere, env=env, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
     m1 = json.loads((elsewhere / "r1" / "metrics.json").read_text())
     assert m1["exit_status"] == "completed" and m1["vehicles"]["uav1"]["waypoints_reached"] == 1
+    assert m1["figures"] and all((elsewhere / "r1" / f).stat().st_size > 0 for f in m1["figures"].values())
     m2 = json.loads((elsewhere / "r2" / "metrics.json").read_text())
     assert m2["vehicles"]["uav1"]["waypoints_reached"] == m2["vehicles"]["uav1"]["waypoints_total"]
     assert (elsewhere / "r2" / "video.mp4").stat().st_size > 0

@@ -47,7 +47,7 @@ def test_a_variant_spec_in_controllers_is_a_row_of_its_own(tmp_path, capsys):
     scen.write_text(hop_toml())
     out = tmp_path / "c"
     code = main(["compare", str(scen), "--controllers", "mpc,mpc[horizon_s=1,q_xy=20]", "--seeds", "0",
-                 "--out", str(out), "--no-video", "--no-report", "--quiet"])
+                 "--out", str(out), "--no-video", "--no-report", "--quiet", "--figures", "none"])
     assert code == 0, capsys.readouterr().err
     with open(out / "table.csv", newline="") as f:
         labels = list(dict.fromkeys(r["controller"] for r in csv.DictReader(f)))

@@ -216,7 +216,8 @@ def test_every_vehicle_flies_the_seeds_square(vehicle, controller, tmp_path):
     """The seed's square (4 m x 4 m, unscaled: at the controllers' ≈ 0.7 m/s cruise and ≤ 10°
     tilt it asks ≈ 1.7 m/s² of each vehicle, far inside the authority of all three): every
     waypoint, no collision, the tilt within the controller's bound."""
-    res = runner.run(_square_with(vehicle), controller=controller, out_dir=tmp_path / "r", video=False, progress=False)
+    res = runner.run(_square_with(vehicle), controller=controller, out_dir=tmp_path / "r", video=False, progress=False,
+                     figures="none")
     v = res.metrics["vehicles"]["uav1"]
     assert res.metrics["exit_status"] == "completed"
     assert v["waypoints_reached"] == v["waypoints_total"] == 5 and v["collisions"] == 0
@@ -327,7 +328,7 @@ def test_a_users_vehicle_file_relative_to_the_scenario_flies_and_renders_from_it
     scen.write_text('duration_s = 2.0\n[[vehicles]]\nname = "uav1"\nstart = [0.0, 0.0, 1.0]\n'
                     'waypoints = [[0.5, 0.0, 1.0]]\ndwell_s = 2.0\nvehicle = "vehicles/quad.xml"\n')
     out = tmp_path / "run"
-    assert main(["run", str(scen), "--out", str(out), "--no-video", "--quiet"]) == 0
+    assert main(["run", str(scen), "--out", str(out), "--no-video", "--quiet", "--figures", "none"]) == 0
     assert sorted(p.name for p in (out / "vehicles" / "uav1").iterdir()) == ["actuators.xml", "quad.xml"]
     toml = (out / "scenario.toml").read_text()
     assert 'vehicle = "vehicles/uav1/quad.xml"' in toml and "integrator='RK4'" in toml  # the dropped <option>, reported
@@ -382,7 +383,8 @@ def test_a_user_vehicle_the_model_does_not_capture_is_flown_with_a_recorded_warn
     p = tmp_path / "gimbal_quad.xml"
     p.write_text(text)
     out = tmp_path / "run"
-    assert main(["run", str(_write_hop(tmp_path)), "--vehicle", str(p), "--out", str(out), "--no-video", "--quiet"]) == 0
+    assert main(["run", str(_write_hop(tmp_path)), "--vehicle", str(p), "--out", str(out), "--no-video", "--quiet",
+                 "--figures", "none"]) == 0
     assert "differs from MuJoCo's linearisation" in capsys.readouterr().err
     notes = json.loads((out / "metrics.json").read_text())["vehicles"]["uav1"]["vehicle"]["notes"]
     assert any(n.startswith("warning: the controllers' hover model differs") for n in notes)
@@ -402,10 +404,12 @@ def test_a_campaign_flies_several_vehicles_on_identical_physics_per_vehicle(tmp_
     scen = _write_hop(tmp_path)
     out = tmp_path / "camp"
     code = main(["compare", str(scen), "--controllers", "pd,mpc", "--vehicles", f"micro-x,heavy-x,{WRENCH}", "--seeds", "0",
-                 "--out", str(out), "--no-video", "--no-report", "--quiet", "--workers", "2"])
+                 "--out", str(out), "--no-video", "--no-report", "--quiet", "--workers", "2", "--figures", "none"])
     assert code == 0
     md = (out / "table.md").read_text()
     assert "Identical physics: verified for 3 cell(s)" in md
+    # --figures none: no run draws its own figures; the campaign's overlays are drawn all the same
+    assert not list((out / "runs").rglob("*.png")) and list((out / "plots").glob("*.png"))
     for vehicle in ("micro-x", "heavy-x", "wrench_quad"):
         name = f"hop-{vehicle}"  # the run directories; the tables show scenario and vehicle apart
         assert all(f"| `hop` | `{vehicle}` | `{c}` | 1/1 | 100 |" in md for c in ("pd", "mpc")), md

@@ -60,7 +60,7 @@ def frames_of(prep, log, size=SIZE, **kw):
 def flown(tmp_path_factory):
     """One run written with its video (and GIF) at 160×120, 30 fps."""
     out = tmp_path_factory.mktemp("run")
-    res = runner.run(hop(), "pd", out_dir=out, gif=True, progress=False, video_size=SIZE, video_fps=FPS)
+    res = runner.run(hop(), "pd", out_dir=out, gif=True, progress=False, video_size=SIZE, video_fps=FPS, figures="none")
     assert res.status is ExitStatus.COMPLETED
     return res
 
@@ -253,7 +253,7 @@ def test_run_without_any_backend_still_completes_with_one_warning_line(tmp_path,
 
     monkeypatch.setattr(video, "check_backend", no_gl)
     monkeypatch.setattr(video, "osmesa_available", lambda: False)
-    res = runner.run(hop(), "pd", out_dir=tmp_path / "o", progress=False, video_size=SIZE)
+    res = runner.run(hop(), "pd", out_dir=tmp_path / "o", progress=False, video_size=SIZE, figures="none")
     assert res.status is ExitStatus.COMPLETED
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mjquad: warning: video unavailable: no off-screen OpenGL")
@@ -430,7 +430,7 @@ def test_collided_runs_tile_shows_the_collision_verdict(tmp_path):
     """A hop into a cylinder collides; its campaign tile's band is the collision colour."""
     v = VehicleSpec("uav1", (0.0, 0.0, 1.0), ((1.5, 0.0, 1.0),), dwell_s=DURATION_S)
     s = Scenario(name="crash", duration_s=DURATION_S, vehicles=(v,), obstacles=(Obstacle((0.8, 0.0), 0.15, 2.0),))
-    res = runner.run(s, "pd", out_dir=tmp_path / "c", video=False, progress=False)
+    res = runner.run(s, "pd", out_dir=tmp_path / "c", video=False, progress=False, figures="none")
     verdict = video.verdict_of(res.metrics)
     assert res.metrics["vehicles"]["uav1"]["collisions"] > 0 and verdict == "collision"
     prep, log = runner.load_run(tmp_path / "c")
@@ -448,7 +448,7 @@ def test_readme_size_gif_plays_at_the_flights_speed(tmp_path):
     the flight's duration within 2 % (one 1/20 s frame of a 1.5 s flight is 3 %: the frame count
     is round(duration·GIF_FPS), so the sum is exact up to that rounding, here 0)."""
     assert (100 / video.GIF_FPS).is_integer()
-    res = runner.run(hop(), "pd", out_dir=tmp_path / "g", gif=True, progress=False, video_size=(640, 480))
+    res = runner.run(hop(), "pd", out_dir=tmp_path / "g", gif=True, progress=False, video_size=(640, 480), figures="none")
     path = res.out_dir / "video.gif"
     frames = iio.imread(path)
     assert frames.shape[2] == video.GIF_WIDTH_PX >= 480
@@ -560,7 +560,7 @@ def test_a_campaign_tile_of_a_collided_run_shows_its_verdict(tmp_path):
     crash = Scenario(name="crash", duration_s=DURATION_S, vehicles=(v,), obstacles=(Obstacle((0.8, 0.0), 0.15, 2.0),))
     clean = Scenario(name="clean", duration_s=DURATION_S, vehicles=(dataclasses.replace(v, waypoints=((0.3, 0.0, 1.0),)),))
     root = tmp_path / "c"
-    run_campaign(CampaignSpec((crash, clean), ("pd",), (0,)), root, workers=1, video=True, video_size=(160, 120),
+    run_campaign(CampaignSpec((crash, clean), ("pd",), (0,), figures="none"), root, workers=1, video=True, video_size=(160, 120),
                  video_fps=10.0, report=False, progress=False)
     for name, verdict in (("crash", "collision"), ("clean", "success")):
         first = iio.imread(root / "video" / f"{name}_seed0.mp4", index=0)
