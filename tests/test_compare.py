@@ -134,14 +134,46 @@ def test_resume_refuses_a_campaign_with_other_settings(campaign_a, tmp_path):
         run_campaign(spec, tmp_path / "x", video=False, report=False, progress=False)
 
 
-def test_ray_executor_gives_the_same_table(campaign_a, tmp_path):
+@pytest.mark.slow
+def test_ray_executor_starts_its_own_instance_or_joins_one_and_gives_the_same_table(campaign_a, tmp_path):
+    """Both ways the Ray executor finds Ray, on one Ray start-up (the suite's only one).
+
+    Its own instance: RAY_ADDRESS names a cluster where nothing answers; without an address the
+    campaign must not try to join it (Ray's own default) but start a local instance, really
+    started here, run on it, say its limit of runs at once, and shut the instance down (the
+    call is recorded and held back, so that the same instance serves the second half).
+
+    A caller's instance (``ray.init()`` before ``run_campaign``): the campaign joins it and
+    leaves it running, and its tables are the local pool's, its shipped run directories
+    complete (the plots and log came back with metrics.json)."""
     import ray  # in the dev extra: the tests need it, as CI does
 
-    spec, root, _ = campaign_a
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    mp = pytest.MonkeyPatch()
+    mp.setenv("RAY_ADDRESS", "127.0.0.1:1")
+    inits, shutdowns = [], []
+    real_init = ray.init
+
+    def init(*a, **k):
+        inits.append(k.get("address", a[0] if a else None))
+        return real_init(*a, **k)
+
+    mp.setattr(ray, "init", init)
+    mp.setattr(ray, "shutdown", lambda *a, **k: shutdowns.append(1))
+    assert not ray.is_initialized()
     try:
+        own = CampaignSpec((short_scenario(2.0),), ("pd",), (0,), figures="none")  # the 2 s hop the PD completes
+        res = run_campaign(own, tmp_path / "own", executor="ray", workers=2, video=False, report=False, progress=False)
+        assert res.executor == "ray" and res.executed == 1 and not res.failed
+        assert inits == ["local"] and shutdowns == [1]  # started its own (not RAY_ADDRESS's), then shut it down
+        assert "at most 2 run(s) at once" in (tmp_path / "own" / "timing.md").read_text()
+        assert (run_dir(tmp_path / "own", "hop", "pd", 0) / "log.npz").is_file()
+        # the instance is up (its shutdown held back): now it is the caller's, and the campaign joins it
+        assert ray.is_initialized()
+        spec, root, _ = campaign_a
         res = run_campaign(spec, tmp_path / "ray", executor="ray", video=False, report=False, progress=False)
+        assert inits == ["local"] and shutdowns == [1] and ray.is_initialized()  # joined, left running
     finally:
+        mp.undo()
         ray.shutdown()
     assert res.executor == "ray" and res.executed == 4
     assert files(root) == files(tmp_path / "ray")
@@ -151,7 +183,7 @@ def test_ray_executor_gives_the_same_table(campaign_a, tmp_path):
 
 
 def test_failed_diverged_and_crashed_runs_are_recorded_and_the_campaign_goes_on(tmp_path):
-    spec = CampaignSpec((hop(2.0),), ("pd", "fly-away", "nan-thrust", "crash"), (0,), (PLUGIN,))
+    spec = CampaignSpec((hop(2.0),), ("pd", "fly-away", "nan-thrust", "crash"), (0,), (PLUGIN,), figures="none")
     res = run_campaign(spec, tmp_path / "c", workers=2, video=False, report=False, progress=False)
     root = tmp_path / "c"
     status = {c: json.loads((run_dir(root, "hop", c, 0) / "metrics.json").read_text())["exit_status"] for c in spec.labels}
@@ -206,7 +238,7 @@ def test_resume_after_interrupt_redoes_nothing_finished(tmp_path, sig):
     finished = sorted(f for f in out.glob("runs/*/*/*/metrics.json") if is_finished(f.parent))
     assert 1 <= len(finished) < 4
     before = {f: (f.stat().st_mtime_ns, f.read_bytes()) for f in finished}
-    spec = CampaignSpec((scenarios.get(str(toml)),), ("slow-pd",), (0, 1, 2, 3), (PLUGIN,))
+    spec = CampaignSpec((scenarios.get(str(toml)),), ("slow-pd",), (0, 1, 2, 3), (PLUGIN,), figures="none")
     res = run_campaign(spec, out, workers=2, video=False, report=False, progress=False)
     assert res.skipped == len(finished) and res.executed == 4 - len(finished)
     assert {f: (f.stat().st_mtime_ns, f.read_bytes()) for f in finished} == before
@@ -222,7 +254,7 @@ def test_tiled_video_and_self_contained_report(tmp_path, monkeypatch):
 
     monkeypatch.setattr(video.FrameRenderer, "__init__", no_renderer_here)
     monkeypatch.setattr(mujoco, "GLContext", no_renderer_here, raising=False)
-    spec = CampaignSpec((hop(1.0, **WINDY),), ("pd", "hover-thrust"), (0,), (PLUGIN,))
+    spec = CampaignSpec((hop(1.0, **WINDY),), ("pd", "hover-thrust"), (0,), (PLUGIN,), figures="none")
     root = tmp_path / "v"
     res = run_campaign(spec, root, workers=2, video=True, video_size=(96, 72), video_fps=10.0, report=True, progress=False)
     mp4 = root / "video" / "hop_seed0.mp4"

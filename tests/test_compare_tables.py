@@ -1,7 +1,8 @@
 """Honest campaign tables: a flight cut short of its waypoint schedule is scored on the waypoints
 it scheduled and the tables say so; seeds that cannot change a flight are reported as identical
-runs, not as a spread of zero; the vehicle is a column; ``--executor ray`` without an address
-starts a Ray instance of its own; a run's scenario.toml escapes what TOML cannot hold raw.
+runs, not as a spread of zero; the vehicle is a column; a run's scenario.toml escapes what TOML
+cannot hold raw. (``--executor ray`` without an address starting a Ray instance of its own:
+tests/test_compare.py, on the suite's one Ray start-up.)
 """
 
 import csv
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 from conftest import hop_toml, short_scenario
 
-from mjquad.campaign import CampaignSpec, run_campaign, run_dir
+from mjquad.campaign import CampaignSpec
 from mjquad.campaign.aggregate import run_success, schedule_cuts, scheduled_waypoints
 from mjquad.cli import main
 from mjquad.config import VehicleSpec, to_toml
@@ -65,7 +66,7 @@ def campaign(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(base)
         code = main(["compare", "cut.toml", "noisy.toml", "--controllers", "pd", "--vehicles", ",".join(VEHICLES),
-                     "--seeds", "0,1", "--workers", "2", "--out", str(out), "--no-video", "--quiet"])
+                     "--seeds", "0,1", "--workers", "2", "--out", str(out), "--no-video", "--quiet", "--figures", "none"])
     assert code == 0
     return out
 
@@ -114,19 +115,8 @@ def test_the_vehicle_is_a_column(campaign):
     assert "<td><code>micro-x</code></td>" in page and "Waypoint schedule cut" in page
 
 
-@pytest.mark.slow
-def test_ray_without_an_address_starts_its_own_instance(tmp_path, monkeypatch):
-    """RAY_ADDRESS names a cluster where nothing answers; without --address the campaign must
-    not try to join it (Ray's own default) but start, use and shut down a local instance."""
-    import ray
-
-    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:1")
-    spec = CampaignSpec((short_scenario(2.0),), ("pd",), (0,))  # the 2 s hop the PD completes (tests/test_compare.py)
-    res = run_campaign(spec, tmp_path / "ray", executor="ray", workers=1, video=False, report=False, progress=False)
-    assert res.executor == "ray" and res.executed == 1 and not res.failed
-    assert not ray.is_initialized()
-    assert "at most 1 run(s) at once" in (tmp_path / "ray" / "timing.md").read_text()
-    assert (run_dir(tmp_path / "ray", "hop", "pd", 0) / "log.npz").is_file()
+# ``--executor ray`` without an address starting an instance of its own (RAY_ADDRESS ignored):
+# tests/test_compare.py, on the suite's one Ray start-up.
 
 
 def test_workers_with_ray_are_described_by_the_help(capsys):
