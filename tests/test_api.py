@@ -33,7 +33,7 @@ def test_the_top_level_gives_what_the_readme_uses():
 
     assert mjquad.Simulation.__module__ == "mjquad.simulation.simulation"
     assert "pd" in mjquad.names() and mjquad.make("pd") is not None
-    assert "ardrone" in mjquad.vehicles.BUILTIN
+    assert "ardrone" in mjquad.scenario.vehicles.BUILTIN
     assert mjquad.load_scenario("square").name == "square"
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         mjquad.nonexistent  # noqa: B018
