@@ -183,7 +183,7 @@ def test_a_leaf_of_the_campaign_does_not_need_the_simulator(name):
 LAYERS = (
     ("foundation", ("mjquad", "mjquad.errors", "mjquad.files", "mjquad.gl", "mjquad.version")),
     ("scenario", ("mjquad.scenario",)),
-    ("reference", ("mjquad.reference.trajectories",)),
+    ("reference", ("mjquad.reference",)),
     ("model", ("mjquad.model",)),
     ("dynamics", ("mjquad.dynamics",)),
     ("control", ("mjquad.control",)),
