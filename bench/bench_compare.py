@@ -1,5 +1,5 @@
 """Campaign throughput of ``mjquad compare``: runs per minute with 1 and 2 local workers, with
-each run's own figures on (``--figures seed``, the campaign's default: the thesis' four) and
+each run's own figures on (``--figures thesis``, the campaign's default: the thesis' four) and
 off (``--figures none``), side by side; the scaling efficiency; and the cost of one run beyond
 its flight (model build, log, metrics).
 
@@ -36,7 +36,7 @@ DURATION_S = 3.0
 SEEDS = 4
 WORKERS = (1, 2)
 #: Per-run figures compared: the campaign's default (the thesis' figures) and none.
-FIGURES = ("seed", "none")
+FIGURES = ("thesis", "none")
 #: Runs whose overhead beyond the flight is measured in this process (per controller and figures setting).
 OVERHEAD_RUNS = 5
 
@@ -85,7 +85,7 @@ def run() -> str:
         "Command: `.venv/bin/python bench/run_all.py bench_compare`. Campaign: `square` cut to "
         f"{DURATION_S:g} s with wind 1 m/s and gusts, {', '.join(f'`{c}`' for c in labels)} × {SEEDS} seeds = {n} runs, "
         "each writing its run directory (log, metrics and, with figures on, its four plots), no video; "
-        "each campaign twice, with the runs' own figures on (`--figures seed`, the default) and off (`--figures none`). "
+        "each campaign twice, with the runs' own figures on (`--figures thesis`, the default) and off (`--figures none`). "
         "Runs stage wall time, pool start-up included.",
         "",
         "| per-run figures | workers | runs | wall time [s] | runs/min | vs figures on | scaling efficiency |",

@@ -1,4 +1,4 @@
-"""Per-step solve time of the ``mpc`` controller on the seed's square, against two reference
+"""Per-step solve time of the ``mpc`` controller on the thesis' square, against two reference
 formulations of the same QP that any user could write, flown in closed loop in the same run:
 
 1. **OSQP, sparse (non-condensed)**: the states x(k+1…k+Hp) and inputs u(k…k+Hu−1) are all

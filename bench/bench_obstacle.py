@@ -1,4 +1,4 @@
-"""Per-step time of ``obstacle-mpc`` on the seed's obstacle flight (thesis §8.3), against the
+"""Per-step time of ``obstacle-mpc`` on the thesis' obstacle flight (thesis §8.3), against the
 linear MPC's target (median < 100 µs, p95 < 2× median) relaxed by 1.5× for the obstacle terms.
 
 The time is the runner's per-tick wall time of the controller's ``compute``
@@ -20,7 +20,7 @@ import os
 import numpy as np
 
 from mjquad.control.mpc import MPCController
-from mjquad.control.obstacle_mpc import SEED_OBSTACLE_ANGLE_DEG, ObstacleMPCController
+from mjquad.control.obstacle_mpc import THESIS_OBSTACLE_ANGLE_DEG, ObstacleMPCController
 from mjquad.control.qp import SolverSettings
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios
@@ -75,7 +75,7 @@ def run() -> str:
     logging.getLogger("mjquad.mpc").setLevel(logging.ERROR)
     us, m, c, us_min = _fly(ObstacleMPCController)
     us_osqp, m_osqp, _, _ = _fly(lambda: ObstacleMPCController(solver=SolverSettings(qp_solver="osqp")))
-    us_mpc, m_mpc, _, _ = _fly(lambda: MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
+    us_mpc, m_mpc, _, _ = _fly(lambda: MPCController(angle_limit_deg=THESIS_OBSTACLE_ANGLE_DEG))
     us_rec, _, rec, rec_min = _fly(_Recording)
     eng1 = np.array(rec.engaged, dtype=bool)  # per tick of one flight
     eng = np.tile(eng1, FLIGHTS)
@@ -91,7 +91,7 @@ def run() -> str:
         "",
         "Regenerate: `.venv/bin/python bench/run_all.py bench_obstacle` (or `make bench`).",
         "",
-        f"The seed's head-on flight (start (−3, 0), cylinder R0 = 0.15 m at (0, 0), goal (2, 0), 20 s = 1000 control ticks), "
+        f"The thesis' head-on flight (start (−3, 0), cylinder R0 = 0.15 m at (0, 0), goal (2, 0), 20 s = 1000 control ticks), "
         f"{FLIGHTS} flights pooled per row. Horizons Hp = {p.steps(0.02)[0]}, Hu = {p.steps(0.02)[1]} at 50 Hz; tilt limit ±{p.angle_limit_deg}°; "
         f"d_D = {o.danger_m} m, d_M = {o.dm_m} m, a = {o.weight_a}, margin = {o.margin_m} m (+ {o.backoff_m} m back-off), "
         f"{len(o.constraint_times_s)} clearance rows per obstacle. Time: wall time of the controller's `compute` per tick (µs).",

@@ -1,12 +1,12 @@
-"""The README's demo GIF (docs/demo.gif): the seed's leader–follower triangle flown with ``mpc``.
+"""The README's demo GIF (docs/demo.gif): the thesis' leader–follower triangle flown with ``mpc``.
 
 The flight is the built-in ``formation`` scenario (thesis §8.4: a leader and two followers at
 l_d = 1.3 m, every vehicle on the linear MPC) with the leader's path at a brisker pace, so that
-a short loop shows the whole path: it starts at (2, 0) as the seed's does and is sent to the
-seed's other DEMO_WAYPOINTS waypoints, (3, −2), (2, 2), (1, 0), (0, 0), DEMO_DWELL_S each
+a short loop shows the whole path: it starts at (2, 0) as the thesis' does and is sent to the
+thesis' other DEMO_WAYPOINTS waypoints, (3, −2), (2, 2), (1, 0), (0, 0), DEMO_DWELL_S each
 instead of 10 s, for DEMO_DURATION_S in all. At that pace the leader, held to its 10° tilt, does
 not settle within the reach tolerance at every waypoint (metrics.json says which): the GIF shows
-the formation moving; the seed's flight itself is experiments/formation.py's. The GIF is the one ``mjquad run --gif`` writes (mjquad.video: GIF_FPS
+the formation moving; the thesis' flight itself is experiments/formation.py's. The GIF is the one ``mjquad run --gif`` writes (mjquad.video: GIF_FPS
 frames per second, whole centiseconds per frame, GIF_WIDTH_PX wide, so it plays in real time),
 copied to docs/demo.gif; the run directory (video.mp4, log, figures, metrics.json) stays in --out.
 
@@ -27,7 +27,7 @@ from mjquad.scenario import builtin as scenarios
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO, CONTROLLER = "formation", "mpc"
-#: How long each of the leader's waypoints is its reference [s] (the seed's: 10 s), how many of
+#: How long each of the leader's waypoints is its reference [s] (the thesis': 10 s), how many of
 #: them are flown, and the flight's duration [s]: the GIF lasts as long.
 DEMO_DWELL_S = 3.0
 DEMO_WAYPOINTS = 4
@@ -44,7 +44,7 @@ def demo_scenario():
     lead = dataclasses.replace(leader, waypoints=wps, dwell_s=DEMO_DWELL_S)
     # not the thesis' flight (its pace differs), so its figures are not numbered as the thesis' are
     return dataclasses.replace(s, name="formation-demo", duration_s=DEMO_DURATION_S, vehicles=(lead, *s.vehicles[1:]),
-                               seed_figures=())
+                               thesis_figures=())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,4 +8,4 @@ import sys
 from _common import main
 
 if __name__ == "__main__":
-    sys.exit(main("square_pd", "square", "pd", __doc__.splitlines()[0]))
+    sys.exit(main("square_pd", "square", "pd", __doc__.splitlines()[0], figures=range(1, 5)))

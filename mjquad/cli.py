@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe
+from mjquad.figures import FIGURE_SETS
 from mjquad.gl import VIEWER_GL
 
 __all__ = [
@@ -23,8 +24,6 @@ __all__ = [
     "main",
 ]
 
-#: ``--figures`` values: :data:`mjquad.flight.runner.FIGURE_SETS` (spelled out: the parser imports no flight code).
-FIGURE_CHOICES = ("all", "seed", "none")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -102,8 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figure file formats, comma-separated: png, pdf, svg (default png)")
     r.add_argument("--camera", type=_camera, default=None, metavar="overview|top|chase|NAME",
                    help="video view: overview (framed on the flight, default), top, chase, or a camera of the scene")
-    r.add_argument("--figures", choices=FIGURE_CHOICES, default="all",
-                   help="figures to write: all (default), seed (the thesis' only) or none (log, metrics and video only)")
+    r.add_argument("--figures", choices=FIGURE_SETS, default="all",
+                   help="figures to write: all (default), thesis (the thesis' only) or none (log, metrics and video only)")
     r.add_argument("--disturb", action="append", default=[], metavar="KEY=VALUE",
                    help="override a [disturbances] key, e.g. wind_mps=[2,0,0] or mass_scale=1.1 (repeatable)")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -152,8 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--video-size", type=_size, default=(320, 240), help="size of one tile WIDTHxHEIGHT [px] (default 320x240)")
     c.add_argument("--fps", type=_fps, default=30.0, help="video frame rate [1/s] (default 30)")
     c.add_argument("--no-report", action="store_true", help="skip report.html")
-    c.add_argument("--figures", choices=FIGURE_CHOICES, default="seed",
-                   help="each run's own figures: seed (the thesis', default), all, or none (the campaign's plots are made either way)")
+    c.add_argument("--figures", choices=FIGURE_SETS, default="thesis",
+                   help="each run's own figures: thesis (the thesis', default), all, or none (the campaign's plots are made either way)")
     c.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     return p
 

@@ -55,7 +55,7 @@ def test_a_wrench_vehicles_authority_is_its_moment_gear_over_its_inertia():
 @pytest.mark.parametrize("vehicle", ["ardrone", "micro-x"])
 def test_vehicles_with_the_authority_fly_the_requested_gains_unchanged(vehicle):
     """Where the vehicle gives what the law asks, the flown gains are the requested object itself
-    (so the seed's flights stay bit for bit what they were)."""
+    (so the thesis' flights stay bit for bit what they were)."""
     p = _params(vehicle)
     ctx = ControllerContext(params=p, control_dt_s=0.02, physics_dt_s=0.002)
     pd = make("pd")

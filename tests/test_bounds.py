@@ -136,7 +136,7 @@ def test_log_bound_counts_vehicles_and_disturbance_arrays():
     base = log_size_bytes(100.0, 0.002, 0.02, 2)
     assert log_size_bytes(100.0, 0.002, 0.02, 2, wind=True) > base
     assert log_size_bytes(100.0, 0.002, 0.02, 2, noise=True) > log_size_bytes(100.0, 0.002, 0.02, 2, wind=True)
-    # the seed's flights are far inside the bound (several hours fit, for one vehicle at 500 Hz)
+    # the thesis' flights are far inside the bound (several hours fit, for one vehicle at 500 Hz)
     for s in (s1, s3):
         assert log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, len(s.vehicles)) < MAX_LOG_BYTES / 50
     assert MAX_LOG_BYTES / (log_size_bytes(3600.0, 0.002, 0.02, 1) / 3600.0) > 3 * 3600.0
@@ -237,7 +237,7 @@ def test_spacing_lower_bound_on_both_sides(targets):
 def test_spacing_upper_bound_is_the_arena_on_both_sides():
     s = load(formation())
     lmax = max_formation_spacing_m(s)
-    # independently: the virtual points of the seed geometry (yaw 0) for the leader's start and
+    # independently: the virtual points of the thesis' geometry (yaw 0) for the leader's start and
     # waypoints; at lmax one of them is on the limit, none beyond
     leader = s.vehicle("uav1")
     pts = [virtual_point(p[0], p[1], 0.0, lmax, slot) for p in (leader.start, *leader.waypoints) for slot in (1, -1)]
@@ -291,7 +291,7 @@ def test_name_bounds_on_both_sides():
         load(one().replace('name = "uav1"', f"name = {'u' * (MAX_NAME_LENGTH + 1)!r}"))
 
 
-# ----------------------------------------------------------------------------- the seed
+# ----------------------------------------------------------------------------- the thesis
 
 
 @pytest.mark.parametrize("name", ["square", "obstacle", "formation"])

@@ -1,4 +1,4 @@
-"""Figures of every run: names, formats, the style (size, text), seed numbers, and the data drawn.
+"""Figures of every run: names, formats, the style (size, text), thesis numbers, and the data drawn.
 
 The flights are a 1.5 s one-vehicle hop and a 3 s formation flight (both with ``pd``): the files
 and figure contents do not depend on the flight's length.
@@ -26,9 +26,9 @@ from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 
-#: Figures every one-vehicle run writes (file stems), beside the seed's four.
+#: Figures every one-vehicle run writes (file stems), beside the thesis' four.
 STANDARD = ("states", "error", "inputs_uav1", "rotors_uav1", "compute_time")
-SEED_ONE = ("xy_path", "x_t", "y_t", "angles")
+THESIS_ONE = ("xy_path", "x_t", "y_t", "angles")
 
 
 def hop() -> Scenario:
@@ -56,8 +56,8 @@ def _png_size_and_dpi(path):
 def test_every_run_writes_the_documented_figures_in_png_and_pdf(hop_run):
     out = hop_run.out_dir
     figs = hop_run.metrics["figures"]
-    assert set(figs) == {*SEED_ONE, *STANDARD}  # not a seed scenario: keyed by file stem
-    for stem in (*SEED_ONE, *STANDARD):
+    assert set(figs) == {*THESIS_ONE, *STANDARD}  # not a thesis scenario: keyed by file stem
+    for stem in (*THESIS_ONE, *STANDARD):
         assert figs[stem] == f"{stem}.png"
         png, pdf = out / f"{stem}.png", out / f"{stem}.pdf"
         assert pdf.read_bytes()[:5] == b"%PDF-"
@@ -68,17 +68,17 @@ def test_every_run_writes_the_documented_figures_in_png_and_pdf(hop_run):
     assert not (out / "plans.png").exists()  # the log holds no MPC plans
 
 
-def test_seed_scenarios_get_their_figure_numbers(tmp_path):
+def test_thesis_scenarios_get_their_figure_numbers(tmp_path):
     s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=1.0)
     for ctrl, first in (("pd", 1), ("mpc", 5)):  # the thesis' figures only: the numbered ones
-        res = runner.run(s, ctrl, out_dir=tmp_path / ctrl, video=False, progress=False, figures="seed")
+        res = runner.run(s, ctrl, out_dir=tmp_path / ctrl, video=False, progress=False, figures="thesis")
         figs = res.metrics["figures"]
         assert [figs[f"fig8.{first + j}"] for j in range(4)] == ["xy_path.png", "x_t.png", "y_t.png", "angles.png"]
 
 
 def test_figures_have_paper_size_text_and_a_plain_numbered_title(monkeypatch, tmp_path):
     """Every text of every figure is at least 8 pt at the figure's single-column width, and
-    each seed figure's title is its number and the seed's caption."""
+    each thesis figure's title is its number and the thesis' caption."""
     seen = {}
     real = style.save
 
@@ -92,7 +92,7 @@ def test_figures_have_paper_size_text_and_a_plain_numbered_title(monkeypatch, tm
     monkeypatch.setattr(style, "save", inspect)
     s = dataclasses.replace(scenarios.load_scenario("square"), duration_s=1.0)
     runner.run(s, "pd", out_dir=tmp_path / "r", video=False, progress=False)
-    assert set(seen) >= {*SEED_ONE, *STANDARD}
+    assert set(seen) >= {*THESIS_ONE, *STANDARD}
     for stem, (w, smallest, _titles) in seen.items():
         assert w == pytest.approx(style.COLUMN_WIDTH_IN), stem
         assert smallest >= 8.0, stem
@@ -182,14 +182,14 @@ def test_only_a_scenario_that_declares_thesis_figures_gets_their_numbers(tmp_pat
     """The numbering is the scenario's declaration, not its name: the built-in square under
     another name keeps 8.5-8.8; with the declaration removed its figures are keyed by file."""
     s = dataclasses.replace(scenarios.load_scenario("square"), name="my-square", duration_s=1.0)
-    assert s.first_seed_figure("mpc") == 5 and s.first_seed_figure("pd") == 1
-    plain = dataclasses.replace(s, seed_figures=())
-    assert plain.first_seed_figure("mpc") is None
+    assert s.first_thesis_figure("mpc") == 5 and s.first_thesis_figure("pd") == 1
+    plain = dataclasses.replace(s, thesis_figures=())
+    assert plain.first_thesis_figure("mpc") is None
     figs = runner.run(plain, "mpc", out_dir=tmp_path / "p", video=False, progress=False).metrics["figures"]
     assert not any(k.startswith("fig8.") for k in figs) and figs["xy_path"] == "xy_path.png"
 
 
-def test_formation_figures_use_the_seed_numbers_and_names(tmp_path):
+def test_formation_figures_use_the_thesis_numbers_and_names(tmp_path):
     s = dataclasses.replace(scenarios.load_scenario("formation"), duration_s=3.0)
     res = runner.run(s, "pd", out_dir=tmp_path / "f", video=False, progress=False)
     figs = res.metrics["figures"]
@@ -260,16 +260,16 @@ def test_overlaid_paths_never_hide_each_other(monkeypatch, tmp_path):
     assert (tmp_path / "o.png").exists()
 
 
-def test_seed_figures_round_trip_and_bad_entries_name_the_field():
+def test_thesis_figures_round_trip_and_bad_entries_name_the_field():
     from mjquad.errors import ConfigError
     from mjquad.scenario import scenario_from_dict, to_toml
 
     s = scenarios.load_scenario("square")
     assert scenario_from_dict(tomllib.loads(to_toml(s.to_dict()))) == s  # a run's scenario.toml flies the same figures
-    for value, msg in (({"pd": 30}, r"^seed_figures\.pd: expected the number N of a thesis figure 8\.N, 1 to 23, got 30$"),
-                       ({"pd": True}, r"^seed_figures\.pd: expected"), ([1], r"^seed_figures: expected a table")):
+    for value, msg in (({"pd": 30}, r"^thesis_figures\.pd: expected the number N of a thesis figure 8\.N, 1 to 23, got 30$"),
+                       ({"pd": True}, r"^thesis_figures\.pd: expected"), ([1], r"^thesis_figures: expected a table")):
         with pytest.raises(ConfigError, match=msg):
-            scenario_from_dict({**s.to_dict(), "seed_figures": value})
+            scenario_from_dict({**s.to_dict(), "thesis_figures": value})
 
 
 #: metrics.json keys that measure this machine's wall time (they differ between any two runs).
@@ -312,10 +312,8 @@ def test_figures_none_writes_no_figure_and_changes_nothing_else(hop_run, tmp_pat
     assert logs_equal(Log.load(out / "log.npz"), Log.load(default / "log.npz"))
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in default.iterdir() if p.name not in _figure_files(default))
     # the command line: --figures none, and a value it does not know is one line, exit 2
-    from mjquad import cli
     from mjquad.campaign import spec
 
-    assert cli.FIGURE_CHOICES == spec.FIGURE_SETS == runner.FIGURE_SETS
     with pytest.raises(runner.ConfigError, match="--figures"):
         spec.CampaignSpec((hop(),), ("pd",), (0,), figures="some")
     toml = tmp_path / "hop.toml"

@@ -19,7 +19,7 @@ LD = 1.3
 @pytest.mark.parametrize(
     "x1, y1, x2, y2, x3, y3",
     [
-        # the seed's own numbers (thesis §8.4), yaw 0, l_d = 1.3 m
+        # the thesis' own numbers (thesis §8.4), yaw 0, l_d = 1.3 m
         (2, 0, 0.87, 0.65, 0.87, -0.65),
         (3, -2, 1.87, -1.35, 1.87, -2.65),
         (2, 2, 0.87, 2.65, 0.87, 1.35),
@@ -27,7 +27,7 @@ LD = 1.3
         (0, 0, -1.13, 0.65, -1.13, -0.65),
     ],
 )
-def test_virtual_points_match_the_seed(x1, y1, x2, y2, x3, y3):
+def test_virtual_points_match_the_thesis(x1, y1, x2, y2, x3, y3):
     assert virtual_point(x1, y1, 0.0, LD, +1) == pytest.approx((x2, y2), abs=0.01)
     assert virtual_point(x1, y1, 0.0, LD, -1) == pytest.approx((x3, y3), abs=0.01)
 
@@ -98,7 +98,7 @@ def test_formation_flight_keeps_the_triangle_without_contact(formation_pd):
             assert fm["rms_error_m"] < bound / 2, name
         else:  # within the bound on average (RMS), though not at every instant (below)
             assert fm["rms_error_m"] < bound, name
-    # The PD followers have no preview: on the seed's longest leg, (3, -2) to (2, 2) (4.1 m),
+    # The PD followers have no preview: on the thesis' longest leg, (3, -2) to (2, 2) (4.1 m),
     # they lag their points by up to about 0.45 m, beyond that direction-free bound. Each point
     # is the leader's position plus a fixed offset (the leader's yaw stays at 0), so both
     # followers see the same reference motion from the same relative start and lag by the same
@@ -173,10 +173,10 @@ def test_mpc_follower_previews_the_leaders_plan():
     assert np.linalg.norm(pts[0] - log.pos[-1, 0]) < 0.1
 
 
-def test_formation_scenario_is_the_seeds():
+def test_formation_scenario_is_the_thesis():
     """The leader starts at (2, 0) and visits (2, 0), (3, -2), (2, 2), (1, 0), (0, 0) at 1 m; the
     followers start on their slots for the leader's start, and the virtual points of the leader's
-    waypoints (yaw 0) are the seed's x' = 0.87, 1.87, 0.87, -0.13, -1.13."""
+    waypoints (yaw 0) are the thesis' x' = 0.87, 1.87, 0.87, -0.13, -1.13."""
     s = scenarios.load_scenario("formation")
     lead = s.vehicle(s.formation.leader)
     assert lead.start == (2.0, 0.0, 1.0)

@@ -1,4 +1,4 @@
-"""The ``mpc`` plugin in closed loop in MuJoCo: constraints, fallbacks, the seed's square."""
+"""The ``mpc`` plugin in closed loop in MuJoCo: constraints, fallbacks, the thesis' square."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def fly(scenario, controller, references=None):
 
 
 def short_square(duration_s: float):
-    """The seed's square cut to its first ``duration_s`` seconds (same physics and schedule)."""
+    """The thesis' square cut to its first ``duration_s`` seconds (same physics and schedule)."""
     return dataclasses.replace(scenarios.load_scenario("square"), duration_s=duration_s)
 
 
@@ -76,7 +76,7 @@ def test_mpc_square_reaches_every_waypoint_without_collision(square_runs):
     for key in ("solves", "failures", "fallbacks", "solve_time_median_us", "solve_time_p95_us", "solve_time_max_us", "qp_status_counts"):
         assert key in m["solver"], key
     assert m["solver"]["solves"] == 2500 and m["solver"]["failures"] == 0
-    assert {"fig8.5", "fig8.6", "fig8.7", "fig8.8"} <= set(m["figures"])  # the seed figures, among the standard ones
+    assert {"fig8.5", "fig8.6", "fig8.7", "fig8.8"} <= set(m["figures"])  # the thesis figures, among the standard ones
     for f in m["figures"].values():
         assert (res.out_dir / f).stat().st_size > 0
 

@@ -48,7 +48,7 @@ def test_offset_free_in_wind_where_the_plain_mpc_is_not(windy):
     tol = scenarios.load_scenario("square").reach_tolerance_m
     plain = windy["mpc"][2]["vehicles"]["uav1"]
     of = windy["mpc-of"][2]["vehicles"]["uav1"]
-    # the seed's MPC has no disturbance model: it settles off the waypoint, downwind
+    # the thesis' MPC has no disturbance model: it settles off the waypoint, downwind
     assert plain["final_error_m"] > tol and plain["waypoints_reached"] < 5
     # with the observer every waypoint is reached and the final error is within the tolerance
     assert of["waypoints_reached"] == 5 and of["final_error_m"] < tol and of["collisions"] == 0

@@ -1,4 +1,4 @@
-"""``obstacle-mpc``: the seed's obstacle flight (thesis §6.2, §8.3), its variants, the linearised
+"""``obstacle-mpc``: the thesis' obstacle flight (thesis §6.2, §8.3), its variants, the linearised
 cost, the tie-break, determinism and bad input."""
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from mjquad.control.base import ControllerContext
 from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController
 from mjquad.control.obstacle_mpc import (
     PASSED,
-    SEED_OBSTACLE_ANGLE_DEG,
+    THESIS_OBSTACLE_ANGLE_DEG,
     ObstacleMPCController,
     ObstacleParams,
-    seed_penalty,
+    thesis_penalty,
 )
 from mjquad.dynamics.plant import VehicleState, quat_to_euler
 from mjquad.errors import ConfigError
@@ -49,7 +49,7 @@ def hull_clearance(log, prep) -> np.ndarray:
 
 
 def with_obstacles(*obstacles: Obstacle, start=(-3.0, 0.0), goal=(2.0, 0.0)) -> Scenario:
-    """The seed's obstacle flight (20 s, same physics) with other obstacles or end points."""
+    """The thesis' obstacle flight (20 s, same physics) with other obstacles or end points."""
     s = scenarios.load_scenario("obstacle")
     v = dataclasses.replace(s.vehicles[0], start=(*start, 1.0), waypoints=((*goal, 1.0),))
     return dataclasses.replace(s, vehicles=(v,), obstacles=tuple(obstacles))
@@ -104,10 +104,10 @@ def state(yaw: float = 0.0) -> VehicleState:
     return VehicleState(z, z, np.array([0.0, 0.0, yaw]), z, z, np.array([1.0, 0.0, 0.0, 0.0]))
 
 
-# ---------------------------------------------------------------------- the seed's flight (§8.3)
+# ---------------------------------------------------------------------- the thesis' flight (§8.3)
 @pytest.fixture(scope="module")
 def head_on(tmp_path_factory):
-    """The seed's head-on flight through runner.run (plots, metrics; no video)."""
+    """The thesis' head-on flight through runner.run (plots, metrics; no video)."""
     s = scenarios.load_scenario("obstacle")
     res = runner.run(s, "obstacle-mpc", out_dir=tmp_path_factory.mktemp("obstacle_mpc"), video=False, progress=False)
     prep = prepare(s, "obstacle-mpc")  # the same world: hull size and qpos layout
@@ -121,7 +121,7 @@ def test_head_on_flight_goes_round_and_reaches_the_goal_with_the_margin(head_on)
     assert_safe_arrival(res.log, m, prep)
     assert m["vehicles"]["uav1"]["min_clearance_m"] >= MARGIN
     assert reach_time(res.log, prep) < 10.0
-    assert {"fig8.9", "fig8.10", "fig8.11", "fig8.12"} <= set(m["figures"])  # the seed figures, among the standard ones
+    assert {"fig8.9", "fig8.10", "fig8.11", "fig8.12"} <= set(m["figures"])  # the thesis figures, among the standard ones
     for f in m["figures"].values():
         assert (res.out_dir / f).stat().st_size > 0
 
@@ -146,7 +146,7 @@ def test_head_on_tie_break_passes_left_without_stalling_or_oscillating(head_on):
 
 @pytest.mark.slow
 def test_head_on_tilt_stays_within_the_constraint_plus_the_attitude_loops_error(head_on):
-    """|φ|, |θ| ≤ L·‖h‖₁ + 2% L at every physics step, L = 6° (the seed's ≈ ±6°).
+    """|φ|, |θ| ≤ L·‖h‖₁ + 2% L at every physics step, L = 6° (the thesis' ≈ ±6°).
 
     The MPC's range constraint holds |φ_d|, |θ_d| ≤ L exactly; the linear attitude loop from
     rest bounds its output by ‖h‖₁ times its input's bound (‖h‖₁ = 1.096 for ζ = 0.7); the
@@ -155,7 +155,7 @@ def test_head_on_tilt_stays_within_the_constraint_plus_the_attitude_loops_error(
     res, _ = head_on
     c = ObstacleMPCController()
     limit = c.angle_limit_deg
-    assert limit == SEED_OBSTACLE_ANGLE_DEG == 6.0
+    assert limit == THESIS_OBSTACLE_ANGLE_DEG == 6.0
     ang = np.degrees(np.abs(np.array([quat_to_euler(*q) for q in res.log.qpos[:, 3:7].tolist()])[:, :2]))
     assert ang.max() <= limit * attitude_l1_gain() + 0.02 * limit
     assert ang.max() >= 0.9 * limit  # the limit is what bounds the tilt
@@ -184,7 +184,7 @@ def test_two_runs_give_bit_identical_logs(head_on):
 @pytest.mark.slow
 def test_plain_mpc_hits_the_obstacle_or_comes_closer_than_the_margin():
     """Without the obstacle terms the same flight fails: the obstacle term is what saves it."""
-    log, m, prep = fly(scenarios.load_scenario("obstacle"), MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
+    log, m, prep = fly(scenarios.load_scenario("obstacle"), MPCController(angle_limit_deg=THESIS_OBSTACLE_ANGLE_DEG))
     v = m["vehicles"]["uav1"]
     assert v["collisions"] > 0 or hull_clearance(log, prep).min() < MARGIN
     log, m, prep = fly(scenarios.load_scenario("obstacle"), control.make("mpc"))
@@ -232,8 +232,8 @@ def test_the_clearance_constraint_holds_when_the_penalty_alone_is_too_weak():
 
 # ---------------------------------------------------------------------- the linearisation
 @pytest.mark.parametrize("vel", [(1.0, 0.0), (0.8, -0.1)])
-def test_linearised_cost_term_matches_a_finite_difference_gradient_of_the_seeds_L(vehicle_params, vel):
-    """q_du (ExtraStep) = ∇_ΔU L at the linearisation point, L the seed's (6.19) with l_s from
+def test_linearised_cost_term_matches_a_finite_difference_gradient_of_the_thesis_L(vehicle_params, vel):
+    """q_du (ExtraStep) = ∇_ΔU L at the linearisation point, L the thesis' (6.19) with l_s from
     the hull; central differences, with the zone membership checked to be the same at ±h.
 
     The cone tie-break is made negligible (0.01°) so that the normals are the true gradients.
@@ -251,7 +251,7 @@ def test_linearised_cost_term_matches_a_finite_difference_gradient_of_the_seeds_
 
     def L(du):
         p = core.predict(x, u, du.reshape(core.hu, core.m))[:, :2]
-        return seed_penalty(p, (obs,), c.r_hull, o.danger_m, o.dm_m, o.weight_a)
+        return thesis_penalty(p, (obs,), c.r_hull, o.danger_m, o.dm_m, o.weight_a)
 
     def zone(du):
         p = core.predict(x, u, du.reshape(core.hu, core.m))[:, :2]
@@ -345,7 +345,7 @@ def test_danger_and_dm_circles_count_the_hull(vehicle_params):
 def test_without_obstacles_it_flies_exactly_like_mpc_with_the_same_parameters():
     s = short_scenario(2.0)
     log_a, _, _ = fly(s, ObstacleMPCController())
-    log_b, _, _ = fly(s, MPCController(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG))
+    log_b, _, _ = fly(s, MPCController(angle_limit_deg=THESIS_OBSTACLE_ANGLE_DEG))
     assert logs_equal(log_a, log_b)
 
 

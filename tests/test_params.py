@@ -52,7 +52,7 @@ def write(tmp_path, text, name="s.toml"):
 # ----------------------------------------------------------------------------- defaults are today's
 
 def test_defaults_are_the_controllers_own():
-    """make(name) builds exactly what the classes build without arguments (the seed flights)."""
+    """make(name) builds exactly what the classes build without arguments (the thesis flights)."""
     t = dataclasses.astuple
     assert control.make("pd").gains == SaturatedPD().gains
     assert t(control.make("mpc").params) == t(MPCController().params)

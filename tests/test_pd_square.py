@@ -1,4 +1,4 @@
-"""The seed's square flown with the saturated PD (thesis §3, §8.1), in MuJoCo."""
+"""The thesis' square flown with the saturated PD (thesis §3, §8.1), in MuJoCo."""
 
 import math
 

@@ -23,7 +23,7 @@ FORBIDDEN = {
     "the specification's sections": re.compile(_SPEC + " §"),
     "the specification by name": re.compile(r"\b" + _SPEC + r"\b"),
     "the notes on the libraries": re.compile("FA" + "CTS"),
-    "the seed's sections (cite the thesis: 'thesis §')": re.compile(r"(?i)\bse" + r"ed §"),
+    "the thesis' sections (cite the thesis: 'thesis §')": re.compile(r"(?i)\bse" + r"ed §"),
     "an issue number (state what it asked for)": re.compile(r"(?i)\bis" + r"sue \d+"),
 }
 #: Dated notes on the project's history may name what they describe.

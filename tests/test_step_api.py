@@ -19,7 +19,7 @@ from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
 
 
 def _short_square(duration_s: float) -> object:
-    """The seed's square cut to its first leg and the switch to the second waypoint."""
+    """The thesis' square cut to its first leg and the switch to the second waypoint."""
     return dataclasses.replace(scenarios.load_scenario("square"), duration_s=duration_s)
 
 

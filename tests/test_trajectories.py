@@ -171,8 +171,8 @@ def test_bad_csv_files_are_config_errors(tmp_path, text, msg):
 
 
 def test_waypoint_schedules_give_no_feed_forward():
-    """The seed's steps say they are piecewise constant: the controllers add nothing for them
-    (the seed flights stay bit-identical)."""
+    """The thesis' steps say they are piecewise constant: the controllers add nothing for them
+    (the thesis flights stay bit-identical)."""
     w = WaypointSchedule([[1, 0, 1], [2, 0, 1]], 5.0)
     assert not w.feed_forward and w.kind == "waypoints"
     p, v, a = sample(w, [0.0, 4.9, 5.0, 99.0])
@@ -310,7 +310,7 @@ def test_scenario_toml_round_trips_every_kind(tmp_path):
     assert scenario_from_dict(__import__("tomllib").loads(to_toml(s.to_dict()))) == s  # the format alone
     # the thesis' figures only: the standard ones (two per vehicle, about half a second each)
     # are not what this test is about
-    res = runner.run(s, "pd", tmp_path / "run", video=False, progress=False, figures="seed")
+    res = runner.run(s, "pd", tmp_path / "run", video=False, progress=False, figures="thesis")
     copy = tmp_path / "run" / "trajectories" / "uav3" / "track.csv"
     assert copy.read_bytes() == (tmp_path / "track.csv").read_bytes()
     assert 'file = "trajectories/uav3/track.csv"' in (tmp_path / "run" / "scenario.toml").read_text()

@@ -213,8 +213,8 @@ def _square_with(vehicle: str):
 @pytest.mark.slow
 @pytest.mark.parametrize("vehicle", ["micro-x", "heavy-x", str(WRENCH), str(HEXA)])
 @pytest.mark.parametrize("controller", ["pd", "mpc"])
-def test_every_vehicle_flies_the_seeds_square(vehicle, controller, tmp_path):
-    """The seed's square (4 m x 4 m, unscaled: at the controllers' ≈ 0.7 m/s cruise and ≤ 10°
+def test_every_vehicle_flies_the_thesis_square(vehicle, controller, tmp_path):
+    """The thesis' square (4 m x 4 m, unscaled: at the controllers' ≈ 0.7 m/s cruise and ≤ 10°
     tilt it asks ≈ 1.7 m/s² of each vehicle, far inside the authority of all three): every
     waypoint, no collision, the tilt within the controller's bound."""
     res = runner.run(_square_with(vehicle), controller=controller, out_dir=tmp_path / "r", video=False, progress=False,

@@ -374,7 +374,7 @@ def test_overview_frames_the_whole_flight_when_it_can():
 
 
 def test_chase_view_never_looks_through_the_obstacle():
-    """The seed's obstacle flight passes the cylinder and then hovers at the goal (2, 0), 2.2 m
+    """The thesis' obstacle flight passes the cylinder and then hovers at the goal (2, 0), 2.2 m
     beyond it: a chase camera at the vehicle's fixed offset (2.2 m behind, 1 m up) would sit in
     the cylinder's top there. The chase view turns about the vehicle so that no frame has the
     obstacle in, or within 0.1 m of, its line of sight, and turns smoothly where it can."""

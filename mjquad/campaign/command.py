@@ -54,7 +54,7 @@ class CompareOptions:
         video_fps: video frame rate [1/s].
         report: write report.html.
         quiet: no progress bar, no summary.
-        figures: each run's own figures: ``seed`` (the thesis', default), ``all`` or ``none``.
+        figures: each run's own figures: ``thesis`` (the thesis', default), ``all`` or ``none``.
     """
 
     scenarios: tuple[str, ...] = ()
@@ -75,7 +75,7 @@ class CompareOptions:
     video_fps: float = DEFAULT_VIDEO_FPS
     report: bool = True
     quiet: bool = False
-    figures: str = "seed"
+    figures: str = "thesis"
 
 
 def build_spec(o: CompareOptions) -> CampaignSpec:

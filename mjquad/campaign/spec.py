@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Sequence
 
 from mjquad.errors import ConfigError
+from mjquad.figures import FIGURE_SETS
 from mjquad.scenario import Scenario
 
 __all__ = [
@@ -36,8 +37,6 @@ RUNS_DIR = "runs"
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: A seed range longer than this is a typo, not a campaign.
 MAX_SEED_RANGE = 100000
-#: A run's own figures: :data:`mjquad.flight.runner.FIGURE_SETS` (spelled out: the spec imports no flight code).
-FIGURE_SETS = ("all", "seed", "none")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,7 +79,7 @@ class Job:
         plugins: modules or ``.py`` files to import in the worker first.
         ship: run in a temporary directory and return the files (remote workers) instead of
             writing ``run_dir``.
-        figures: the run's own figures, as :func:`mjquad.flight.runner.run`'s ``figures``: ``seed``
+        figures: the run's own figures, as :func:`mjquad.flight.runner.run`'s ``figures``: ``thesis``
             (the thesis' figures, the default), ``all`` or ``none``.
     """
 
@@ -90,7 +89,7 @@ class Job:
     run_dir: str
     plugins: tuple[str, ...] = ()
     ship: bool = False
-    figures: str = "seed"
+    figures: str = "thesis"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", ControllerEntry.of(self.controller))
@@ -116,7 +115,7 @@ class CampaignSpec:
         scenario_labels: per scenario, the name of the scenario it was made from (the
             ``scenario`` column of the tables); default its own name. :func:`vehicle_variants`
             sets it.
-        figures: each run's own figures (``--figures``): ``seed`` (the thesis' figures, the
+        figures: each run's own figures (``--figures``): ``thesis`` (the thesis' figures, the
             default), ``all`` or ``none`` (no per-run figure; the campaign's tables, overlay
             plots, videos and report are made from the logs either way).
     """
@@ -126,7 +125,7 @@ class CampaignSpec:
     seeds: tuple[int, ...]
     plugins: tuple[str, ...] = ()
     scenario_labels: tuple[str, ...] = ()
-    figures: str = "seed"
+    figures: str = "thesis"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenarios", tuple(self.scenarios))

@@ -129,7 +129,7 @@ class MPCParams:
     problem (:meth:`steps`, :meth:`step_weights`): Hp = round(horizon_s / T), Hu = round(control_horizon_s
     / T) (at least 1), and with e the tracking error and u̇ ≈ Δu/T the input's rate,
     Σ q_step e² + r_step Δu² ≈ ∫ (q e² + r u̇²) dt for q_step = q·T and r_step = r/T. At the default
-    T = 0.02 s these are exactly the seed's per-step values (Hp = 100, Hu = 5, q = 1 and 4, r = 1600
+    T = 0.02 s these are exactly the thesis' per-step values (Hp = 100, Hu = 5, q = 1 and 4, r = 1600
     and 0.5).
 
     Attributes:
@@ -149,7 +149,7 @@ class MPCParams:
             overshoot) while the tilt still reaches its limit at the start of each leg; a
             sixteenth of it overshoots by 0.5 m.
         r_thrust: weight on the rate of δf [s/N²] (0.01: 0.5 per step at 50 Hz).
-        angle_limit_deg: range limit on φ_d and θ_d [deg], 10° as the seed's angles on the
+        angle_limit_deg: range limit on φ_d and θ_d [deg], 10° as the thesis' angles on the
             square (about ±10°); the obstacle flight uses 6°.
         thrust_delta_fraction: range limit |δf| ≤ this × m·g [-]; 0.5 keeps the total thrust
             within the rotors' 4·f_max ≈ 1.9·m·g with room for the attitude torques.
@@ -162,7 +162,7 @@ class MPCParams:
         qp_solver: ``daqp`` or ``osqp`` for the constrained steps, replacing ``solver.qp_solver``
             (a parameter a scenario or ``--param`` can set; None keeps the settings' own).
         disturbance_gain: λ of the disturbance observer [-], in [0, 1). 0 (the default) is the
-            seed's MPC, with no disturbance model. λ > 0 makes the MPC offset-free: the model is
+            thesis' MPC, with no disturbance model. λ > 0 makes the MPC offset-free: the model is
             augmented with a constant acceleration disturbance d (world frame, m/s²), estimated
             each tick from the velocity innovation, d̂ ← d̂ + λ·(v_k − v̂_k)/T, where v̂_k is the
             velocity one period after tick k−1 predicted with the *measured* attitude at both

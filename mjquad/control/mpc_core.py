@@ -88,7 +88,7 @@ How a composer uses it (e.g. softened half-planes n_jᵀ·p̂(k+j|k) ≥ d_j −
    ``d_j − n_jᵀ·(Ψ x + Υ u)_pos,j``;
 3. ``Solution.s`` holds the slacks; ``stats()`` counts steps per path.
 
-Stacked predictions mind the seed's warning about large powers of A: Ψ, Υ, Θ are built by the
+Stacked predictions mind the thesis' warning about large powers of A: Ψ, Υ, Θ are built by the
 recursions above (never A^i by exponentiation, never an inverse), and the least-squares problem
 is solved from M's QR factor, whose accuracy depends on cond(M), not on cond(H) = cond(M)².
 """

@@ -1,4 +1,4 @@
-"""``obstacle-mpc``: the position MPC of :mod:`mjquad.control.mpc` with the seed's obstacle cost
+"""``obstacle-mpc``: the position MPC of :mod:`mjquad.control.mpc` with the thesis' obstacle cost
 (thesis §6.2; docs/controllers.md) and a softened clearance constraint, for any number of vertical cylinders.
 
 It subclasses :class:`~mjquad.control.mpc.MPCController` and adds, through the core's
@@ -7,7 +7,7 @@ extensions, a linear cost on ΔU and a fixed block of half-plane rows with one s
 obstacle. The obstacles are ``ctx.obstacles``, the same objects MuJoCo collides with.
 
 **Distance, counting the vehicle's radius.** For an obstacle j (axis c_j, radius R_j) and a
-horizontal position p, the seed's l_s = ‖p − c_j‖ − R_j is taken from the *hull*, not from the
+horizontal position p, the thesis' l_s = ‖p − c_j‖ − R_j is taken from the *hull*, not from the
 vehicle's centre:
 
     l_s(p) = ‖p − c_j‖ − R_j − r_hull,   r_hull = r_v + h_v·sin(α_lim),
@@ -20,7 +20,7 @@ reports, and d_D, d_M and the margin are hull-to-surface gaps. The circles drawn
 where the vehicle's *centre* is when its hull is at that gap: R_j + r_hull + d about c_j. The
 cylinders are treated as infinitely tall (a vehicle never plans to fly over one).
 
-**The seed's cost** (6.19): J = V + L, L = Σ_j Σ_{s=1}^{Np} −a·(l_s(k+s|k) − d_M) over the
+**The thesis' cost** (6.19): J = V + L, L = Σ_j Σ_{s=1}^{Np} −a·(l_s(k+s|k) − d_M) over the
 predicted steps inside the danger zone (l_s < d_D), 0 outside. Because L is to be minimised,
 −a·(l_s − d_M) = a·(d_M − l_s) is "the distance still to go to the second edge d_M", which the
 seed says the cost reduces: it is non-negative for every point of the zone only if d_M ≥ d_D, so
@@ -83,7 +83,7 @@ continuous in the linearisation point while a side is held, break the symmetry:
    The rows stay conservative (a turned unit normal is still a valid half-plane): straight in
    front of or behind the obstacle they keep the centre 1/cos γ_min times further away.
 
-**Angles.** The seed reports angles near ±6° on this flight; the default tilt limit of this
+**Angles.** The thesis reports angles near ±6° on this flight; the default tilt limit of this
 controller is therefore 6° (the MPC's own range constraint, exposed as ``angle_limit_deg``).
 
 **Statistics** (``stats()``, into ``metrics.json`` under ``solver``): the MPC's, plus
@@ -97,7 +97,7 @@ right, 2 no tie to break).
 **Limitations.** Sides are chosen per obstacle: two obstacles whose grown circles
 (R + r_hull + margin) overlap across the path, each held to the side of the gap, leave no room,
 and the vehicle stops in front of them (the rows hold; it does not collide). A goal inside a
-danger zone is never reached exactly: the seed's L pushes every predicted point out of the zone,
+danger zone is never reached exactly: the thesis' L pushes every predicted point out of the zone,
 so the vehicle settles where that push and the tracking cost balance.
 """
 
@@ -120,7 +120,7 @@ from mjquad.errors import ConfigError
 from mjquad.scenario import DEFAULT_CONTROL_DT_S, Obstacle
 
 __all__ = [
-    "SEED_OBSTACLE_ANGLE_DEG",
+    "THESIS_OBSTACLE_ANGLE_DEG",
     "ACTIVE_TOL_M",
     "SLACK_TOL_M",
     "RELEASE_HYSTERESIS_M",
@@ -128,13 +128,13 @@ __all__ = [
     "PASSED",
     "ObstacleParams",
     "hull_reach_m",
-    "seed_penalty",
+    "thesis_penalty",
     "ObstacleMPCParams",
     "ObstacleMPCController",
 ]
 
-#: The seed's angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
-SEED_OBSTACLE_ANGLE_DEG = 6.0
+#: The thesis' angles on the obstacle flight (§8.3, "≈ ±6°"): this controller's tilt limit [deg].
+THESIS_OBSTACLE_ANGLE_DEG = 6.0
 #: A clearance row counts as binding when within this of its bound [m] (OSQP's eps is 1e-6).
 ACTIVE_TOL_M = 1e-5
 #: A slack counts as used above this [m] (the core's default acceptance tolerance).
@@ -162,19 +162,19 @@ class ObstacleParams:
         danger_m: d_D, the danger-zone edge [m]: a predicted point whose hull is closer than
             this to an obstacle's surface is penalised. 0.6 m: at the 6° limit (1.03 m/s²) a
             sideways move of the hull's diameter (0.5 m) takes 2·√(0.5/1.03) = 1.4 s, and the
-            vehicle reaches about 2 m/s on the seed's 3 m approach, so the turn must start
+            vehicle reaches about 2 m/s on the thesis' 3 m approach, so the turn must start
             about 3 m ahead: the 2 s preview (4 m at that speed) meets the zone in time, and
-            the cost then acts on the predicted points within 0.6 m. The goal of the seed's
+            the cost then acts on the predicted points within 0.6 m. The goal of the thesis'
             flight (2 m behind the obstacle, hull clearance 1.59 m) is outside the zone, so the
             penalty never pulls the vehicle off its goal.
         dm_m: d_M, the second edge [m], d_M ≥ d_D (see the module docstring). 0.8 m.
         weight_a: a, the weight of L [cost per metre per predicted point], > 0. The tracking
             cost's pull on one predicted point is 2·q_xy·|p − r| ≈ 2–6 per metre on this flight.
             With 4 the penalty turns the path early and the clearance rows set the closest
-            approach (hull 0.15 m from the surface on the seed's flight); 12 keeps it 0.43 m
+            approach (hull 0.15 m from the surface on the thesis' flight); 12 keeps it 0.43 m
             away, with a wider detour (0.87 m instead of 0.58 m sideways).
         penalty_horizon_s: how far ahead L sums the predicted points [s] (Np = round(penalty_horizon_s
-            / T) steps, within 1…Hp); None: the whole prediction horizon (the seed).
+            / T) steps, within 1…Hp); None: the whole prediction horizon (the thesis).
         margin_m: the clearance the constraint guarantees [m], 0 ≤ margin < d_D. 0.1 m.
         backoff_m: extra tightening of the constraint rows [m], ≥ 0, for what the position
             model does not see (the attitude loop's lag, the path between ticks). 0.03 m.
@@ -199,7 +199,7 @@ class ObstacleParams:
     """
 
     danger_m: float = knob(0.6, "m", "(0, inf)", "d_D: hull-to-surface gap where the danger zone starts")
-    dm_m: float = knob(0.8, "m", "(0, inf)", "d_M: the second edge of the seed's cost, at least danger_m")
+    dm_m: float = knob(0.8, "m", "(0, inf)", "d_M: the second edge of the thesis' cost, at least danger_m")
     weight_a: float = knob(4.0, "1/m", "(0, inf)", "a: weight of the obstacle cost L per metre per predicted point")
     penalty_horizon_s: float | None = knob(None, "s", "(0, inf)", "how far ahead L sums (none: the whole horizon)")
     margin_m: float = knob(0.1, "m", "[0, inf)", "clearance the constraint guarantees; margin + backoff < danger_m")
@@ -247,8 +247,8 @@ def hull_reach_m(radius_m: float, half_height_m: float, angle_limit_deg: float) 
     return float(radius_m + half_height_m * math.sin(math.radians(angle_limit_deg)))
 
 
-def seed_penalty(p_xy: np.ndarray, obstacles, r_hull: float, danger_m: float, dm_m: float, a: float) -> float:
-    """The seed's L (6.19) for predicted positions ``p_xy`` (N, 2) [m] and several obstacles.
+def thesis_penalty(p_xy: np.ndarray, obstacles, r_hull: float, danger_m: float, dm_m: float, a: float) -> float:
+    """The thesis' L (6.19) for predicted positions ``p_xy`` (N, 2) [m] and several obstacles.
 
     L = Σ_j Σ_s −a·(l_s − d_M) over the points with l_s < d_D, l_s = ‖p_s − c_j‖ − R_j − r_hull.
     """
@@ -264,10 +264,10 @@ def seed_penalty(p_xy: np.ndarray, obstacles, r_hull: float, danger_m: float, dm
 @dataclasses.dataclass(frozen=True)
 class ObstacleMPCParams(MPCParams):
     """:class:`~mjquad.control.mpc.MPCParams` of ``obstacle-mpc``: ``angle_limit_deg`` defaults to
-    :data:`SEED_OBSTACLE_ANGLE_DEG`.
+    :data:`THESIS_OBSTACLE_ANGLE_DEG`.
     """
 
-    angle_limit_deg: float = knob_like(MPCParams, "angle_limit_deg", SEED_OBSTACLE_ANGLE_DEG)
+    angle_limit_deg: float = knob_like(MPCParams, "angle_limit_deg", THESIS_OBSTACLE_ANGLE_DEG)
 
 
 def _split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -281,11 +281,11 @@ def _split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[st
 
 @register("obstacle-mpc")
 class ObstacleMPCController(MPCController):
-    """``mpc`` plus the seed's obstacle cost and softened clearance rows (module docstring).
+    """``mpc`` plus the thesis' obstacle cost and softened clearance rows (module docstring).
 
     Args:
         params: the position MPC's :class:`~mjquad.control.mpc.MPCParams`; default: its
-            defaults with ``angle_limit_deg`` = :data:`SEED_OBSTACLE_ANGLE_DEG` (6°).
+            defaults with ``angle_limit_deg`` = :data:`THESIS_OBSTACLE_ANGLE_DEG` (6°).
         obstacle: the obstacle terms' :class:`ObstacleParams`; default: its defaults.
         **overrides: fields of either dataclass to replace (their names are disjoint).
 
@@ -299,7 +299,7 @@ class ObstacleMPCController(MPCController):
 
     def __init__(self, params: MPCParams | None = None, obstacle: ObstacleParams | None = None, **overrides: Any):
         mpc_over, obs_over = _split_overrides(overrides)
-        p = params if params is not None else MPCParams(angle_limit_deg=SEED_OBSTACLE_ANGLE_DEG)
+        p = params if params is not None else MPCParams(angle_limit_deg=THESIS_OBSTACLE_ANGLE_DEG)
         if not isinstance(p, MPCParams):
             raise ConfigError("obstacle-mpc.params", f"expected MPCParams, got {type(p).__name__}")
         self.params = dataclasses.replace(p, **mpc_over) if mpc_over else p

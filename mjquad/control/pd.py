@@ -14,7 +14,7 @@ physics rate (``inner``). Each σ has its own bound.
 Tuning (a cascade reading of the law): the attitude terms make the angle loop a second-order
 system with ω_a = √k_pθ ≈ 8 rad/s, ζ ≈ 0.7; in steady flight the position terms then set the
 tilt θ ≈ −(σ_dx + σ_px)/k_pθ, so the largest tilt is (b_dx + b_px)/k_pθ = (5.6 + 5.6)/64 rad
-= 10.0° (the seed saw about ±10°), and the effective position loop ẍ = −(g/k_pθ)(k_dx ẋ +
+= 10.0° (the thesis saw about ±10°), and the effective position loop ẍ = −(g/k_pθ)(k_dx ẋ +
 k_px e) has ω_p = √(g·k_px/k_pθ) ≈ 1.0 rad/s, ζ ≈ 0.6, with a cruise speed b_px/k_dx ≈ 0.7 m/s
 while σ_px is saturated. The altitude loop has ω_z = 2 rad/s (k_pz = m·ω_z²) on every vehicle: its gains are per kg.
 
@@ -44,7 +44,7 @@ The tilt feed-forward is bounded by b_pθ (the attitude P-term's own bound, 20 r
 (|r̈| = v²/R) the position error then only has to correct the attitude loop's lag instead of
 producing the whole centripetal tilt (e = r̈·k_pθ/(g·k_px) ≈ 1 m at 1 m/s² without it). For a
 piecewise-constant reference (waypoints) or a formation's virtual point nothing is added and
-the law is the seed's bit for bit.
+the law is the thesis' bit for bit.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ class PDGains:
     gains k_dx, k_dy [rad/(s² m/s)] also produce angular accelerations (bounds in rad/s²).
     Altitude gains are per kilogram of the vehicle, so the altitude loop is the same loop on
     every vehicle: the thrust correction is u_z = −m·(σ(k_dz ż) + σ(k_pz (z − z_d))) with k_pz
-    [1/s²] = ω_z², k_dz [1/s] = 2 ζ_z ω_z and their bounds [m/s²] (the seed's 1.68 N/m, 1.4 N s/m
+    [1/s²] = ω_z², k_dz [1/s] = 2 ζ_z ω_z and their bounds [m/s²] (the thesis' 1.68 N/m, 1.4 N s/m
     and 1.5 N on its 0.42 kg vehicle: ω_z = 2 rad/s, ζ_z = 0.83, bounds 0.36 g).
     """
 
@@ -186,7 +186,7 @@ class SaturatedPD(Controller):
         """Update the held position terms from the measured state and the reference.
 
         The velocity terms act on the velocity error ẋ − ẋ_r: with the waypoint schedule
-        ẋ_r = 0 and this is exactly the seed's law; a moving reference (a formation virtual
+        ẋ_r = 0 and this is exactly the thesis' law; a moving reference (a formation virtual
         point) supplies its velocity as feed-forward (docs/controllers.md#leader-follower-formation). ``r_acc`` [m/s²], when given,
         adds the acceleration feed-forward of the module docstring.
         """

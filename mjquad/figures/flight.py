@@ -1,8 +1,8 @@
 """Figures from a Log (matplotlib, Agg backend; no simulator import). Their look is
 :mod:`mjquad.figures.style`'s; every figure is one column wide and written in each requested format.
 
-**The seed's figures** of each flight (numbered as the seed numbers them, the number and the
-seed's caption in the title): the xy path with its reference, x(t) and y(t) with the reference,
+**The thesis' figures** of each flight (numbered as the thesis numbers them, the number and the
+thesis' caption in the title): the xy path with its reference, x(t) and y(t) with the reference,
 and the angles. With obstacles the xy path also shows each cylinder, the vehicle's collision hull
 to scale at its closest approach, the controller's danger zones (d_D, d_M) labelled with their
 radii, and any collision. The formation's figures are in :mod:`mjquad.figures.formation`.
@@ -39,9 +39,9 @@ __all__ = [
     "COLORS",
     "PLANS_SHOWN",
     "PLAN_FIELDS",
-    "SEED_TITLES",
+    "THESIS_TITLES",
     "draw_obstacles",
-    "seed_title",
+    "thesis_title",
     "reference_samples",
     "waypoints_of",
     "saturation_at_ticks",
@@ -76,8 +76,8 @@ PLANS_SHOWN = 8
 #: Names of the Log field that may hold the MPC's predicted positions per tick, tried in order.
 PLAN_FIELDS = ("plan", "plans", "planned_positions")
 
-#: The seed's captions, by figure number (used as plain titles, after the number).
-SEED_TITLES = {
+#: The thesis' captions, by figure number (used as plain titles, after the number).
+THESIS_TITLES = {
     1: "Square trajectory",
     2: "Position x of the vehicle",
     3: "Position y of the vehicle",
@@ -114,9 +114,9 @@ def draw_obstacles(ax, obstacles, with_radius: bool = True, zorder: float | None
         ax.add_patch(plt.Circle(o.center, o.radius, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0, label=label, **kw))
 
 
-def seed_title(number: int | None, fallback: str) -> str:
-    """``Fig. 8.n: <the seed's caption>``, or ``fallback`` for a figure the seed does not have."""
-    return f"Fig. 8.{number}: {SEED_TITLES[number]}" if number in SEED_TITLES else fallback
+def thesis_title(number: int | None, fallback: str) -> str:
+    """``Fig. 8.n: <the thesis' caption>``, or ``fallback`` for a figure the thesis does not have."""
+    return f"Fig. 8.{number}: {THESIS_TITLES[number]}" if number in THESIS_TITLES else fallback
 
 
 # --------------------------------------------------------------------------- data helpers
@@ -205,7 +205,7 @@ def _path_label(log, i: int, roles: Sequence[str] | None, ctrl: Sequence[str] | 
     return f"{name}{c}" if len(log.vehicle_names) > 1 else f"flown ({ctrl[i]})" if ctrl else "flown"
 
 
-# --------------------------------------------------------------------------- seed figures
+# --------------------------------------------------------------------------- thesis figures
 
 
 def plot_xy(

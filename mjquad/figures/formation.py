@@ -1,10 +1,10 @@
-"""The formation flight's figures (seed Figs 8.13–8.23), named as the seed names the vehicles:
+"""The formation flight's figures (the thesis' Figs 8.13–8.23), named as the thesis names the vehicles:
 the leader follows the reference, follower 0 and follower 1 (the first and second follower of
 the scenario) their virtual points.
 
 The followers' figures draw the virtual point they tracked (recorded at every tick) and mark,
 as hollow diamonds with their values, where it settled at the end of each of the leader's
-waypoint dwells (for the seed's flight x′ = 0.87, 1.87, 0.87, −0.13, −1.13). The plan view
+waypoint dwells (for the thesis' flight x′ = 0.87, 1.87, 0.87, −0.13, −1.13). The plan view
 (Fig. 8.23) draws the formation at several instants: the triangle coloured by time (colour bar),
 each vehicle's hull to scale in its own colour, and the followers' virtual points.
 """
@@ -36,7 +36,7 @@ SNAPSHOT_FRACTIONS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
 
 
 def roles_of(s: Scenario, names: Sequence[str]) -> list[str]:
-    """The seed's name of each vehicle: "leader", "follower 0", "follower 1", ..."""
+    """The thesis' name of each vehicle: "leader", "follower 0", "follower 1", ..."""
     fm = s.formation
     return [
         "leader" if n == fm.leader else f"follower {fm.followers.index(n)}" if n in fm.followers else n for n in names
@@ -80,10 +80,10 @@ def formation_figures(
     out: Path,
     formats=style.DEFAULT_FORMATS,
     controllers: Sequence[str] | None = None,
-    first_seed_figure: int | None = None,
+    first_thesis_figure: int | None = None,
 ) -> dict[str, str]:
     """Write the formation figures; returns figure key → file name: ``fig8.N`` from N =
-    ``first_seed_figure`` on (13 for the thesis' triangle) when the flight is the thesis', else
+    ``first_thesis_figure`` on (13 for the thesis' triangle) when the flight is the thesis', else
     the file stem.
     """
     fm = s.formation
@@ -93,7 +93,7 @@ def formation_figures(
     li = names.index(fm.leader)
     lead = s.vehicle(fm.leader)
     figs: dict[str, str] = {}
-    n = first_seed_figure
+    n = first_thesis_figure
 
     def put(path: Path) -> None:
         nonlocal n
@@ -113,7 +113,7 @@ def formation_figures(
                     log,
                     a,
                     out / f"{who}_{'xy'[a]}_t.png",
-                    plots.seed_title(n, f"Position {'xy'[a]} of {who}"),
+                    plots.thesis_title(n, f"Position {'xy'[a]} of {who}"),
                     refs,
                     vehicles=[i],
                     roles=roles,
@@ -127,7 +127,7 @@ def formation_figures(
             plots.plot_3d(
                 log,
                 out / f"{who}_3d.png",
-                plots.seed_title(n, f"3-D position of {who}"),
+                plots.thesis_title(n, f"3-D position of {who}"),
                 refs,
                 vehicles=[i],
                 roles=roles,
@@ -137,7 +137,7 @@ def formation_figures(
         )
     put(
         plots.plot_angles(
-            log, out / "angles.png", plots.seed_title(n, "Angles"), limit_deg, roles=roles, formats=formats
+            log, out / "angles.png", plots.thesis_title(n, "Angles"), limit_deg, roles=roles, formats=formats
         )
     )
     T = float(log.t[-1]) if len(log.t) else 0.0
@@ -146,7 +146,7 @@ def formation_figures(
             log,
             refs,
             out / "formation_plane.png",
-            plots.seed_title(n, "Formation"),
+            plots.thesis_title(n, "Formation"),
             [f * T for f in SNAPSHOT_FRACTIONS],
             roles,
             hull_radius_m,
@@ -155,7 +155,7 @@ def formation_figures(
             formats=formats,
         )
     )
-    # not a seed figure: every path with its reference or virtual point
+    # not a thesis figure: every path with its reference or virtual point
     figs["xy_paths"] = plots.plot_xy(
         log,
         out / "xy_path.png",

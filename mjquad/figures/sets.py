@@ -1,5 +1,5 @@
 """Which figures a run writes: the thesis' numbered figures for its flights (a scenario says which,
-:meth:`mjquad.scenario.Scenario.first_seed_figure`), the formation's set for a formation flight,
+:meth:`mjquad.scenario.Scenario.first_thesis_figure`), the formation's set for a formation flight,
 and the standard figures of every run (:mod:`mjquad.figures.flight`).
 """
 
@@ -24,7 +24,7 @@ from mjquad.figures.flight import (
     plot_states,
     plot_xy,
     reference_samples,
-    seed_title,
+    thesis_title,
     waypoints_of,
 )
 from mjquad.figures.formation import formation_figures, reference_names, roles_of
@@ -51,7 +51,7 @@ def run_figures(
     time, plans) and writes the thesis' figures only (a campaign's runs, which get its overlays).
 
     The thesis' figures are keyed ``fig8.N`` and titled by its captions where the scenario says
-    which they are (:meth:`~mjquad.scenario.Scenario.first_seed_figure`: the built-in square 8.1–8.4
+    which they are (:meth:`~mjquad.scenario.Scenario.first_thesis_figure`: the built-in square 8.1–8.4
     with ``pd``, 8.5–8.8 otherwise; obstacle 8.9–8.12; formation 8.13–8.23); the others, and every
     figure of a flight that is not the thesis', by their file stem.
     """
@@ -64,7 +64,7 @@ def run_figures(
     names = list(log.vehicle_names)
     hull = [p.radius_m for p in params]
     limit = controllers[0].angle_limit_deg if controllers and controllers[0] is not None else None
-    first = s.first_seed_figure(ctrl)
+    first = s.first_thesis_figure(ctrl)
     if s.formation is None:
         num = (lambda j: first + j) if first else (lambda j: None)
         zones = danger_zones(controllers, s.obstacles)
@@ -72,7 +72,7 @@ def run_figures(
             plot_xy(
                 log,
                 out / "xy_path.png",
-                seed_title(num(0), "xy path"),
+                thesis_title(num(0), "xy path"),
                 refs,
                 waypoints=wps,
                 obstacles=s.obstacles,
@@ -82,9 +82,9 @@ def run_figures(
                 formats=formats,
                 show_hull=bool(s.obstacles),
             ),
-            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", seed_title(num(1 + a), f"Position {'xy'[a]}"), refs,
+            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", thesis_title(num(1 + a), f"Position {'xy'[a]}"), refs,
                         controllers=controller_names, formats=formats) for a in (0, 1)),
-            plot_angles(log, out / "angles.png", seed_title(num(3), "Angles"), limit, formats=formats),
+            plot_angles(log, out / "angles.png", thesis_title(num(3), "Angles"), limit, formats=formats),
         ]
         for j, f in enumerate(files):
             figs[f"fig8.{first + j}" if first else f.stem] = f.name

@@ -34,6 +34,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
+from mjquad.figures import FIGURE_SETS
 from mjquad.figures.sets import run_figures
 from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
 from mjquad.flight.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
@@ -45,7 +46,6 @@ from mjquad.simulation.prepare import Prepared, make_controllers, make_reference
 from mjquad.simulation.simulation import Simulator
 
 __all__ = [
-    "FIGURE_SETS",
     "RunResult",
     "default_out_dir",
     "simulate",
@@ -53,6 +53,7 @@ __all__ = [
     "write_plots",
     "check_camera",
     "write_video",
+    "check_figures",
     "OutputsInterrupted",
     "VEHICLES_DIR",
     "TRAJECTORIES_DIR",
@@ -63,13 +64,10 @@ __all__ = [
     "vehicle_summary",
 ]
 
-#: Which figures a run writes: ``all`` (the thesis' and the standard ones), ``seed`` (the thesis' only)
-#: or ``none`` (no figure: the flight, its log and metrics only; ``metrics["figures"]`` is ``{}``).
-FIGURE_SETS = ("all", "seed", "none")
 
 
 def check_figures(figures: str, where: str = "figures") -> None:
-    """A ConfigError unless ``figures`` is one of :data:`FIGURE_SETS`."""
+    """A ConfigError unless ``figures`` is one of :data:`mjquad.figures.FIGURE_SETS`."""
     if figures not in FIGURE_SETS:
         raise ConfigError(where, f"expected one of {', '.join(FIGURE_SETS)}, got {figures!r}")
 
@@ -173,12 +171,12 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
 
 def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("png",),
                 compute_time_s: np.ndarray | None = None, figures: str = "all") -> dict[str, str]:
-    """Every figure of the flight (:func:`mjquad.figures.sets.run_figures`: the seed's figures and the
+    """Every figure of the flight (:func:`mjquad.figures.sets.run_figures`: the thesis' figures and the
     standard ones) in each of ``formats`` (png, pdf, svg); returns figure key → file name (first
     format). ``compute_time_s``: the controllers' compute time per tick (K, V) [s], the
     Simulator's ``compute_time_s`` (not part of the Log); without it no compute-time figure.
-    ``figures``: ``all``, ``seed`` for the thesis' figures only, or ``none`` (nothing drawn,
-    ``{}``; :data:`FIGURE_SETS`).
+    ``figures``: ``all``, ``thesis`` for the thesis' figures only, or ``none`` (nothing drawn,
+    ``{}``; :data:`mjquad.figures.FIGURE_SETS`).
     """
     if figures not in FIGURE_SETS:
         raise ValueError(f"figures: expected one of {FIGURE_SETS}, got {figures!r}")
@@ -355,7 +353,7 @@ def run(
       the file;
     - temporary files of this process are removed on every exit path.
 
-    ``figures`` (keyword-only): ``all`` (the thesis' and the standard figures), ``seed`` (the
+    ``figures`` (keyword-only): ``all`` (the thesis' and the standard figures), ``thesis`` (the
     thesis' only) or ``none`` (no figure, nothing else changes: ``metrics["figures"]`` is ``{}``);
     each figure costs about half a second to draw, so a campaign's runs and the tests that do
     not look at figures fly without them.

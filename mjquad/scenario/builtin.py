@@ -1,6 +1,6 @@
-"""Built-in scenarios: the seed's flights exactly as thesis §8 defines them, a circle, and a registry.
+"""Built-in scenarios: the thesis' flights exactly as thesis §8 defines them, a circle, and a registry.
 
-All fly at the seed's hover altitude of 1 m and start in stable hover. In the seed's flights
+All fly at the thesis' hover altitude of 1 m and start in stable hover. In the thesis' flights
 each waypoint is the reference for 10 s, in order (the same r(t) for every controller); the
 circle is a trajectory (:mod:`mjquad.reference.trajectories`).
 """
@@ -17,7 +17,7 @@ from mjquad.scenario.schema import ANY_CONTROLLER, Formation, Obstacle, Scenario
 
 __all__ = [
     "HOVER_ALTITUDE_M",
-    "SEED_DWELL_S",
+    "THESIS_DWELL_S",
     "register",
     "names",
     "load_scenario",
@@ -31,10 +31,10 @@ __all__ = [
     "circle",
 ]
 
-#: Hover altitude of all the seed's flights [m] (thesis §8).
+#: Hover altitude of all the thesis' flights [m] (thesis §8).
 HOVER_ALTITUDE_M = 1.0
 #: How long each waypoint is the reference [s] (thesis §8).
-SEED_DWELL_S = 10.0
+THESIS_DWELL_S = 10.0
 
 _REGISTRY: dict[str, Callable[[], Scenario]] = {}
 
@@ -76,9 +76,9 @@ def square() -> Scenario:
     wps = _z((-2, -2), (-2, 2), (2, 2), (2, -2), (-2, -2))
     return Scenario(
         name="square",
-        duration_s=SEED_DWELL_S * len(wps),
-        vehicles=(VehicleSpec("uav1", (0.0, 0.0, HOVER_ALTITUDE_M), wps, SEED_DWELL_S),),
-        seed_figures=(("pd", 1), (ANY_CONTROLLER, 5)),  # Figs 8.1-8.4 with the PD, 8.5-8.8 with an MPC
+        duration_s=THESIS_DWELL_S * len(wps),
+        vehicles=(VehicleSpec("uav1", (0.0, 0.0, HOVER_ALTITUDE_M), wps, THESIS_DWELL_S),),
+        thesis_figures=(("pd", 1), (ANY_CONTROLLER, 5)),  # Figs 8.1-8.4 with the PD, 8.5-8.8 with an MPC
     )
 
 
@@ -90,13 +90,13 @@ def obstacle() -> Scenario:
         duration_s=20.0,
         vehicles=(VehicleSpec("uav1", (-3.0, 0.0, HOVER_ALTITUDE_M), _z((2, 0)), 20.0),),
         obstacles=(Obstacle((0.0, 0.0), 0.15, 2.0),),
-        seed_figures=((ANY_CONTROLLER, 9),),  # Figs 8.9-8.12
+        thesis_figures=((ANY_CONTROLLER, 9),),  # Figs 8.9-8.12
     )
 
 
 @register("formation")
 def formation() -> Scenario:
-    """The seed's triangle: the leader starts at (2, 0) and its five waypoints are (2, 0), (3, -2),
+    """The thesis' triangle: the leader starts at (2, 0) and its five waypoints are (2, 0), (3, -2),
     (2, 2), (1, 0), (0, 0), so its reference is x = 2, 3, 2, 1, 0 and y = 0, -2, 2, 0, 0; two
     followers at l_d = 1.3 m, whose virtual points (yaw 0) are then x' = 0.87, 1.87, 0.87, -0.13,
     -1.13 and y' = y +- 0.65.
@@ -110,14 +110,14 @@ def formation() -> Scenario:
     wps = _z((2, 0), (3, -2), (2, 2), (1, 0), (0, 0))
     return Scenario(
         name="formation",
-        duration_s=SEED_DWELL_S * len(wps),
+        duration_s=THESIS_DWELL_S * len(wps),
         vehicles=(
-            VehicleSpec("uav1", (*start, HOVER_ALTITUDE_M), wps, SEED_DWELL_S),
+            VehicleSpec("uav1", (*start, HOVER_ALTITUDE_M), wps, THESIS_DWELL_S),
             VehicleSpec("uav2", (back, start[1] + ld / 2, HOVER_ALTITUDE_M)),
             VehicleSpec("uav3", (back, start[1] - ld / 2, HOVER_ALTITUDE_M)),
         ),
         formation=Formation(leader="uav1", followers=("uav2", "uav3"), spacing_m=ld),
-        seed_figures=((ANY_CONTROLLER, 13),),  # Figs 8.13-8.23
+        thesis_figures=((ANY_CONTROLLER, 13),),  # Figs 8.13-8.23
     )
 
 

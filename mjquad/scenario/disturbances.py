@@ -1,5 +1,5 @@
 """Disturbances as scenario data, seeded: wind and gusts, sensor noise, plant/model mismatch,
-rotor lag. All are off by default (the seed's flights are in still air with an exact model).
+rotor lag. All are off by default (the thesis' flights are in still air with an exact model).
 
 TOML (``[disturbances]``, every key optional)::
 

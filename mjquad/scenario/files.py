@@ -38,7 +38,7 @@ __all__ = [
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
-             "seed_figures"}
+             "thesis_figures"}
 
 
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
@@ -200,13 +200,13 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),
         reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
         disturbances=disturbances_from_dict(d.get("disturbances", {})),
-        seed_figures=_seed_figures(d.get("seed_figures", {})),
+        thesis_figures=_thesis_figures(d.get("thesis_figures", {})),
     )
 
 
-def _seed_figures(d: Any) -> tuple[tuple[str, int], ...]:
+def _thesis_figures(d: Any) -> tuple[tuple[str, int], ...]:
     if not isinstance(d, Mapping):
-        raise ConfigError("seed_figures", f"expected a table controller = number, e.g. {{ pd = 1, \"*\" = 5 }}, got {d!r}")
+        raise ConfigError("thesis_figures", f"expected a table controller = number, e.g. {{ pd = 1, \"*\" = 5 }}, got {d!r}")
     return tuple((str(k), v) for k, v in d.items())
 
 

@@ -10,7 +10,7 @@ import re
 from mjquad.errors import ConfigError
 
 __all__ = [
-    "SEED_FIGURE_NUMBERS",
+    "THESIS_FIGURE_NUMBERS",
     "RATE_RATIO_TOLERANCE",
     "ARENA_HALF_EXTENT_M",
     "MAX_ALTITUDE_M",
@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 #: The numbers N of the thesis' chapter-8 figures (Fig. 8.N) that flights can reproduce.
-SEED_FIGURE_NUMBERS = range(1, 24)
+THESIS_FIGURE_NUMBERS = range(1, 24)
 
 
 #: Relative tolerance on control_dt / physics_dt being a whole number (dm_control uses 1e-8).
@@ -92,7 +92,7 @@ MAX_CONTROL_DT_S = 0.1
 # times the log while flying and 1.8 times it at its peak (metrics). 1 GiB of log is therefore
 # about 2 GiB of memory for one run, safe on an ordinary 8 GiB machine, while allowing ~5.1 h
 # of one vehicle at 500 Hz physics / 50 Hz control (1.8 h for three vehicles), 370 times the
-# seed's longest flight (50 s). `mjquad compare` flies one run per worker at once: its peak is up to
+# thesis' longest flight (50 s). `mjquad compare` flies one run per worker at once: its peak is up to
 # workers times that. duration_s needs no bound of its own: through this one it is at most
 # ~26 h (one vehicle at the widest rates, 100 Hz physics and 10 Hz control).
 
@@ -101,10 +101,10 @@ MAX_LOG_BYTES = 1 << 30
 
 
 # Formation. Two vehicles' formation slots must be at least two hull radii apart plus a margin
-# for tracking error. In the seed's formation flight the MPC controllers' followers stay within
+# for tracking error. In the thesis' formation flight the MPC controllers' followers stay within
 # 0.15 m of their virtual points, the PD's within 0.35 m; measured, with the followers starting on
 # their slots, the MPCs are collision-free from l_d = 0.60 m and the PD from l_d = 0.80 m (8
-# collisions at 0.72 m). A 0.3 m margin (l_d >= 2 * 0.26 + 0.3 = 0.82 m for the seed's hull) is
+# collisions at 0.72 m). A 0.3 m margin (l_d >= 2 * 0.26 + 0.3 = 0.82 m for the thesis' hull) is
 # twice the MPCs' largest error and clears the PD's measured collisions.
 
 #: Free space [m] required between two vehicles' hulls when both sit on their formation slots.
@@ -185,7 +185,7 @@ def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, 
 
 #: Largest tilt [rad] a circle or lemniscate may ask for, θ ≈ atan(a/g) at its largest
 #: acceleration a: 30°. Beyond it the hover linearisation that both controllers' feed-forward
-#: uses (θ ≈ a/g) is off by more than 10% and the seed's vehicles have little thrust left for
+#: uses (θ ≈ a/g) is off by more than 10% and the thesis' vehicles have little thrust left for
 #: altitude (cos 30° = 0.87 of the thrust is vertical).
 MAX_TRAJECTORY_TILT_RAD = math.radians(30.0)
 

@@ -16,7 +16,7 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
   table follower → vehicle whose measured state places its virtual point; default the leader);
 - ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.scenario.disturbances`;
-- ``seed_figures`` (optional table, controller name → number): the flight reproduces figures of
+- ``thesis_figures`` (optional table, controller name → number): the flight reproduces figures of
   the thesis' chapter 8, and this numbers them: ``{ pd = 1, "*" = 5 }`` titles the square's
   figures Fig. 8.1–8.4 when ``pd`` flies it and Fig. 8.5–8.8 for any other controller (``"*"``).
   A flight without it (every user's own) has plainly titled figures keyed by their file names
@@ -68,7 +68,7 @@ DEFAULT_PHYSICS_DT_S = 0.002
 DEFAULT_CONTROL_DT_S = 0.02
 
 
-#: The key of ``seed_figures`` that stands for any controller not named there.
+#: The key of ``thesis_figures`` that stands for any controller not named there.
 ANY_CONTROLLER = "*"
 
 
@@ -191,7 +191,7 @@ class Formation:
             (the thesis' follower 2), the second the right slot (follower 3).
         spacing_m: l_d, side of the equilateral triangle [m].
         targets: follower name → name of the vehicle whose measured state places its
-            virtual point (the seed: the nearest one; in the triangle, the leader).
+            virtual point (the thesis: the nearest one; in the triangle, the leader).
     """
 
     leader: str
@@ -218,7 +218,7 @@ class Scenario:
     disturbances: Disturbances = Disturbances()
     #: The thesis' figure number (8.N: N) of this flight's first figure, per controller name
     #: (``"*"``: any other controller); empty for a flight that is not one of the thesis'.
-    seed_figures: tuple[tuple[str, int], ...] = ()
+    thesis_figures: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         for i, v in enumerate(self.vehicles):  # the one check that needs the class (validate.py does not import it)
@@ -227,11 +227,11 @@ class Scenario:
                 raise ConfigError(f"vehicles[{i}].trajectory", f"expected a TrajectorySpec, got {type(tr).__name__}")
         validate(self)
 
-    def first_seed_figure(self, controller: str) -> int | None:
+    def first_thesis_figure(self, controller: str) -> int | None:
         """N of the thesis' Fig. 8.N that this flight's first figure reproduces when ``controller``
         flies it, or None: its figures are not the thesis'.
         """
-        table = dict(self.seed_figures)
+        table = dict(self.thesis_figures)
         return table.get(controller, table.get(ANY_CONTROLLER))
 
     @property
@@ -289,8 +289,8 @@ class Scenario:
                 out["formation"]["targets"] = dict(f.targets)
         if self.disturbances.any_on:
             out["disturbances"] = self.disturbances.to_dict()
-        if self.seed_figures:
-            out["seed_figures"] = dict(self.seed_figures)
+        if self.thesis_figures:
+            out["thesis_figures"] = dict(self.thesis_figures)
         return out
 
 

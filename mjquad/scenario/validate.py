@@ -24,8 +24,8 @@ from mjquad.scenario.limits import (
     MAX_TRAJECTORY_TILT_RAD,
     MIN_PHYSICS_DT_S,
     SCENARIO_NAME_RE,
-    SEED_FIGURE_NUMBERS,
     STANDARD_GRAVITY_MPS2,
+    THESIS_FIGURE_NUMBERS,
     TRAJECTORY_KEYS,
     control_substeps,
     log_size_bytes,
@@ -243,10 +243,10 @@ def validate(s: Scenario) -> None:
     if s.duration_s < s.control_dt_s:
         raise ConfigError("duration_s", f"expected at least one control period ({s.control_dt_s} s), got {s.duration_s}")
     _positive("reach_tolerance_m", s.reach_tolerance_m, "m")
-    for k, n in s.seed_figures:
-        if isinstance(n, bool) or not isinstance(n, int) or n not in SEED_FIGURE_NUMBERS:
-            raise ConfigError(f"seed_figures.{k}", f"expected the number N of a thesis figure 8.N, "
-                                                   f"{SEED_FIGURE_NUMBERS[0]} to {SEED_FIGURE_NUMBERS[-1]}, got {n!r}")
+    for k, n in s.thesis_figures:
+        if isinstance(n, bool) or not isinstance(n, int) or n not in THESIS_FIGURE_NUMBERS:
+            raise ConfigError(f"thesis_figures.{k}", f"expected the number N of a thesis figure 8.N, "
+                                                   f"{THESIS_FIGURE_NUMBERS[0]} to {THESIS_FIGURE_NUMBERS[-1]}, got {n!r}")
     if not s.vehicles:
         raise ConfigError("vehicles", "expected at least one [[vehicles]] entry")
     names = set()
