@@ -10,10 +10,9 @@ thesis' figures it reproduces (``figures``: Fig. 8.N as N); after the flight the
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
 import json
 import sys
+from pathlib import Path
 
 from mjquad import cli
 
