@@ -276,8 +276,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
             return res.status.code
         if args.cmd == "compare":
-            from mjquad.campaign import CompareOptions
-            from mjquad.campaign import runner as compare
+            from mjquad.campaign import CompareOptions, compare
 
             return compare(CompareOptions(
                 scenarios=tuple(args.scenarios), controllers=args.controllers, sweep=tuple(args.sweep), vehicles=args.vehicles, seeds=args.seeds,
