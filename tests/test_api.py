@@ -69,3 +69,41 @@ def test_every_module_declares_all_and_every_name_in_it_exists(name, path):
 
 #: Public-looking definitions a module keeps out of its API on purpose (none so far).
 _INTERNAL: dict[str, set[str]] = {}
+
+
+#: The per-tick and per-physics-step kernels that keep positional parameters (docs/conventions.md,
+#: "Arguments"): each takes the components of a vector, or a fixed tuple of operands, in a
+#: documented order, on a path called once per tick or once per physics step per vehicle, where
+#: binding keywords would cost more than the arithmetic. ``module:qualname``.
+POSITIONAL_KERNELS = {
+    "mjquad.dynamics.plant:quat_to_euler", "mjquad.dynamics.plant:euler_rates", "mjquad.dynamics.plant:read_state_into",
+    "mjquad.dynamics.plant:read_state", "mjquad.dynamics.plant:quat_to_matrix", "mjquad.dynamics.plant:body_torques",
+    "mjquad.dynamics.mixer:Mixer.mix", "mjquad.dynamics.mixer:Mixer.mix_unclamped",
+    "mjquad.dynamics.mixer:GeneralMixer.mix", "mjquad.dynamics.mixer:GeneralMixer.mix_unclamped",
+    "mjquad.control.base:Controller.inner", "mjquad.control.pd:SaturatedPD.inner", "mjquad.control.pd:attitude_terms",
+    "mjquad.control.pd:SaturatedPD.position_terms", "mjquad.control.mpc:MPCController.inner", "mjquad.control.mpc:AttitudeMPCController.inner",
+    "mjquad.control.mpc:MPCController.extra_step", "mjquad.control.mpc:MPCController.solve_step",
+    "mjquad.control.obstacle_mpc:ObstacleMPCController.extra_step", "mjquad.control.obstacle_mpc:ObstacleMPCController.solve_step",
+    "mjquad.control.obstacle_mpc:thesis_penalty", "mjquad.control.mpc_core:LinearMPC.solve", "mjquad.envs.quadrotor:RateLoop.inner",
+    "mjquad.scenario.formation:virtual_point", "mjquad.video.render:FrameRenderer.render",
+}
+
+
+def _functions(tree: ast.Module, prefix: str = ""):
+    for n in tree.body:
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield prefix + n.name, n
+        elif isinstance(n, ast.ClassDef):
+            yield from _functions(n, f"{prefix}{n.name}.")
+
+
+def test_functions_with_more_than_three_parameters_take_the_rest_keyword_only():
+    found = set()
+    for name, path in _public_modules():
+        for qual, fn in _functions(ast.parse(path.read_text(encoding="utf-8"))):
+            pos = [a.arg for a in fn.args.posonlyargs + fn.args.args]
+            pos = pos[1:] if pos and pos[0] in ("self", "cls") else pos
+            if len(pos) > 3 and not qual.split(".")[-1].startswith("_"):
+                found.add(f"{name}:{qual}")
+    assert found - POSITIONAL_KERNELS == set()
+    assert POSITIONAL_KERNELS - found == set()  # the list is kept exact: a kernel that changed leaves it

@@ -113,7 +113,7 @@ def test_huge_duration_rejected_at_the_cli(tmp_path, capsys, duration):
     line = cli_rejects(tmp_path, capsys, one(duration=duration), "duration_s")
     # the message says the estimate, the bound and the largest duration that fits
     assert "MAX_LOG_BYTES = 1 GiB" in line and "expected duration_s <= " in line
-    est = log_size_bytes(duration, 0.002, 0.02, 1)
+    est = log_size_bytes(duration, 0.002, 0.02, n_vehicles=1)
     assert est > MAX_LOG_BYTES
 
 
@@ -123,7 +123,7 @@ def test_largest_duration_in_the_message_fits_and_one_tick_more_does_not():
             load(one(duration=1e7, physics=physics, control=control))
         d_max = float(re.search(r"expected duration_s <= ([0-9.e+]+) s", str(e.value)).group(1))
         s = load(one(duration=d_max, physics=physics, control=control))  # just inside: accepted
-        assert log_size_bytes(s.duration_s, physics, control, nveh) <= MAX_LOG_BYTES
+        assert log_size_bytes(s.duration_s, physics, control, n_vehicles=nveh) <= MAX_LOG_BYTES
         with pytest.raises(ConfigError, match="duration_s: the flight's log would take"):
             load(one(duration=d_max + 1.01 * control, physics=physics, control=control))  # one tick more
 
@@ -131,15 +131,15 @@ def test_largest_duration_in_the_message_fits_and_one_tick_more_does_not():
 def test_log_bound_counts_vehicles_and_disturbance_arrays():
     s1 = scenarios.load_scenario("square")
     s3 = scenarios.load_scenario("formation")
-    per_s = [log_size_bytes(1000.0, 0.002, 0.02, v) / 1000.0 for v in (1, 3)]
+    per_s = [log_size_bytes(1000.0, 0.002, 0.02, n_vehicles=v) / 1000.0 for v in (1, 3)]
     assert per_s[1] > 2.5 * per_s[0]  # nearly proportional to V (the time columns are shared)
-    base = log_size_bytes(100.0, 0.002, 0.02, 2)
-    assert log_size_bytes(100.0, 0.002, 0.02, 2, wind=True) > base
-    assert log_size_bytes(100.0, 0.002, 0.02, 2, noise=True) > log_size_bytes(100.0, 0.002, 0.02, 2, wind=True)
+    base = log_size_bytes(100.0, 0.002, 0.02, n_vehicles=2)
+    assert log_size_bytes(100.0, 0.002, 0.02, n_vehicles=2, wind=True) > base
+    assert log_size_bytes(100.0, 0.002, 0.02, n_vehicles=2, noise=True) > log_size_bytes(100.0, 0.002, 0.02, n_vehicles=2, wind=True)
     # the thesis' flights are far inside the bound (several hours fit, for one vehicle at 500 Hz)
     for s in (s1, s3):
-        assert log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, len(s.vehicles)) < MAX_LOG_BYTES / 50
-    assert MAX_LOG_BYTES / (log_size_bytes(3600.0, 0.002, 0.02, 1) / 3600.0) > 3 * 3600.0
+        assert log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, n_vehicles=len(s.vehicles)) < MAX_LOG_BYTES / 50
+    assert MAX_LOG_BYTES / (log_size_bytes(3600.0, 0.002, 0.02, n_vehicles=1) / 3600.0) > 3 * 3600.0
 
 
 @pytest.mark.parametrize(
@@ -166,7 +166,7 @@ def test_log_estimate_matches_a_real_logs_arrays(nveh, dist, control_dt, duratio
     log, _ = runner.simulate(prep, progress=False)
     assert log.exit_status is ExitStatus.COMPLETED
     actual = sum(getattr(log, f.name).nbytes for f in dataclasses.fields(Log) if isinstance(getattr(log, f.name), np.ndarray))
-    assert actual == log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, nveh, dist.wind_on, dist.noise_on)
+    assert actual == log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, n_vehicles=nveh, wind=dist.wind_on, noise=dist.noise_on)
 
 
 # ----------------------------------------------------------------------------- 2. rates

@@ -83,7 +83,7 @@ def test_identical_physics_in_a_cell(campaign_a):
     assert res.executed == 4 and all(f[3] == "completed" for f in res.failed)
     winds = []
     for seed in spec.seeds:
-        dirs = [run_dir(root, "hop", c, seed) for c in spec.labels]
+        dirs = [run_dir(root, "hop", c, seed=seed) for c in spec.labels]
         a, b = (Log.load(d / "log.npz") for d in dirs)
         assert a.wind_mps is not None and a.sensor_noise is not None
         assert a.wind_mps.tobytes() == b.wind_mps.tobytes()  # the same disturbance realisation
@@ -168,7 +168,7 @@ def test_ray_executor_starts_its_own_instance_or_joins_one_and_gives_the_same_ta
         assert res.executor == "ray" and res.executed == 1 and not res.failed
         assert inits == ["local"] and shutdowns == [1]  # started its own (not RAY_ADDRESS's), then shut it down
         assert "at most 2 run(s) at once" in (tmp_path / "own" / "timing.md").read_text()
-        assert (run_dir(tmp_path / "own", "hop", "pd", 0) / "log.npz").is_file()
+        assert (run_dir(tmp_path / "own", "hop", "pd", seed=0) / "log.npz").is_file()
         # the instance is up (its shutdown held back): now it is the caller's, and the campaign joins it
         assert ray.is_initialized()
         spec, root, _ = campaign_a
@@ -180,7 +180,7 @@ def test_ray_executor_starts_its_own_instance_or_joins_one_and_gives_the_same_ta
     assert res.executor == "ray" and res.executed == 4
     assert files(root) == files(tmp_path / "ray")
     # the shipped run directories are complete (the plots and log came back with metrics.json)
-    d = run_dir(tmp_path / "ray", "hop", "pd", 0)
+    d = run_dir(tmp_path / "ray", "hop", "pd", seed=0)
     assert {"metrics.json", "log.npz", "scene.xml", "scenario.toml", "xy_path.png"} <= {p.name for p in d.iterdir()}
 
 
@@ -188,10 +188,10 @@ def test_failed_diverged_and_crashed_runs_are_recorded_and_the_campaign_goes_on(
     spec = CampaignSpec((hop(2.0),), ("pd", "fly-away", "nan-thrust", "crash"), (0,), (PLUGIN,), figures="none")
     res = run_campaign(spec, tmp_path / "c", workers=2, video=False, report=False, progress=False)
     root = tmp_path / "c"
-    status = {c: json.loads((run_dir(root, "hop", c, 0) / "metrics.json").read_text())["exit_status"] for c in spec.labels}
+    status = {c: json.loads((run_dir(root, "hop", c, seed=0) / "metrics.json").read_text())["exit_status"] for c in spec.labels}
     assert status == {"pd": "completed", "fly-away": "diverged", "nan-thrust": "controller_failed", "crash": "crashed"}
     assert sorted(f[1] for f in res.failed) == ["crash", "fly-away", "nan-thrust"]
-    assert (run_dir(root, "hop", "crash", 0) / "error.txt").exists()
+    assert (run_dir(root, "hop", "crash", seed=0) / "error.txt").exists()
     table = (root / "table.csv").read_text().splitlines()
     assert "hop,ardrone,pd,success_rate,1,1,1,,," in table
     for c in ("fly-away", "nan-thrust", "crash"):

@@ -107,7 +107,7 @@ def copy_of(finished, tmp_path) -> Path:
 def test_corrupt_run_directories_are_named_cleared_and_run_again(finished, tmp_path, capsys):
     toml, _, spec = finished
     root = copy_of(finished, tmp_path)
-    rd = lambda c, s: run_dir(root, "hop2", c, s)  # noqa: E731
+    rd = lambda c, s: run_dir(root, "hop2", c, seed=s)  # noqa: E731
     original = tmp_path / "original.npz"
     shutil.copy(rd("pd", 0) / "log.npz", original)
     data = original.read_bytes()
@@ -203,7 +203,7 @@ def test_io_error_runs_exit_5_and_a_resume_runs_them_again(tmp_path, capsys, mon
     assert last.startswith("mjquad: error: 2 run(s) could not write their files") and "resume" in last, err
     assert "log.npz" in last
     for s in (0, 1):
-        d = run_dir(out, "hop2", "pd", s)
+        d = run_dir(out, "hop2", "pd", seed=s)
         assert not is_finished(d) and not (d / "log.npz").exists()
     assert (out / "runs.csv").read_text().count(",io_error,0,") == 2
     monkeypatch.delenv("MJQUAD_TEST_FULL_DISK")  # space freed
@@ -212,7 +212,7 @@ def test_io_error_runs_exit_5_and_a_resume_runs_them_again(tmp_path, capsys, mon
     assert code == 0, err
     assert "running 2 run(s) again" in err
     for s in (0, 1):
-        d = run_dir(out, "hop2", "pd", s)
+        d = run_dir(out, "hop2", "pd", seed=s)
         assert is_finished(d) and status_of(d) == "completed"
         assert Log.load(d / "log.npz").qpos_initial is not None
     assert "io_error" not in (out / "runs.csv").read_text()
@@ -475,14 +475,14 @@ def test_formation_tables_report_each_vehicles_solver_counters(tmp_path):
     spec = CampaignSpec((displaced_formation(),), ("mpc",), (0,), figures="none")
     for d in ("a", "b"):
         res = run_campaign(spec, tmp_path / d, workers=1, video=False, report=False, progress=False)
-        m = json.loads((run_dir(tmp_path / d, "formation1s", "mpc", 0) / "metrics.json").read_text())
+        m = json.loads((run_dir(tmp_path / d, "formation1s", "mpc", seed=0) / "metrics.json").read_text())
         assert res.executed == 1 and m["exit_status"] == "completed"  # (its one scheduled waypoint: a success or not)
     assert all((tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes() for n in ("table.csv", "table.md", "runs.csv"))
     with open(tmp_path / "a" / "table.csv", newline="") as f:
         mean = {r["metric"]: float(r["mean"]) for r in csv.DictReader(f) if r["mean"]}
     assert not [m for m in mean if "time" in m and m != "sim_time_s"]  # no wall clock in table.*
     vehicles = ("uav1", "uav2", "uav3")
-    m = json.loads((run_dir(tmp_path / "a", "formation1s", "mpc", 0) / "metrics.json").read_text())
+    m = json.loads((run_dir(tmp_path / "a", "formation1s", "mpc", seed=0) / "metrics.json").read_text())
     for v in vehicles:
         own = m["vehicles"][v]["solver"]
         assert mean[f"{v}.solver.qp_solves"] == own["qp_solves"] and mean[f"{v}.solver.solves"] == own["solves"]

@@ -99,7 +99,7 @@ def report(tmp_path_factory):
         for name in [m for m in sys.modules if m.startswith("mjquad_plugin_compare_plugin")]:
             del sys.modules[name]
     assert code == 0
-    metrics = {c: json.loads((run_dir(out, "hop", c, 0) / "metrics.json").read_text()) for c in ("pd", "overrun-pd")}
+    metrics = {c: json.loads((run_dir(out, "hop", c, seed=0) / "metrics.json").read_text()) for c in ("pd", "overrun-pd")}
     return parse(out / "report.html"), metrics, out
 
 

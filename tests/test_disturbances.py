@@ -32,7 +32,7 @@ class HoverThrust(Controller):
 
 def fly(s, ctrl, seed=0):
     w = build_scenario_world(s)
-    sim = Simulator(w, [ctrl], make_references(s), [v.start for v in s.vehicles], s.duration_s, s.control_dt_s,
+    sim = Simulator(w, [ctrl], make_references(s), starts=[v.start for v in s.vehicles], duration_s=s.duration_s, control_dt_s=s.control_dt_s,
                     progress=False, disturbances=s.disturbances, seed=seed)
     return w, sim.run()
 
@@ -119,7 +119,7 @@ def test_same_seed_same_realisation_for_every_controller():
 
 def test_gusts_have_the_requested_statistics():
     d = Disturbances(gust_std_mps=0.5, gust_time_constant_s=1.0)
-    r = realise(d, 0, 200_000, 1, 0.02)
+    r = realise(d, 0, 200_000, n_vehicles=1, control_dt_s=0.02)
     g = r.wind_mps
     assert np.std(g, axis=0) == pytest.approx([0.5] * 3, rel=0.05)
     # lag-one autocorrelation of the OU process sampled at dt: exp(-dt / T_g)

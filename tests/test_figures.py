@@ -141,11 +141,11 @@ def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):
         withplan,
         prep.scenario,
         prep.references,
-        prep.world.vehicles,
-        prep.controller_names,
-        prep.controllers,
-        tmp_path,
-        ("png",),
+        params=prep.world.vehicles,
+        controller_names=prep.controller_names,
+        controllers=prep.controllers,
+        out=tmp_path,
+        formats=("png",),
     )
     assert figs["plans"] == "plans.png" and (tmp_path / "plans.png").stat().st_size > 1000
     assert plots.plan_array(plan, 1).shape == (K, 1, H, 3)

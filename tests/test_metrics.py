@@ -30,7 +30,7 @@ def test_clearance_never_overstates_mujoco_geom_distance(pos, eta):
     d.qpos[:7] = (*pos, *euler_to_quat(*eta))
     mujoco.mj_forward(m, d)
     exact = mujoco.mj_geomDistance(m, d, w.handles[0].collision_geom_id, w.obstacle_geom_ids[0], 10.0, np.zeros(6))
-    ours = clearance(np.array([pos]), tilt_rad(d.qpos[None, 3:7]), [o], w.vehicles[0])[0]
+    ours = clearance(np.array([pos]), tilt_rad(d.qpos[None, 3:7]), [o], p=w.vehicles[0])[0]
     assert ours <= exact + 1e-9
     if eta[:2] == (0.0, 0.0) and pos[2] < 2.0:
         assert ours == pytest.approx(exact, abs=1e-9)

@@ -45,7 +45,7 @@ def hull_clearance(log, prep) -> np.ndarray:
     """Clearance [m] from the hull to the nearest obstacle at every physics step (vehicle 0)."""
     a = prep.world.handles[0].qpos_adr
     q = log.qpos[:, a : a + 7]
-    return clearance(q[:, 0:3], tilt_rad(q[:, 3:7]), prep.scenario.obstacles, prep.world.vehicles[0])
+    return clearance(q[:, 0:3], tilt_rad(q[:, 3:7]), prep.scenario.obstacles, p=prep.world.vehicles[0])
 
 
 def with_obstacles(*obstacles: Obstacle, start=(-3.0, 0.0), goal=(2.0, 0.0)) -> Scenario:

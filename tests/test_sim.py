@@ -19,7 +19,7 @@ def make_sim(s, ctrls=None, **kw):
     w = build_scenario_world(s)
     refs = make_references(s)
     ctrls = ctrls or [control.make("pd") for _ in s.vehicles]
-    return Simulator(w, ctrls, refs, [v.start for v in s.vehicles], s.duration_s, s.control_dt_s, progress=False, **kw)
+    return Simulator(w, ctrls, refs, starts=[v.start for v in s.vehicles], duration_s=s.duration_s, control_dt_s=s.control_dt_s, progress=False, **kw)
 
 
 @pytest.mark.parametrize("control_dt, physics_dt, n", [(0.02, 0.002, 10), (0.01, 0.002, 5), (0.002, 0.002, 1), (0.03, 0.001, 30)])
@@ -207,8 +207,8 @@ def test_log_round_trips_through_npz(tmp_path):
 
     s = short_scenario(0.5, disturbances=Disturbances(wind_mps=(1.0, 0.0, 0.0), noise_pos_m=0.01))
     w = build_scenario_world(s)
-    sim = Simulator(w, [control.make("pd")], make_references(s), [v.start for v in s.vehicles], s.duration_s,
-                    s.control_dt_s, progress=False, disturbances=s.disturbances)
+    sim = Simulator(w, [control.make("pd")], make_references(s), starts=[v.start for v in s.vehicles], duration_s=s.duration_s,
+                    control_dt_s=s.control_dt_s, progress=False, disturbances=s.disturbances)
     log = sim.run()
     log.save(tmp_path / "log.npz")
     assert logs_equal(log, Log.load(tmp_path / "log.npz"))

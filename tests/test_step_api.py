@@ -174,7 +174,7 @@ def test_bad_commands_are_refused_before_anything_moves():
     with pytest.raises(ValueError, match="actuator controls"):
         sim.step([RotorThrusts([1.0, 1.0])])
     assert sim.k == 0 and sim.n == 0
-    bare = Simulation(sim.world, [None], sim.references, sim.starts, 1.0, 0.02).reset()
+    bare = Simulation(sim.world, [None], sim.references, starts=sim.starts, duration_s=1.0, control_dt_s=0.02).reset()
     with pytest.raises(ValueError, match="uav1 has no controller"):
         bare.step()
     bare.step([Command(sim.world.vehicles[0].hover_thrust_n, 0.0, 0.0, 0.0)])

@@ -52,8 +52,8 @@ def frames_of(prep, log, size=SIZE, **kw):
             prep.world.model,
             log,
             wps,
-            [h.qpos_adr for h in prep.world.handles],
-            "hop | uav1: pd",
+            qpos_adr=[h.qpos_adr for h in prep.world.handles],
+            label="hop | uav1: pd",
             size=size,
             chase="uav1/chase",
             **kw,
@@ -182,7 +182,7 @@ def test_frame_count_follows_fps_and_duration_not_control_rate(tmp_path):
     prep = prepare(hop(0.04), "pd")
     wps = [np.array([v.start, *v.waypoints]) for v in prep.scenario.vehicles]
     fr = video.render_frames(
-        prep.world.model, logs[1], wps, [prep.world.handles[0].qpos_adr], "hop", size=SIZE, fps=12, chase=None
+        prep.world.model, logs[1], wps, qpos_adr=[prep.world.handles[0].qpos_adr], label="hop", size=SIZE, fps=12, chase=None
     )
     n = video.write_video(fr, tmp_path / "v.mp4", fps=12)
     assert n == 19 == iio.imread(tmp_path / "v.mp4").shape[0]
@@ -272,7 +272,7 @@ def test_bad_size_and_unknown_camera_are_clear_errors(flown):
     with pytest.raises(ValueError, match="even"):
         frames_of(prep, log, size=(161, 120))
     with pytest.raises(ValueError, match="no camera named 'nope'"):
-        list(video.render_frames(prep.world.model, log, [np.zeros((0, 3))], [0], "x", size=SIZE, camera="nope"))
+        list(video.render_frames(prep.world.model, log, [np.zeros((0, 3))], qpos_adr=[0], label="x", size=SIZE, camera="nope"))
 
 
 def test_full_look_renders(flown):
@@ -370,7 +370,7 @@ def test_overview_frames_the_whole_flight_when_it_can():
     )
     assert not av.follow
     corners = np.array(s.vehicles[0].waypoints)
-    assert av.distance >= video.fit_distance(corners, av.lookat, av.azimuth, av.elevation, av.fovy, 4 / 3) - 1e-9
+    assert av.distance >= video.fit_distance(corners, av.lookat, av.azimuth, elevation_deg=av.elevation, fovy_deg=av.fovy, aspect=4 / 3) - 1e-9
 
 
 def test_chase_view_never_looks_through_the_obstacle():

@@ -219,7 +219,7 @@ class Row:
     metrics: dict[str, Any]
 
     def run_dir(self, root: Path) -> Path:
-        return run_dir(root, self.scenario, self.controller, self.seed)
+        return run_dir(root, self.scenario, self.controller, seed=self.seed)
 
 
 def collect(root: Path, spec: CampaignSpec) -> list[Row]:
@@ -232,8 +232,8 @@ def collect(root: Path, spec: CampaignSpec) -> list[Row]:
         label, vehicle = spec.origin(s)
         for seed in spec.seeds:
             for c in spec.labels:
-                state, why = run_state(run_dir(root, s.name, c, seed))
-                m = read_metrics(run_dir(root, s.name, c, seed)) if state is RunState.FINISHED else None
+                state, why = run_state(run_dir(root, s.name, c, seed=seed))
+                m = read_metrics(run_dir(root, s.name, c, seed=seed)) if state is RunState.FINISHED else None
                 if m is None:
                     state = RunState.UNREADABLE if state is RunState.FINISHED else state
                     m = {"exit_status": state.value, "message": why}

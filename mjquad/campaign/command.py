@@ -128,7 +128,7 @@ def compare(o: CompareOptions) -> int:
     if io:
         sc, c, seed, _, msg = io[0]
         print(f"mjquad: error: {len(io)} run(s) could not write their files and are not finished "
-              f"({run_dir(res.out_dir, sc, c, seed)}: {msg}); free some space and run the same command again to resume",
+              f"({run_dir(res.out_dir, sc, c, seed=seed)}: {msg}); free some space and run the same command again to resume",
               file=sys.stderr)
         return ExitStatus.IO_ERROR.code
     return 0

@@ -334,7 +334,7 @@ def check_executor(kind: str, address: str | None) -> None:
         raise ConfigError("--executor", _RAY_MISSING)
 
 
-def make_executor(kind: str = "local", workers: int | None = None, address: str | None = None, plugins: Sequence[str] = ()):
+def make_executor(kind: str = "local", workers: int | None = None, address: str | None = None, *, plugins: Sequence[str] = ()):
     """The executor named ``kind`` (after :func:`check_executor`)."""
     check_executor(kind, address)
     if kind == "local":

@@ -58,7 +58,7 @@ def physics_paragraph(root: Path, spec: CampaignSpec) -> Paragraph:
             ref: tuple[bytes, dict[str, np.ndarray]] | None = None
             first = ""
             for c in spec.labels:
-                d = run_dir(root, s.name, c, seed)
+                d = run_dir(root, s.name, c, seed=seed)
                 state, why = run_state(d)
                 if state is RunState.UNREADABLE:
                     unreadable.append((d, why))

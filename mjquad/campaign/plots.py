@@ -64,7 +64,7 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
         logs: dict[str, list[tuple[int, dict[str, np.ndarray]]]] = {}
         for c in spec.labels:
             for sd in seeds:
-                a = load_arrays(run_dir(root, s.name, c, sd) / "log.npz", ("t", "pos", "ref"))
+                a = load_arrays(run_dir(root, s.name, c, seed=sd) / "log.npz", ("t", "pos", "ref"))
                 if a is not None and "pos" in a:
                     logs.setdefault(c, []).append((sd, a))
         names = [v.name for v in s.vehicles]

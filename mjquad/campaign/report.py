@@ -79,7 +79,7 @@ def _flown(spec: CampaignSpec) -> Table:
     return Table(cols, tuple(rows))
 
 
-def write_report(root: Path, spec: CampaignSpec, headline: Document, results: Document, timing: Document,
+def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results: Document, timing: Document,
                  out: Path | None = None, max_video_mb: float = MAX_VIDEO_MB, video_seed: int | None = None) -> Path:
     """Write ``report.html`` for a campaign directory from its documents (``video_seed``: the
     seed its plots and videos show, default the first); returns its path.
@@ -119,7 +119,8 @@ def rebuild_report(campaign_dir: Path, out: Path | None = None, max_video_mb: fl
     spec, video_seed = read_campaign(root)
     rows = collect(root, spec)
     agg = aggregate(rows, spec)
-    results = results_document(spec, agg, rows, physics_paragraph(root, spec))
+    results = results_document(spec, agg, rows, physics=physics_paragraph(root, spec))
     timing = timing_document(timing_table(rows, agg), ("Rebuilt from the run directories: the throughput of the call "
                                                        "that ran them is in ", Code("timing.md"), "."))
-    return write_report(root, spec, headline_document(spec, agg, rows), results, timing, out, max_video_mb, video_seed)
+    return write_report(root, spec, headline_document(spec, agg, rows), results=results, timing=timing, out=out,
+                        max_video_mb=max_video_mb, video_seed=video_seed)

@@ -147,7 +147,7 @@ def failure_record(job: Job, status: ExitStatus, message: str) -> dict[str, Any]
     }
 
 
-def write_failure_record(out: Path, job: Job, status: ExitStatus, message: str, traceback_text: str) -> None:
+def write_failure_record(out: Path, job: Job, status: ExitStatus, *, message: str, traceback_text: str) -> None:
     """``error.txt`` and ``metrics.json`` of a failure record, each atomic (OSError passes)."""
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "error.txt", traceback_text)
@@ -219,7 +219,7 @@ def scan_runs(root: Path, jobs: Sequence[Job], warn) -> list[Job]:
             sweep(d)
             continue
         if state is RunState.UNREADABLE:
-            shown = run_dir(root, j.scenario.name, j.controller.label, j.seed)
+            shown = run_dir(root, j.scenario.name, j.controller.label, seed=j.seed)
             warn(f"mjquad: warning: {shown}: {why}; running it again")
             shutil.rmtree(d, ignore_errors=True)
         elif state is RunState.IO_ERROR:

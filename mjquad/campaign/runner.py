@@ -115,7 +115,7 @@ def _record(job: Job, res: Any) -> tuple[ExitStatus, str]:
     out = Path(job.run_dir)
     try:
         clear_partial(out)
-        write_failure_record(out, job, status, msg, "".join(traceback.format_exception(type(res), res, res.__traceback__)))
+        write_failure_record(out, job, status, message=msg, traceback_text="".join(traceback.format_exception(type(res), res, res.__traceback__)))
     except OSError as e:  # the run stays unfinished and is redone next time
         print(f"mjquad: warning: cannot record {job.label}: {describe(e)}", file=sys.stderr)
         status = ExitStatus.IO_ERROR
@@ -147,7 +147,7 @@ def _call_paragraph(result: CampaignResult, ex: Any) -> Paragraph:
     return (f"{result.executed} runs in {result.runs_wall_s:.1f} s with {how}: ", Strong(f"{result.runs_per_minute:.1f} runs/min"), kept)
 
 
-def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, ex: Any, report: bool, phase: list[str],
+def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex: Any, report: bool, phase: list[str],
                   video: bool, video_seed: int, video_size, video_fps: float, workers: int | None) -> None:
     """The outputs of a campaign from its run directories: table.csv, table.md, runs.csv,
     timing.csv, timing.md, plots, videos, report.html (``phase[0]`` says which is being made).
@@ -156,7 +156,7 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, ex: An
     rows = collect(root, spec)
     result.failed[:] = [(r.scenario, r.controller, r.seed, r.status, r.message) for r in rows if not r.success]
     agg = aggregate(rows, spec)
-    results = results_document(spec, agg, rows, physics_paragraph(root, spec))
+    results = results_document(spec, agg, rows, physics=physics_paragraph(root, spec))
     for name, text in (("table.csv", to_csv(results_table(agg))), ("table.md", to_markdown(results)),
                        ("runs.csv", to_csv(runs_table(rows)))):
         atomic_write_text(root / name, text)
@@ -170,10 +170,10 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, ex: An
     result.outputs.update(write_overlay_plots(root, spec, video_seed))
     if video:
         phase[0] = "videos"
-        result.outputs.update(make_videos(root, spec, video_seed, video_size, video_fps, workers))
+        result.outputs.update(make_videos(root, spec, video_seed, tile_size=video_size, fps=video_fps, workers=workers))
     if report:
         phase[0] = "report"
-        result.outputs["report"] = str(report_mod.write_report(root, spec, headline_document(spec, agg, rows), results, timing,
+        result.outputs["report"] = str(report_mod.write_report(root, spec, headline_document(spec, agg, rows), results=results, timing=timing,
                                                                video_seed=video_seed))
 
 
@@ -181,7 +181,7 @@ def run_campaign(
     spec: CampaignSpec,
     out_dir: Path | None = None,
     executor: str | Any = "local",
-    workers: int | None = None,
+    *, workers: int | None = None,
     address: str | None = None,
     video: bool = True,
     video_seed: int | None = None,
@@ -226,7 +226,7 @@ def run_campaign(
         check_executor(executor, address)
     root = Path(out_dir) if out_dir is not None else default_campaign_dir()
     data = campaign_data(root, spec, video_seed)
-    ex = make_executor(executor, workers, address, spec.plugins) if isinstance(executor, str) else executor
+    ex = make_executor(executor, workers, address, plugins=spec.plugins) if isinstance(executor, str) else executor
     bar = None
     ok = False
     jobs = spec.jobs(root, ship=ex.ship)
@@ -280,7 +280,8 @@ def run_campaign(
                             getattr(ex, "workers", 1), getattr(ex, "name", "custom"))
     phase = ["tables"]
     try:
-        write_results(root, spec, result, ex, report, phase, video, video_seed, video_size, video_fps, workers)
+        write_results(root, spec, result, ex=ex, report=report, phase=phase, video=video, video_seed=video_seed, video_size=video_size,
+                      video_fps=video_fps, workers=workers)
     except KeyboardInterrupt:
         warn(f"mjquad: campaign interrupted while making the {phase[0]}: {finished()} of {len(jobs)} runs finished and kept in "
              f"{root}/; run the same command again to finish")

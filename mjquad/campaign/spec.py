@@ -175,14 +175,14 @@ class CampaignSpec:
         """Every run, cell by cell (scenario, seed), every controller within a cell."""
         root = Path(root).resolve()
         return [
-            Job(s, c, seed, str(run_dir(root, s.name, c.label, seed)), self.plugins, ship, self.figures)
+            Job(s, c, seed, str(run_dir(root, s.name, c.label, seed=seed)), self.plugins, ship, self.figures)
             for s in self.scenarios
             for seed in self.seeds
             for c in self.controllers
         ]
 
 
-def run_dir(root: Path, scenario: str, controller: str, seed: int) -> Path:
+def run_dir(root: Path, scenario: str, controller: str, *, seed: int) -> Path:
     """``<root>/runs/<scenario>/<controller label>/seed<N>``."""
     return Path(root) / RUNS_DIR / scenario / str(controller) / f"seed{seed}"
 

@@ -338,7 +338,7 @@ def _cell_notes(s: Scenario, cells, spec: CampaignSpec) -> list[Paragraph]:
     return notes
 
 
-def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], physics: Paragraph) -> Document:
+def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], *, physics: Paragraph) -> Document:
     """table.md (and the results part of the report)."""
     success = Table(
         _cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), Column("rate", "success rate", "%", kind="percent")),

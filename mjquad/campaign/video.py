@@ -102,8 +102,8 @@ def render_tiled(task: VideoTask) -> str:
                 # the run's verdict (success, collision, diverged, ...), by the campaign's success rule
                 verdict = verdict_of(m, {v.name: scheduled_waypoints(v, s) for v in s.vehicles})
                 wps = [np.array([v.start, *v.waypoints]) if v.waypoints else np.zeros((0, 3)) for v in s.vehicles]
-                frames = video.render_frames(prep.world.model, log, wps, [hd.qpos_adr for hd in prep.world.handles],
-                                             [c], size=(w, h), fps=task.fps, chase=f"{s.vehicles[0].name}/chase")
+                frames = video.render_frames(prep.world.model, log, wps, qpos_adr=[hd.qpos_adr for hd in prep.world.handles],
+                                             label=[c], size=(w, h), fps=task.fps, chase=f"{s.vehicles[0].name}/chase")
                 with open(raw, "wb") as f:
                     for fr in frames:
                         fr = video.draw_verdict(np.ascontiguousarray(fr, dtype=np.uint8), verdict)
@@ -135,7 +135,7 @@ def render_tiled(task: VideoTask) -> str:
         shutil.rmtree(tmpdir, ignore_errors=True)
 
 
-def make_videos(root: Path, spec: CampaignSpec, seed: int, tile_size=DEFAULT_TILE_SIZE, fps: float = DEFAULT_VIDEO_FPS,
+def make_videos(root: Path, spec: CampaignSpec, seed: int, *, tile_size=DEFAULT_TILE_SIZE, fps: float = DEFAULT_VIDEO_FPS,
                 workers: int | None = None) -> dict[str, str]:
     """One side-by-side video per scenario (seed ``seed``), rendered in spawned workers on this
     machine (at most ``workers``, default one per core): this process never creates an OpenGL
@@ -147,7 +147,7 @@ def make_videos(root: Path, spec: CampaignSpec, seed: int, tile_size=DEFAULT_TIL
     vdir = root / "video"
     sweep(vdir, frame_dirs=True)
     tasks = [
-        VideoTask(s.name, tuple((c, str(run_dir(root, s.name, c, seed))) for c in spec.labels),
+        VideoTask(s.name, tuple((c, str(run_dir(root, s.name, c, seed=seed))) for c in spec.labels),
                   str(vdir / f"{s.name}_seed{seed}.mp4"), tuple(tile_size), float(fps), spec.plugins)
         for s in spec.scenarios
     ]

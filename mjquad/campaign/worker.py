@@ -87,7 +87,7 @@ def _run_into(job: Job, out: Path) -> JobResult:
         status = ExitStatus.IO_ERROR if is_io_error(e) else ExitStatus.CONFIG_ERROR if isinstance(e, ConfigError) else ExitStatus.ERROR
         msg = describe(e)
         try:
-            write_failure_record(out, job, status, msg, traceback.format_exc())
+            write_failure_record(out, job, status, message=msg, traceback_text=traceback.format_exc())
         except OSError:  # no room even for the record: the run must not look finished
             with contextlib.suppress(OSError):
                 (out / "metrics.json").unlink()

@@ -111,7 +111,7 @@ def get(name: str) -> type[Controller]:
 
 
 def resolve(spec: str, overrides: Mapping[str, Any] | None = None, where: str = "controller",
-            key_where: str | None = None) -> tuple[str, dict[str, Any]]:
+            *, key_where: str | None = None) -> tuple[str, dict[str, Any]]:
     """(name, complete parameter values) of a controller name or spec string with ``overrides``
     on top of the spec's own values. A bad spec or name is a ConfigError naming ``where``, a bad
     key or value one naming ``<key_where>.<key>`` (``key_where`` defaults to ``where``).
@@ -145,7 +145,7 @@ def make(spec: str, params: Mapping[str, Any] | None = None, *, where: str = "co
     cls = get(parse_spec(spec, where)[0]) if isinstance(spec, str) else None
     declared = {p.name for p in _params.parameters(cls)} if cls is not None else set()
     extra = {k: v for k, v in options.items() if k not in declared}
-    name, values = resolve(spec, {**(params or {}), **{k: v for k, v in options.items() if k in declared}}, where, key_where)
+    name, values = resolve(spec, {**(params or {}), **{k: v for k, v in options.items() if k in declared}}, where, key_where=key_where)
     return _params.build(get(name), values, key_where or where, **extra)
 
 

@@ -172,23 +172,24 @@ class MPCParams:
             (see the module docstring); False: its position preview only, for comparison.
     """
 
-    horizon_s: float = knob(2.0, "s", "(0, 10]", "prediction horizon Hp·T")
-    control_horizon_s: float = knob(0.1, "s", "(0, 10]", "control horizon Hu·T, at most horizon_s")
-    hw: int = knob(1, "steps", "[1, inf)", "first costed prediction step Hw")
-    q_xy: float = knob(50.0, "1/(m² s)", "(0, inf)", "tracking weight on x and y")
-    q_z: float = knob(200.0, "1/(m² s)", "(0, inf)", "tracking weight on z")
-    r_tilt: float = knob(32.0, "s/rad²", "[0, inf)", "weight on the rate of φ_d and θ_d")
-    r_thrust: float = knob(0.01, "s/N²", "[0, inf)", "weight on the rate of δf")
-    angle_limit_deg: float = knob(10.0, "deg", "(0, 45)", "range limit on φ_d and θ_d")
-    thrust_delta_fraction: float = knob(0.5, "-", "(0, 1)", "range limit |δf| ≤ this × m·g")
-    tilt_slew_degps: float | None = knob(None, "deg/s", "(0, inf)", "slew limit on φ_d and θ_d (none: no limit)")
-    thrust_slew_n_s: float | None = knob(None, "N/s", "(0, inf)", "slew limit on δf (none: no limit)")
-    safe_brake_time_s: float = knob(1.0, "s", "(0, inf)", "time constant of the braking hover (last fallback)")
+    horizon_s: float = knob(2.0, "s", "(0, 10]", doc="prediction horizon Hp·T")
+    control_horizon_s: float = knob(0.1, "s", "(0, 10]", doc="control horizon Hu·T, at most horizon_s")
+    hw: int = knob(1, "steps", "[1, inf)", doc="first costed prediction step Hw")
+    q_xy: float = knob(50.0, "1/(m² s)", "(0, inf)", doc="tracking weight on x and y")
+    q_z: float = knob(200.0, "1/(m² s)", "(0, inf)", doc="tracking weight on z")
+    r_tilt: float = knob(32.0, "s/rad²", "[0, inf)", doc="weight on the rate of φ_d and θ_d")
+    r_thrust: float = knob(0.01, "s/N²", "[0, inf)", doc="weight on the rate of δf")
+    angle_limit_deg: float = knob(10.0, "deg", "(0, 45)", doc="range limit on φ_d and θ_d")
+    thrust_delta_fraction: float = knob(0.5, "-", "(0, 1)", doc="range limit |δf| ≤ this × m·g")
+    tilt_slew_degps: float | None = knob(None, "deg/s", "(0, inf)", doc="slew limit on φ_d and θ_d (none: no limit)")
+    thrust_slew_n_s: float | None = knob(None, "N/s", "(0, inf)", doc="slew limit on δf (none: no limit)")
+    safe_brake_time_s: float = knob(1.0, "s", "(0, inf)", doc="time constant of the braking hover (last fallback)")
     attitude: PDGains = MPC_ATTITUDE_GAINS
     solver: SolverSettings = dataclasses.field(default_factory=SolverSettings)
-    disturbance_gain: float = knob(0.0, "-", "[0, 1)", "λ of the disturbance observer (0: off)")
-    feed_forward: bool = knob(True, "-", None, "follow a trajectory's own input (its acceleration as tilt and thrust) and decide only the deviation")
-    qp_solver: str | None = knob(None, "-", None, "QP solver of the constrained steps, daqp or osqp (none: the solver settings', daqp)")
+    disturbance_gain: float = knob(0.0, "-", "[0, 1)", doc="λ of the disturbance observer (0: off)")
+    feed_forward: bool = knob(True, "-", None,
+                              doc="follow a trajectory's own input (its acceleration as tilt and thrust) and decide only the deviation")
+    qp_solver: str | None = knob(None, "-", None, doc="QP solver of the constrained steps, daqp or osqp (none: the solver settings', daqp)")
 
     def __post_init__(self) -> None:
         check_knobs(self, "mpc")  # each parameter against its declared kind and bounds
@@ -421,7 +422,7 @@ class MPCController(Controller):
         self._ff_steps = np.arange(hp + 1, dtype=float)
         return True
 
-    def feed_forward_inputs(self, t: float, ref: Reference, psi: float, v: np.ndarray | None = None) -> np.ndarray:
+    def feed_forward_inputs(self, t: float, ref: Reference, psi: float, *, v: np.ndarray | None = None) -> np.ndarray:
         """u_ff(k+i), i = 0…Hp−1, (Hp, 3) in the yaw-aligned frame of ψ, clipped to its share.
 
         ``v``: the reference's velocities ṙ(t + i·T), i = 0…Hp [m/s], when the caller has
@@ -443,7 +444,7 @@ class MPCController(Controller):
 
     # ------------------------------------------------------------------ outer loop
     def mpc_inputs(self, t: float, state: VehicleState, ref: Reference,
-                   preview: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   *, preview: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x(k), u(k−1) and the reference stack r(k+i|k), i = Hw…Hp, in the yaw-aligned frame.
 
         ``preview``: r(t + i·T), i = 1…Hp [m], when the caller has sampled it already; else
@@ -541,7 +542,7 @@ class MPCController(Controller):
         reference less the feed-forward's own response (see the module docstring); ``v`` as
         for :meth:`feed_forward_inputs`.
         """
-        U = self.feed_forward_inputs(t, ref, psi, v)
+        U = self.feed_forward_inputs(t, ref, psi, v=v)
         resp = (self._ff_G @ U.reshape(-1)).reshape(self.hp, 3)
         ff_prev = _rotate_input(self._ff_prev, self._psi_cmd - psi)
         du_prev = u_prev - ff_prev
@@ -718,13 +719,13 @@ class AttitudeMPCParams:
     horizons by 1/λ and r_acc by 1/λ⁶, as the position MPC's own parameters do.
     """
 
-    att_horizon_s: float = knob(0.1, "s", "(0, 1]", "prediction horizon of the attitude MPC")
-    att_control_horizon_s: float = knob(0.01, "s", "(0, 1]", "control horizon of the attitude MPC; at most att_horizon_s")
-    q_tilt: float = knob(500.0, "1/(rad² s)", "(0, inf)", "weight on φ − φ_d and θ − θ_d, integrated over time")
-    q_yaw: float = knob(125.0, "1/(rad² s)", "(0, inf)", "weight on ψ − ψ_d, integrated over time")
-    r_acc: float = knob(2e-8, "s/(rad/s²)²", "(0, inf)", "weight on the rate of τ̃, integrated over time")
-    acc_limit_tilt: float = knob(70.0, "rad/s²", "(0, inf)", "range limit on τ̃φ and τ̃θ (at most the vehicle's authority)")
-    acc_limit_yaw: float = knob(6.0, "rad/s²", "(0, inf)", "range limit on τ̃ψ (at most the vehicle's authority)")
+    att_horizon_s: float = knob(0.1, "s", "(0, 1]", doc="prediction horizon of the attitude MPC")
+    att_control_horizon_s: float = knob(0.01, "s", "(0, 1]", doc="control horizon of the attitude MPC; at most att_horizon_s")
+    q_tilt: float = knob(500.0, "1/(rad² s)", "(0, inf)", doc="weight on φ − φ_d and θ − θ_d, integrated over time")
+    q_yaw: float = knob(125.0, "1/(rad² s)", "(0, inf)", doc="weight on ψ − ψ_d, integrated over time")
+    r_acc: float = knob(2e-8, "s/(rad/s²)²", "(0, inf)", doc="weight on the rate of τ̃, integrated over time")
+    acc_limit_tilt: float = knob(70.0, "rad/s²", "(0, inf)", doc="range limit on τ̃φ and τ̃θ (at most the vehicle's authority)")
+    acc_limit_yaw: float = knob(6.0, "rad/s²", "(0, inf)", doc="range limit on τ̃ψ (at most the vehicle's authority)")
 
     def __post_init__(self) -> None:
         check_knobs(self, "mpc-att")

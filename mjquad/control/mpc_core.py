@@ -755,7 +755,7 @@ class LinearMPC:
         out[: self.hu - a] = du[a:]
         return out
 
-    def least_squares(self, x, u_prev, ref, q_du=None) -> np.ndarray:
+    def least_squares(self, x, u_prev, ref, *, q_du=None) -> np.ndarray:
         """The unconstrained minimiser ΔU* (flat, Hu·m) by QR; ``q_du`` adds a linear cost.
 
         R₁·ΔU = Q₁ᵀ·b, and with a linear term gᵀΔU: R₁·ΔU = Q₁ᵀ·b − R₁⁻ᵀ·g/2 (two triangular

@@ -198,18 +198,18 @@ class ObstacleParams:
             ahead of or behind the obstacle.
     """
 
-    danger_m: float = knob(0.6, "m", "(0, inf)", "d_D: hull-to-surface gap where the danger zone starts")
-    dm_m: float = knob(0.8, "m", "(0, inf)", "d_M: the second edge of the thesis' cost, at least danger_m")
-    weight_a: float = knob(4.0, "1/m", "(0, inf)", "a: weight of the obstacle cost L per metre per predicted point")
-    penalty_horizon_s: float | None = knob(None, "s", "(0, inf)", "how far ahead L sums (none: the whole horizon)")
-    margin_m: float = knob(0.1, "m", "[0, inf)", "clearance the constraint guarantees; margin + backoff < danger_m")
-    backoff_m: float = knob(0.03, "m", "[0, inf)", "extra tightening of the clearance rows")
-    slack_weight: float = knob(1e6, "1/m²", "(0, inf)", "w_σ: quadratic weight of each obstacle's slack")
-    slack_linear: float = knob(1e3, "1/m", "[0, inf)", "w_σ1: linear weight of each obstacle's slack")
+    danger_m: float = knob(0.6, "m", "(0, inf)", doc="d_D: hull-to-surface gap where the danger zone starts")
+    dm_m: float = knob(0.8, "m", "(0, inf)", doc="d_M: the second edge of the thesis' cost, at least danger_m")
+    weight_a: float = knob(4.0, "1/m", "(0, inf)", doc="a: weight of the obstacle cost L per metre per predicted point")
+    penalty_horizon_s: float | None = knob(None, "s", "(0, inf)", doc="how far ahead L sums (none: the whole horizon)")
+    margin_m: float = knob(0.1, "m", "[0, inf)", doc="clearance the constraint guarantees; margin + backoff < danger_m")
+    backoff_m: float = knob(0.03, "m", "[0, inf)", doc="extra tightening of the clearance rows")
+    slack_weight: float = knob(1e6, "1/m²", "(0, inf)", doc="w_σ: quadratic weight of each obstacle's slack")
+    slack_linear: float = knob(1e3, "1/m", "[0, inf)", doc="w_σ1: linear weight of each obstacle's slack")
     constraint_times_s: tuple[float, ...] = knob((0.02, 0.04, 0.06, 0.08, 0.1, 0.14, 0.2, 0.28, 0.4, 0.56, 0.76, 0.96, 1.2),
-                                                 "s", "(0, 10]", "prediction times with a clearance row, increasing")
-    tie_break_offset_m: float = knob(0.05, "m", "[0, inf)", "lateral offset below which it passes on the left")
-    tie_break_deg: float = knob(30.0, "deg", "(0, 90)", "γ_min: smallest angle of a normal to the line of travel")
+                                                 "s", "(0, 10]", doc="prediction times with a clearance row, increasing")
+    tie_break_offset_m: float = knob(0.05, "m", "[0, inf)", doc="lateral offset below which it passes on the left")
+    tie_break_deg: float = knob(30.0, "deg", "(0, 90)", doc="γ_min: smallest angle of a normal to the line of travel")
 
     def __post_init__(self) -> None:
         check_knobs(self, "obstacle-mpc")  # each parameter against its declared kind and bounds

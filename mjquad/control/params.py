@@ -104,7 +104,7 @@ class Knob:
     bounds: Interval | None
 
 
-def knob(default: Any, unit: str, bounds: str | None, doc: str) -> Any:
+def knob(default: Any, unit: str, bounds: str | None, *, doc: str) -> Any:
     """A dataclass field declaring a user-facing parameter.
 
     Args:

@@ -80,22 +80,22 @@ class PDGains:
     and 1.5 N on its 0.42 kg vehicle: ω_z = 2 rad/s, ζ_z = 0.83, bounds 0.36 g).
     """
 
-    kp_att: float = knob(64.0, "1/s²", "(0, inf)", "k_pθ = k_pφ: tilt stiffness (ω_a = √k_pθ)")
-    kd_att: float = knob(11.0, "1/s", "(0, inf)", "k_dθ = k_dφ: tilt damping")
-    b_p_att: float = knob(20.0, "rad/s²", "(0, inf)", "bound of σ(k_pθ (θ − θ_d))")
-    b_d_att: float = knob(20.0, "rad/s²", "(0, inf)", "bound of σ(k_dθ θ̇)")
-    kp_yaw: float = knob(16.0, "1/s²", "(0, inf)", "k_pψ: yaw stiffness")
-    kd_yaw: float = knob(8.0, "1/s", "(0, inf)", "k_dψ: yaw damping")
-    b_p_yaw: float = knob(4.0, "rad/s²", "(0, inf)", "bound of σ(k_pψ (ψ − ψ_d))")
-    b_d_yaw: float = knob(4.0, "rad/s²", "(0, inf)", "bound of σ(k_dψ ψ̇)")
-    kp_xy: float = knob(6.5, "rad/(s² m)", "(0, inf)", "k_px = k_py: horizontal position gain")
-    kd_xy: float = knob(8.0, "rad/(s m)", "(0, inf)", "k_dx = k_dy: horizontal velocity gain")
-    b_p_xy: float = knob(5.6, "rad/s²", "(0, inf)", "bound of σ(k_px e_x)")
-    b_d_xy: float = knob(5.6, "rad/s²", "(0, inf)", "bound of σ(k_dx ẋ)")
-    kp_z: float = knob(4.0, "1/s²", "(0, inf)", "k_pz per kg = ω_z² (ω_z = 2 rad/s)")
-    kd_z: float = knob(3.333333333333333, "1/s", "(0, inf)", "k_dz per kg = 2 ζ_z ω_z (seed: 1.4 N s/m over 0.42 kg)")
-    b_p_z: float = knob(3.5714285714285716, "m/s²", "(0, inf)", "bound per kg of σ(k_pz e_z) (seed: 1.5 N, 0.42 kg)")
-    b_d_z: float = knob(3.5714285714285716, "m/s²", "(0, inf)", "bound per kg of σ(k_dz ż)")
+    kp_att: float = knob(64.0, "1/s²", "(0, inf)", doc="k_pθ = k_pφ: tilt stiffness (ω_a = √k_pθ)")
+    kd_att: float = knob(11.0, "1/s", "(0, inf)", doc="k_dθ = k_dφ: tilt damping")
+    b_p_att: float = knob(20.0, "rad/s²", "(0, inf)", doc="bound of σ(k_pθ (θ − θ_d))")
+    b_d_att: float = knob(20.0, "rad/s²", "(0, inf)", doc="bound of σ(k_dθ θ̇)")
+    kp_yaw: float = knob(16.0, "1/s²", "(0, inf)", doc="k_pψ: yaw stiffness")
+    kd_yaw: float = knob(8.0, "1/s", "(0, inf)", doc="k_dψ: yaw damping")
+    b_p_yaw: float = knob(4.0, "rad/s²", "(0, inf)", doc="bound of σ(k_pψ (ψ − ψ_d))")
+    b_d_yaw: float = knob(4.0, "rad/s²", "(0, inf)", doc="bound of σ(k_dψ ψ̇)")
+    kp_xy: float = knob(6.5, "rad/(s² m)", "(0, inf)", doc="k_px = k_py: horizontal position gain")
+    kd_xy: float = knob(8.0, "rad/(s m)", "(0, inf)", doc="k_dx = k_dy: horizontal velocity gain")
+    b_p_xy: float = knob(5.6, "rad/s²", "(0, inf)", doc="bound of σ(k_px e_x)")
+    b_d_xy: float = knob(5.6, "rad/s²", "(0, inf)", doc="bound of σ(k_dx ẋ)")
+    kp_z: float = knob(4.0, "1/s²", "(0, inf)", doc="k_pz per kg = ω_z² (ω_z = 2 rad/s)")
+    kd_z: float = knob(3.333333333333333, "1/s", "(0, inf)", doc="k_dz per kg = 2 ζ_z ω_z (seed: 1.4 N s/m over 0.42 kg)")
+    b_p_z: float = knob(3.5714285714285716, "m/s²", "(0, inf)", doc="bound per kg of σ(k_pz e_z) (seed: 1.5 N, 0.42 kg)")
+    b_d_z: float = knob(3.5714285714285716, "m/s²", "(0, inf)", doc="bound per kg of σ(k_dz ż)")
 
     def __post_init__(self) -> None:
         check_knobs(self, "pd")  # each gain and bound against its declaration: positive, finite

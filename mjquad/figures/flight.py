@@ -104,7 +104,7 @@ THESIS_TITLES = {
 }
 
 
-def draw_obstacles(ax, obstacles, with_radius: bool = True, zorder: float | None = None) -> None:
+def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | None = None) -> None:
     """The obstacles' cylinders on a plan view, to scale, the first labelled (with its radius
     [m] when ``with_radius``).
     """
@@ -155,7 +155,7 @@ def saturation_at_ticks(log, i: int) -> np.ndarray:
     return out
 
 
-def shade(ax, t: np.ndarray, mask: np.ndarray, label: str | None = None) -> None:
+def shade(ax, t: np.ndarray, mask: np.ndarray, *, label: str | None = None) -> None:
     """Shade the intervals where ``mask`` holds (one collection, full axis height)."""
     if not len(t) or not np.any(mask):
         return
@@ -212,8 +212,7 @@ def plot_xy(
     log,
     out: Path,
     title: str,
-    refs: np.ndarray,
-    *,
+    *, refs: np.ndarray,
     waypoints: Sequence[np.ndarray] = (),
     obstacles=(),
     zones: Sequence[tuple[float, float, float, str]] = (),
@@ -325,9 +324,8 @@ def plot_axis(
     log,
     axis: int,
     out: Path,
-    title: str,
+    *, title: str,
     refs: np.ndarray,
-    *,
     vehicles: Sequence[int] | None = None,
     roles: Sequence[str] | None = None,
     ref_name: str = "reference",
@@ -382,8 +380,7 @@ def plot_angles(
     log,
     out: Path,
     title: str,
-    limit_deg: float | None = None,
-    *,
+    *, limit_deg: float | None = None,
     vehicles: Sequence[int] | None = None,
     roles: Sequence[str] | None = None,
     formats=style.DEFAULT_FORMATS,
@@ -439,8 +436,7 @@ def plot_3d(
     log,
     out: Path,
     title: str,
-    refs: np.ndarray,
-    *,
+    *, refs: np.ndarray,
     vehicles: Sequence[int] | None = None,
     roles: Sequence[str] | None = None,
     ref_name: str = "reference",
@@ -502,7 +498,7 @@ def plot_3d(
 
 
 def plot_states(
-    log, out: Path, title: str, refs: np.ndarray, *, roles: Sequence[str] | None = None, formats=style.DEFAULT_FORMATS
+    log, out: Path, title: str, *, refs: np.ndarray, roles: Sequence[str] | None = None, formats=style.DEFAULT_FORMATS
 ) -> Path:
     """Panels: x, y (with references), altitude z (with reference), speed components."""
     V = len(log.vehicle_names)
@@ -534,8 +530,7 @@ def plot_error(
     log,
     out: Path,
     title: str,
-    refs: np.ndarray,
-    *,
+    *, refs: np.ndarray,
     roles: Sequence[str] | None = None,
     ref_names: Sequence[str] | None = None,
     formats=style.DEFAULT_FORMATS,
@@ -576,7 +571,7 @@ def axis_bounds(params) -> list[tuple[float, float]]:
 INPUT_LABELS = ("u [N]", "τψ [N m]", "τθ [N m]", "τφ [N m]")
 
 
-def plot_inputs(log, i: int, params, out: Path, title: str, formats=style.DEFAULT_FORMATS) -> Path:
+def plot_inputs(log, i: int, params, *, out: Path, title: str, formats=style.DEFAULT_FORMATS) -> Path:
     """Vehicle i's applied wrench (u, τψ, τθ, τφ) with each axis's actuator bound (dashed) and
     the control periods in which the mixer saturated shaded.
     """
@@ -586,7 +581,7 @@ def plot_inputs(log, i: int, params, out: Path, title: str, formats=style.DEFAUL
         fig, axes = style.figure(0.45 + 4 * style.PANEL_HEIGHT_IN, 4, 1, sharex=True, squeeze=False)
         for r in range(4):
             ax = axes[r, 0]
-            shade(ax, log.t, sat, "mixer saturated" if r == 0 else None)
+            shade(ax, log.t, sat, label="mixer saturated" if r == 0 else None)
             ax.plot(log.t, log.command[:, i, r], color=style.color(r), ls=style.linestyle(r), lw=1.0, label=None)
             if bounds is not None:
                 for b in bounds[r]:
@@ -606,7 +601,7 @@ def plot_inputs(log, i: int, params, out: Path, title: str, formats=style.DEFAUL
         return style.save(fig, out, formats)
 
 
-def plot_rotors(log, i: int, params, out: Path, title: str, formats=style.DEFAULT_FORMATS) -> Path:
+def plot_rotors(log, i: int, params, *, out: Path, title: str, formats=style.DEFAULT_FORMATS) -> Path:
     """Vehicle i's actuator controls (rotor thrusts [N]) with their ``ctrlrange`` and the
     saturated control periods shaded.
     """
@@ -614,7 +609,7 @@ def plot_rotors(log, i: int, params, out: Path, title: str, formats=style.DEFAUL
     sat = saturation_at_ticks(log, i)
     with style.figure_style():
         fig, ax = style.figure()
-        shade(ax, log.t, sat, "mixer saturated")
+        shade(ax, log.t, sat, label="mixer saturated")
         for j in range(m):
             ax.plot(
                 log.t,
@@ -639,8 +634,7 @@ def plot_compute_time(
     log,
     compute_time_s: np.ndarray,
     out: Path,
-    title: str,
-    *,
+    *, title: str,
     controllers: Sequence[str] | None = None,
     formats=style.DEFAULT_FORMATS,
 ) -> Path:
@@ -694,7 +688,7 @@ def plot_plans(
     log,
     plans,
     out: Path,
-    title: str,
+    *, title: str,
     refs: np.ndarray,
     n_shown: int = PLANS_SHOWN,
     obstacles=(),
@@ -760,7 +754,7 @@ def plot_paths_overlay(
     out: Path,
     title: str,
     paths: Sequence[tuple[str, np.ndarray, bool]],
-    refs: Sequence[np.ndarray] = (),
+    *, refs: Sequence[np.ndarray] = (),
     waypoints: Sequence[np.ndarray] = (),
     obstacles=(),
     formats=style.DEFAULT_FORMATS,

@@ -54,7 +54,7 @@ def reference_names(s: Scenario, names: Sequence[str]) -> list[str]:
 SETTLE_SEARCH_FROM = 0.4
 
 
-def settle_marks(log, refs: np.ndarray, i: int, axis: int, dwell_s: float, n_dwells: int) -> list[tuple[float, float]]:
+def settle_marks(log, refs: np.ndarray, i: int, *, axis: int, dwell_s: float, n_dwells: int) -> list[tuple[float, float]]:
     """(t, value) of vehicle i's reference where it is stillest (smallest change per tick in the
     plane) in the later part of each of the leader's dwells: the settled virtual point.
     """
@@ -74,7 +74,7 @@ def formation_figures(
     log,
     s: Scenario,
     refs: np.ndarray,
-    wps: Sequence[np.ndarray],
+    *, wps: Sequence[np.ndarray],
     hull_radius_m: Sequence[float],
     limit_deg: float | None,
     out: Path,
@@ -105,7 +105,7 @@ def formation_figures(
 
     for who, i in [(fm.leader, li)] + [(f, names.index(f)) for f in fm.followers]:
         marks = [
-            settle_marks(log, refs, i, a, lead.dwell_s, len(lead.waypoints)) if who != fm.leader else () for a in (0, 1)
+            settle_marks(log, refs, i, axis=a, dwell_s=lead.dwell_s, n_dwells=len(lead.waypoints)) if who != fm.leader else () for a in (0, 1)
         ]
         for a in (0, 1):
             put(
@@ -113,8 +113,8 @@ def formation_figures(
                     log,
                     a,
                     out / f"{who}_{'xy'[a]}_t.png",
-                    plots.thesis_title(n, f"Position {'xy'[a]} of {who}"),
-                    refs,
+                    title=plots.thesis_title(n, f"Position {'xy'[a]} of {who}"),
+                    refs=refs,
                     vehicles=[i],
                     roles=roles,
                     ref_name=rnames[i],
@@ -128,7 +128,7 @@ def formation_figures(
                 log,
                 out / f"{who}_3d.png",
                 plots.thesis_title(n, f"3-D position of {who}"),
-                refs,
+                refs=refs,
                 vehicles=[i],
                 roles=roles,
                 ref_name=rnames[i],
@@ -137,7 +137,7 @@ def formation_figures(
         )
     put(
         plots.plot_angles(
-            log, out / "angles.png", plots.thesis_title(n, "Angles"), limit_deg, roles=roles, formats=formats
+            log, out / "angles.png", plots.thesis_title(n, "Angles"), limit_deg=limit_deg, roles=roles, formats=formats
         )
     )
     T = float(log.t[-1]) if len(log.t) else 0.0
@@ -146,11 +146,11 @@ def formation_figures(
             log,
             refs,
             out / "formation_plane.png",
-            plots.thesis_title(n, "Formation"),
-            [f * T for f in SNAPSHOT_FRACTIONS],
-            roles,
-            hull_radius_m,
-            [names.index(f) for f in fm.followers],
+            title=plots.thesis_title(n, "Formation"),
+            instants_s=[f * T for f in SNAPSHOT_FRACTIONS],
+            roles=roles,
+            hull_radius_m=hull_radius_m,
+            followers=[names.index(f) for f in fm.followers],
             obstacles=s.obstacles,
             formats=formats,
         )
@@ -160,7 +160,7 @@ def formation_figures(
         log,
         out / "xy_path.png",
         "Paths in the plane",
-        refs,
+        refs=refs,
         waypoints=wps,
         obstacles=s.obstacles,
         hull_radius_m=hull_radius_m,
@@ -176,7 +176,7 @@ def plot_formation_plane(
     log,
     refs: np.ndarray,
     out: Path,
-    title: str,
+    *, title: str,
     instants_s: Sequence[float],
     roles: Sequence[str],
     hull_radius_m: Sequence[float],

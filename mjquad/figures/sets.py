@@ -38,7 +38,7 @@ def run_figures(
     log,
     scenario,
     references: Sequence,
-    params: Sequence,
+    *, params: Sequence,
     controller_names: Sequence[str],
     controllers: Sequence,
     out: Path,
@@ -73,7 +73,7 @@ def run_figures(
                 log,
                 out / "xy_path.png",
                 thesis_title(num(0), "xy path"),
-                refs,
+                refs=refs,
                 waypoints=wps,
                 obstacles=s.obstacles,
                 zones=zones,
@@ -82,36 +82,37 @@ def run_figures(
                 formats=formats,
                 show_hull=bool(s.obstacles),
             ),
-            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", thesis_title(num(1 + a), f"Position {'xy'[a]}"), refs,
+            *(plot_axis(log, a, out / f"{'xy'[a]}_t.png", title=thesis_title(num(1 + a), f"Position {'xy'[a]}"), refs=refs,
                         controllers=controller_names, formats=formats) for a in (0, 1)),
-            plot_angles(log, out / "angles.png", thesis_title(num(3), "Angles"), limit, formats=formats),
+            plot_angles(log, out / "angles.png", thesis_title(num(3), "Angles"), limit_deg=limit, formats=formats),
         ]
         for j, f in enumerate(files):
             figs[f"fig8.{first + j}" if first else f.stem] = f.name
         roles, ref_names = None, None
     else:
-        figs.update(formation_figures(log, s, refs, wps, hull, limit, out, formats, controller_names, first))
+        figs.update(formation_figures(log, s, refs, wps=wps, hull_radius_m=hull, limit_deg=limit, out=out, formats=formats,
+                                      controllers=controller_names, first_thesis_figure=first))
         roles, ref_names = roles_of(s, names), reference_names(s, names)
     if not standard:
         return figs
     std = [
-        plot_states(log, out / "states.png", "Position, altitude and speed", refs, roles=roles, formats=formats),
-        plot_error(log, out / "error.png", "Tracking error", refs, roles=roles, ref_names=ref_names, formats=formats),
+        plot_states(log, out / "states.png", "Position, altitude and speed", refs=refs, roles=roles, formats=formats),
+        plot_error(log, out / "error.png", "Tracking error", refs=refs, roles=roles, ref_names=ref_names, formats=formats),
     ]
     for i, n in enumerate(names):
         p = params[i] if i < len(params) else None
         who = f" of {n}" if len(names) > 1 else ""
         std.append(
-            plot_inputs(log, i, p, out / f"inputs_{n}.png", f"Control inputs{who} ({controller_names[i]})", formats)
+            plot_inputs(log, i, p, out=out / f"inputs_{n}.png", title=f"Control inputs{who} ({controller_names[i]})", formats=formats)
         )
-        std.append(plot_rotors(log, i, p, out / f"rotors_{n}.png", f"Actuator controls{who}", formats))
+        std.append(plot_rotors(log, i, p, out=out / f"rotors_{n}.png", title=f"Actuator controls{who}", formats=formats))
     if compute_time_s is not None and np.size(compute_time_s):
         std.append(
             plot_compute_time(
                 log,
                 compute_time_s,
                 out / "compute_time.png",
-                "Controller compute time per tick",
+                title="Controller compute time per tick",
                 controllers=controller_names,
                 formats=formats,
             )
@@ -123,8 +124,8 @@ def run_figures(
                 log,
                 plans,
                 out / "plans.png",
-                "MPC plans over the flown path",
-                refs,
+                title="MPC plans over the flown path",
+                refs=refs,
                 obstacles=s.obstacles,
                 formats=formats,
             )

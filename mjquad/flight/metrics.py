@@ -64,7 +64,7 @@ def tilt_rad(qpos_quat: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(1.0 - 2.0 * (qx * qx + qy * qy), -1.0, 1.0))
 
 
-def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle], p: VehicleParams) -> np.ndarray:
+def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle], *, p: VehicleParams) -> np.ndarray:
     """Distance from the vehicle's collision hull to the nearest obstacle surface [m], (N,).
 
     Both are vertical cylinders when the vehicle is level. A hull of radius r and half-height h
@@ -87,7 +87,7 @@ def vehicle_metrics(
     name: str,
     index: int,
     log,
-    scenario: Scenario,
+    *, scenario: Scenario,
     params: VehicleParams,
     qpos_adr: int,
 ) -> dict[str, Any]:
@@ -123,7 +123,7 @@ def vehicle_metrics(
         out["waypoints_total"] = 0
     out["max_tilt_deg"] = float(np.degrees(tilt.max())) if len(tilt) else None
     if scenario.obstacles and len(pos_phys):
-        out["min_clearance_m"] = float(clearance(pos_phys, tilt, scenario.obstacles, params).min())
+        out["min_clearance_m"] = float(clearance(pos_phys, tilt, scenario.obstacles, p=params).min())
     else:
         out["min_clearance_m"] = None
     out["collisions"] = sum(1 for _, v, _ in log.contacts if v == index)
@@ -133,7 +133,7 @@ def vehicle_metrics(
 
 
 def tracking_metrics(t: np.ndarray, err: np.ndarray, tolerance_m: float,
-                     settling_s: float = TRACKING_SETTLING_S) -> dict[str, Any]:
+                     *, settling_s: float = TRACKING_SETTLING_S) -> dict[str, Any]:
     """Tracking error of a trajectory from ``settling_s`` on: the times ``t`` [s] and distances
     to the reference ``err`` [m] of the control ticks → ``settling_time_s``, ``tracking_rms_m``,
     ``tracking_max_m`` (None without a tick after the settling time), ``tracking_tolerance_m``.

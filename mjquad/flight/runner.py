@@ -96,9 +96,9 @@ def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulat
         prep.world,
         prep.controllers,
         prep.references,
-        [v.start for v in s.vehicles],
-        s.duration_s,
-        s.control_dt_s,
+        starts=[v.start for v in s.vehicles],
+        duration_s=s.duration_s,
+        control_dt_s=s.control_dt_s,
         rng=np.random.default_rng(prep.seed),
         progress=progress,
         disturbances=s.disturbances,
@@ -125,7 +125,7 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     }
     all_times = []
     for i, (v, h, p) in enumerate(zip(s.vehicles, prep.world.handles, prep.world.vehicles)):
-        vm = vehicle_metrics(v.name, i, log, s, p, h.qpos_adr)
+        vm = vehicle_metrics(v.name, i, log, scenario=s, params=p, qpos_adr=h.qpos_adr)
         vm["controller"] = prep.controller_names[i]
         vm["vehicle"] = {
             "name": v.vehicle,
@@ -169,7 +169,7 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     return finite_or_none(out)
 
 
-def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("png",),
+def write_plots(prep: Prepared, log: Log, out: Path, *, formats: Sequence[str] = ("png",),
                 compute_time_s: np.ndarray | None = None, figures: str = "all") -> dict[str, str]:
     """Every figure of the flight (:func:`mjquad.figures.sets.run_figures`: the thesis' figures and the
     standard ones) in each of ``formats`` (png, pdf, svg); returns figure key → file name (first
@@ -184,8 +184,8 @@ def write_plots(prep: Prepared, log: Log, out: Path, formats: Sequence[str] = ("
         return {}
 
     refs = make_references(prep.scenario)
-    return run_figures(log, prep.scenario, refs, prep.world.vehicles, prep.controller_names, prep.controllers,
-                             out, formats, compute_time_s, standard=figures == "all")
+    return run_figures(log, prep.scenario, refs, params=prep.world.vehicles, controller_names=prep.controller_names, controllers=prep.controllers,
+                             out=out, formats=formats, compute_time_s=compute_time_s, standard=figures == "all")
 
 
 def check_camera(model, camera: str) -> None:
@@ -197,7 +197,7 @@ def check_camera(model, camera: str) -> None:
     video.check_camera(model, camera)
 
 
-def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(640, 480), fps: float = 30.0,
+def write_video(prep: Prepared, log: Log, out: Path, *, gif: bool = False, size=(640, 480), fps: float = 30.0,
                 full_look: bool = False, camera: str | None = None) -> str:
     """Render the video of a saved run into ``out``; returns a description for metrics.json.
 
@@ -219,8 +219,8 @@ def write_video(prep: Prepared, log: Log, out: Path, gif: bool = False, size=(64
         prep.world.model,
         log,
         wps,
-        [h.qpos_adr for h in prep.world.handles],
-        s.name,
+        qpos_adr=[h.qpos_adr for h in prep.world.handles],
+        label=s.name,
         size=size,
         fps=fps,
         camera=view,
@@ -324,7 +324,7 @@ def run(
     s: Scenario,
     controller: str | None = None,
     out_dir: Path | None = None,
-    seed: int = 0,
+    *, seed: int = 0,
     video: bool = True,
     gif: bool = False,
     progress: bool | None = None,
@@ -334,7 +334,6 @@ def run(
     params: Sequence[str] = (),
     figure_formats: Sequence[str] = ("png",),
     camera: str | None = None,
-    *,
     figures: str = "all",
 ) -> RunResult:
     """Fly a scenario and write its run directory (see the module docstring).

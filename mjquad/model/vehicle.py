@@ -212,7 +212,7 @@ def _inseparable(A: np.ndarray) -> str:
 
 
 def read_vehicle(
-    model: mujoco.MjModel, name: str, frame: int, field: str = "vehicle", vehicle: str = "ardrone"
+    model: mujoco.MjModel, name: str, frame: int, *, field: str = "vehicle", vehicle: str = "ardrone"
 ) -> tuple[VehicleParams, VehicleHandles]:
     """Read one vehicle back from the compiled model (see the module docstring).
 

@@ -173,7 +173,7 @@ def build_world(
     vehicle_names: Sequence[str],
     starts: Sequence[Sequence[float]],
     obstacles: Sequence[Obstacle] = (),
-    physics_dt_s: float = DEFAULT_PHYSICS_DT_S,
+    *, physics_dt_s: float = DEFAULT_PHYSICS_DT_S,
     render_size: tuple[int, int] = (640, 480),
     rotor_time_constant_s: float = 0.0,
     mass_scale: float = 1.0,

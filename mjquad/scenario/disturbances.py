@@ -175,7 +175,7 @@ class Realisation:
     noise: np.ndarray
 
 
-def realise(dist: Disturbances, seed: int, n_ticks: int, n_vehicles: int, control_dt_s: float) -> Realisation:
+def realise(dist: Disturbances, seed: int, n_ticks: int, *, n_vehicles: int, control_dt_s: float) -> Realisation:
     """Draw the wind and noise sequences from the run's seed (own streams)."""
     wind_ss, noise_ss = np.random.SeedSequence([seed, 0x5EED]).spawn(2)
     wind = np.tile(np.asarray(dist.wind_mps, dtype=float), (n_ticks, 1))

@@ -158,7 +158,7 @@ def control_substeps(control_dt_s: float, physics_dt_s: float) -> int:
     return n
 
 
-def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, n_vehicles: int,
+def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, *, n_vehicles: int,
                    wind: bool = False, noise: bool = False) -> int:
     """Bytes of the arrays of the :class:`mjquad.simulation.log.Log` a completed flight produces.
 

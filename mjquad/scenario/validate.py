@@ -86,10 +86,10 @@ def _bytes_text(n: float) -> str:
 def _check_log_size(s: Scenario) -> None:
     V = len(s.vehicles)
     wind, noise = s.disturbances.wind_on, s.disturbances.noise_on
-    est = log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, V, wind, noise)
+    est = log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, n_vehicles=V, wind=wind, noise=noise)
     if est <= MAX_LOG_BYTES:
         return
-    one_tick = log_size_bytes(s.control_dt_s, s.physics_dt_s, s.control_dt_s, V, wind, noise) - 8 * 7 * V
+    one_tick = log_size_bytes(s.control_dt_s, s.physics_dt_s, s.control_dt_s, n_vehicles=V, wind=wind, noise=noise) - 8 * 7 * V
     k_max = max(0, (MAX_LOG_BYTES - 8 * 7 * V) // one_tick)
     d_max = math.floor(k_max * s.control_dt_s * 1e3) / 1e3  # rounded down: this duration fits
     raise ConfigError(
@@ -320,7 +320,7 @@ def validate(s: Scenario) -> None:
 
 
 def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: float,
-                   paths: Mapping[str, tuple[Any, Any]] | None = None) -> None:
+                   *, paths: Mapping[str, tuple[Any, Any]] | None = None) -> None:
     """Geometric validation that needs the vehicle's size (read back from the MJCF).
 
     Rejects a start or waypoint whose vehicle hull would overlap an obstacle or the floor, and
@@ -330,7 +330,8 @@ def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: 
     """
     for i, v in enumerate(s.vehicles):
         if paths is not None and v.name in paths:
-            check_trajectory_path(s, i, *paths[v.name], vehicle_radius_m, vehicle_half_height_m)
+            times, pos = paths[v.name]
+            check_trajectory_path(s, i, times, pos=pos, vehicle_radius_m=vehicle_radius_m, vehicle_half_height_m=vehicle_half_height_m)
     for i, v in enumerate(s.vehicles):
         pts = [(f"vehicles[{i}].start", v.start)] + [
             (f"vehicles[{i}].waypoints[{j}]", w) for j, w in enumerate(v.waypoints)
@@ -362,7 +363,7 @@ def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: 
             _check_formation_targets(s, {k: p for k, (_, p) in paths.items()})
 
 
-def check_trajectory_path(s: Scenario, i: int, times, pos, vehicle_radius_m: float,
+def check_trajectory_path(s: Scenario, i: int, times, *, pos, vehicle_radius_m: float,
                           vehicle_half_height_m: float) -> None:
     """The reference positions ``pos`` (N, 3) [m] of vehicle ``i``'s trajectory at ``times`` [s]
     (every control tick: what the controllers are asked to track) inside the arena, below

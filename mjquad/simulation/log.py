@@ -127,7 +127,7 @@ def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) ->
     vehicle per tick (:meth:`~mjquad.control.base.Controller.plan_steps`).
     """
     d = s.disturbances
-    base = arrays_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, len(s.vehicles), d.wind_on, d.noise_on)
+    base = arrays_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, n_vehicles=len(s.vehicles), wind=d.wind_on, noise=d.noise_on)
     h = _plan_steps(world, controllers, s.control_dt_s)
     return base + round(s.duration_s / s.control_dt_s) * len(s.vehicles) * h * 3 * 8
 

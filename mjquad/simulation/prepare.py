@@ -75,7 +75,7 @@ def resolve_controllers(s: Scenario, override: str | None = None,
             key_where = where
         else:
             spec, base, where, key_where = DEFAULT_CONTROLLER, {}, "controller", "controller"
-        name, vals = control.resolve(spec, base, where, key_where)
+        name, vals = control.resolve(spec, base, where, key_where=key_where)
         names.append(name)
         values.append(vals)
     for target, k, _ in items:
@@ -151,7 +151,7 @@ def check_model(s: Scenario, world: World) -> None:
     world.notes = tuple(notes)
 
 
-def prepare(s: Scenario, controller: str | None = None, seed: int = 0, render_size=(640, 480),
+def prepare(s: Scenario, controller: str | None = None, seed: int = 0, *, render_size=(640, 480),
             params: Sequence[str] = ()) -> Prepared:
     """Validate, compose and compile; nothing is written. ``controller`` and ``params`` as in
     :func:`resolve_controllers`.
@@ -164,7 +164,7 @@ def prepare(s: Scenario, controller: str | None = None, seed: int = 0, render_si
     refs = make_references(s, ctrls)
     # the largest hull of the scenario's vehicles (conservative when they differ)
     check_geometry(s, max(p.radius_m for p in world.vehicles), max(p.half_height_m for p in world.vehicles),
-                   trajectory_paths(s, refs))
+                   paths=trajectory_paths(s, refs))
     check_model(s, world)
     check_log_size(s, world, ctrls)  # the log with the controllers' plans
     return Prepared(s, world, names, ctrls, refs, seed, values)

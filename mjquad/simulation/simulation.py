@@ -226,7 +226,7 @@ class Simulation:
         world: World,
         controllers: Sequence[Controller | None],
         references: Sequence[Reference],
-        starts: Sequence[Sequence[float]],
+        *, starts: Sequence[Sequence[float]],
         duration_s: float,
         control_dt_s: float,
         rng: np.random.Generator | None = None,
@@ -255,7 +255,8 @@ class Simulation:
         self.disturbances = disturbances or Disturbances()
         self.seed = seed
         self._rng_once = rng
-        self.realisation = realisation or realise(self.disturbances, seed, self.n_ticks, len(world.vehicles), self.control_dt_s)
+        self.realisation = realisation or realise(self.disturbances, seed, self.n_ticks, n_vehicles=len(world.vehicles),
+                                                  control_dt_s=self.control_dt_s)
         self._realised_seed = seed
         #: optional hook called after every physics step with (data, step index); for tests
         self.after_step: Callable[[mujoco.MjData, int], None] | None = None
@@ -286,10 +287,11 @@ class Simulation:
         s = prep.scenario
         kw.setdefault("disturbances", s.disturbances)
         kw.setdefault("seed", prep.seed)
-        return cls(prep.world, prep.controllers, prep.references, [v.start for v in s.vehicles], s.duration_s, s.control_dt_s, **kw)
+        return cls(prep.world, prep.controllers, prep.references, starts=[v.start for v in s.vehicles], duration_s=s.duration_s,
+                   control_dt_s=s.control_dt_s, **kw)
 
     @classmethod
-    def from_scenario(cls, scenario, controller: str | None = None, seed: int = 0, vehicle: str | None = None, **kw: Any) -> "Simulation":
+    def from_scenario(cls, scenario, controller: str | None = None, seed: int = 0, *, vehicle: str | None = None, **kw: Any) -> "Simulation":
         """From a built-in scenario's name, a scenario file's path or a
         :class:`~mjquad.scenario.Scenario`, validated and compiled as ``mjquad run`` does
         (:func:`mjquad.simulation.prepare.prepare`); ``controller`` and ``vehicle`` (a built-in name or an
@@ -318,7 +320,8 @@ class Simulation:
                 raise ValueError(f"seed: expected a non-negative integer, got {seed!r}")
             self.seed = int(seed)
         if self.seed != self._realised_seed:
-            self.realisation = realise(self.disturbances, self.seed, self.n_ticks, len(self.world.vehicles), self.control_dt_s)
+            self.realisation = realise(self.disturbances, self.seed, self.n_ticks, n_vehicles=len(self.world.vehicles),
+                                       control_dt_s=self.control_dt_s)
             self._realised_seed = self.seed
         if starts is not None:
             if len(starts) != len(self.starts):

@@ -142,7 +142,7 @@ def fit_distance(
     points: np.ndarray,
     lookat: np.ndarray,
     azimuth_deg: float,
-    elevation_deg: float,
+    *, elevation_deg: float,
     fovy_deg: float,
     aspect: float,
     margin: float = FRAME_MARGIN,
@@ -158,7 +158,7 @@ def fit_distance(
     return float(max(np.max(np.abs(x) / tx - z), np.max(np.abs(y) / ty - z), 0.1))
 
 
-def vehicle_pixels(hull_radius_m: float, depth_m: float, height_px: int, fovy_deg: float) -> float:
+def vehicle_pixels(hull_radius_m: float, depth_m: float, height_px: int, *, fovy_deg: float) -> float:
     """On-screen diameter [px] of a hull of radius ``hull_radius_m`` at ``depth_m`` from the camera."""
     return 2.0 * hull_radius_m * (height_px / 2.0) / (np.tan(np.radians(fovy_deg) / 2) * depth_m)
 
@@ -204,7 +204,7 @@ class AutoView:
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         self.lookat = (lo + hi) / 2
         self.azimuth, self.elevation = float(azimuth_deg), float(elevation_deg)
-        fit = fit_distance(corners, self.lookat, self.azimuth, self.elevation, self.fovy, w / h)
+        fit = fit_distance(corners, self.lookat, self.azimuth, elevation_deg=self.elevation, fovy_deg=self.fovy, aspect=w / h)
         f, _, _ = _basis(self.azimuth, self.elevation)
         rmin = min(hull_radius_m) if len(hull_radius_m) else DEFAULT_HULL_RADIUS_M
         # farthest from the camera that the smallest vehicle may be for min_vehicle_px
@@ -232,7 +232,7 @@ class AutoView:
 
 
 def sight_blocked(
-    camera_pos: np.ndarray, target: np.ndarray, obstacles, clearance_m: float = CHASE_CLEARANCE_M
+    camera_pos: np.ndarray, target: np.ndarray, obstacles, *, clearance_m: float = CHASE_CLEARANCE_M
 ) -> bool:
     """Whether the segment camera → target passes within ``clearance_m`` of an obstacle (a
     vertical cylinder from the floor to its height), or the camera is inside one.
@@ -317,7 +317,7 @@ def make_views(
     model: mujoco.MjModel,
     log,
     qpos_adr: Sequence[int],
-    waypoints: Sequence[np.ndarray],
+    *, waypoints: Sequence[np.ndarray],
     size: tuple[int, int],
     camera: str,
     chase: str | None,

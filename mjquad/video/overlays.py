@@ -216,7 +216,7 @@ class Overlay:
             n += 1
         scene.ngeom = n
 
-    def draw(self, scene, n: int, k: int, qpos: np.ndarray | None = None, trail_s: float | None = None) -> None:
+    def draw(self, scene, n: int, k: int, *, qpos: np.ndarray | None = None, trail_s: float | None = None) -> None:
         """Add the overlays for physics index n (the state after step n; −1 = initial state) and
         control tick k; ``qpos``: the state shown (for the shadows); ``trail_s``: only the last
         this many seconds of the trails (the chase inset: :data:`INSET_TRAIL_S`), None: all.
@@ -268,7 +268,7 @@ def _font(px: int):
     return ImageFont.load_default(size=max(KEY_MIN_PX, int(px)))
 
 
-def blend_patch(frame: np.ndarray, patch: np.ndarray, x: int, y: int) -> None:
+def blend_patch(frame: np.ndarray, patch: np.ndarray, x: int, *, y: int) -> None:
     """Alpha-blend an RGBA patch (h, w, 4) uint8 into ``frame`` at column x, row y (clipped)."""
     h, w = patch.shape[:2]
     H, W = frame.shape[:2]

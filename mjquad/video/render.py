@@ -302,7 +302,7 @@ class FrameRenderer:
         t6 = time.perf_counter()
         frame = np.ascontiguousarray(self._buf[::-1])  # OpenGL rows are bottom-up
         if key is not None:
-            blend_patch(frame, key, INSET_MARGIN_PX, self.height - INSET_MARGIN_PX - key.shape[0])
+            blend_patch(frame, key, INSET_MARGIN_PX, y=self.height - INSET_MARGIN_PX - key.shape[0])
         t7 = time.perf_counter()
         for k, dt in zip(STAGES[1:], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t7 - t6)):
             tm[k] += dt
@@ -342,7 +342,7 @@ def render_frames(
     model: mujoco.MjModel,
     log,
     waypoints: Sequence[np.ndarray],
-    qpos_adr: Sequence[int],
+    *, qpos_adr: Sequence[int],
     label: str | Sequence[str],
     size: tuple[int, int] = DEFAULT_SIZE,
     fps: float = DEFAULT_FPS,
@@ -386,7 +386,8 @@ def render_frames(
     lines = _label_lines(label)
     per_tick = max(1, int(round(log.control_dt_s / log.physics_dt_s)))
     qinit = log.qpos_initial if log.qpos_initial is not None and len(log.qpos_initial) else m.qpos0
-    main, inset = make_views(m, log, qpos_adr, waypoints, size, camera, chase, hull_radius_m, obstacles, fps)
+    main, inset = make_views(m, log, qpos_adr, waypoints=waypoints, size=size, camera=camera, chase=chase, hull_radius_m=hull_radius_m,
+                             obstacles=obstacles, fps=fps)
     main_cam = main.cam if hasattr(main, "update") else main
     inset_cam = (inset.cam if hasattr(inset, "update") else inset) if inset is not None else None
     key_img = make_key([(t, vehicle_rgba(i)) for i, t in enumerate(key)], size[1]) if key else None
@@ -405,10 +406,10 @@ def render_frames(
                 t = (n + 1) * log.physics_dt_s
                 yield fr.render(
                     data,
-                    lambda scn, n=n, k=k, q=q: overlay.draw(scn, n, k, q),
+                    lambda scn, n=n, k=k, q=q: overlay.draw(scn, n, k, qpos=q),
                     "\n".join([f"t = {t:5.2f} s", *lines]),
                     key_img,
-                    lambda scn, n=n, k=k, q=q: overlay.draw(scn, n, k, q, INSET_TRAIL_S),
+                    lambda scn, n=n, k=k, q=q: overlay.draw(scn, n, k, qpos=q, trail_s=INSET_TRAIL_S),
                 )
         finally:
             if timings is not None:

@@ -122,7 +122,7 @@ def has_display() -> bool:
 VIEW_CLOSE_TIMEOUT_S = 10.0
 
 
-def view_run(model: mujoco.MjModel, log, run_dir: Path, once: bool = False) -> Replay:
+def view_run(model: mujoco.MjModel, log, run_dir: Path, *, once: bool = False) -> Replay:
     """Replay a saved run in MuJoCo's interactive viewer (``mujoco.viewer.launch_passive``)
     until its window is closed; keys as :data:`VIEW_HELP`. ``once``: play it once from the
     start to the end at real time, then close the viewer. Returns the replay as it ended (the
