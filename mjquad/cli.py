@@ -14,7 +14,7 @@ import signal
 import sys
 from pathlib import Path
 
-from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe
+from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe, one_line_warnings
 from mjquad.figures import FIGURE_SETS
 from mjquad.gl import VIEWER_GL
 
@@ -218,7 +218,14 @@ def _viewer_backend() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``mjquad`` command line (``argv`` default: ``sys.argv[1:]``); returns the exit status."""
+    """Run the ``mjquad`` command line (``argv`` default: ``sys.argv[1:]``); returns the exit status.
+    The library's warnings (:class:`~mjquad.errors.MjquadWarning`) are printed as one line each.
+    """
+    with one_line_warnings():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as e:  # usage errors (exit 2) and --help (exit 0)

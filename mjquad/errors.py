@@ -9,9 +9,17 @@ vocabulary: ``metrics.json``, ``runs.csv`` and the campaign's tables use their l
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import sys
+import warnings
+from typing import Iterator
 
 __all__ = [
+    "MjquadWarning",
+    "warn",
+    "one_line_warnings",
+    "print_warnings_as_lines",
     "ExitStatus",
     "RunState",
     "MjquadError",
@@ -116,3 +124,45 @@ def describe(e: BaseException, limit: int = MAX_LINE_CHARS) -> str:
     """
     text = one_line(str(e), limit)
     return (f"{type(e).__name__}: {text}" if text else type(e).__name__)[:limit]
+
+
+class MjquadWarning(UserWarning):
+    """Something a run, a campaign or the registry noticed and went on with (a vehicle whose
+    model the controllers do not capture exactly, a video that could not be made, a broken plugin
+    entry point). Library code warns through :func:`warn`; the command line prints each as one
+    line, ``mjquad: warning: <message>`` (:func:`one_line_warnings`); a Python caller gets it as
+    a warning to filter, record or turn into an error as it likes.
+    """
+
+
+def warn(message: str) -> None:
+    """Issue ``message`` as a :class:`MjquadWarning`, attributed to the caller's caller."""
+    warnings.warn(message, MjquadWarning, stacklevel=3)
+
+
+def _show_one_line(shown):
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, MjquadWarning):
+            print(f"mjquad: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    return show
+
+
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Within the block, each :class:`MjquadWarning` is printed to stderr as one line,
+    ``mjquad: warning: <message>``, every time it is issued (what the command line shows);
+    other warnings keep Python's own handling.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", MjquadWarning)
+        warnings.showwarning = _show_one_line(warnings.showwarning)
+        yield
+
+
+def print_warnings_as_lines() -> None:
+    """:func:`one_line_warnings` for the rest of the process (a campaign's worker processes)."""
+    warnings.simplefilter("always", MjquadWarning)
+    warnings.showwarning = _show_one_line(warnings.showwarning)

@@ -23,6 +23,7 @@ from conftest import hop_toml
 
 from mjquad import control
 from mjquad.cli import main
+from mjquad.errors import MjquadWarning
 from mjquad.files import TMP_MARK, atomic_write_text, deferred_interrupts
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -295,8 +296,8 @@ def test_the_clashing_entry_point_does_not_replace_the_builtin(site_with_bad_plu
     monkeypatch.setattr(control, "_loaded", False)
     monkeypatch.setattr(control, "_BROKEN", {})
     try:
-        assert control.get("pd").__module__ == "mjquad.control.pd"
-        assert "mjquad: warning:" in capsys.readouterr().err
+        with pytest.warns(MjquadWarning):
+            assert control.get("pd").__module__ == "mjquad.control.pd"
     finally:
         control._REGISTRY.clear()
         control._REGISTRY.update(saved)

@@ -24,7 +24,7 @@ import pytest
 from mjquad import video
 from mjquad.campaign.video import verdict_of
 from mjquad.cli import main as cli_main
-from mjquad.errors import ExitStatus, RenderUnavailable
+from mjquad.errors import ExitStatus, MjquadWarning, RenderUnavailable, one_line_warnings
 from mjquad.flight import runner
 from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
@@ -240,16 +240,16 @@ def test_osmesa_fallback_runs_in_a_child_and_fails_in_one_line(flown, tmp_path, 
     monkeypatch.setattr(video, "check_backend", no_gl)
     monkeypatch.setattr(video, "osmesa_available", lambda: True)
     prep, log = runner.load_run(run_dir)
-    try:
-        desc = runner.write_video(prep, log, run_dir, size=SIZE)
-    except RenderUnavailable as e:  # no libOSMesa on this machine
-        msg = str(e)
-        assert "\n" not in msg and "OSMesa fallback failed too" in msg and "libosmesa6" in msg
-        assert not (run_dir / "video.mp4").exists()
-    else:  # libOSMesa present: the child rendered it
-        assert "OSMesa" in desc and (run_dir / "video.mp4").exists()
-    err = capsys.readouterr().err
-    assert "rendering with OSMesa (software) in a child process" in err and "Traceback" not in err
+    with pytest.warns(MjquadWarning, match=r"rendering with OSMesa \(software\) in a child process"):
+        try:
+            desc = runner.write_video(prep, log, run_dir, size=SIZE)
+        except RenderUnavailable as e:  # no libOSMesa on this machine
+            msg = str(e)
+            assert "\n" not in msg and "OSMesa fallback failed too" in msg and "libosmesa6" in msg
+            assert not (run_dir / "video.mp4").exists()
+        else:  # libOSMesa present: the child rendered it
+            assert "OSMesa" in desc and (run_dir / "video.mp4").exists()
+    assert "Traceback" not in capsys.readouterr().err
 
 
 def test_run_without_any_backend_still_completes_with_one_warning_line(tmp_path, monkeypatch, capsys):
@@ -258,11 +258,16 @@ def test_run_without_any_backend_still_completes_with_one_warning_line(tmp_path,
 
     monkeypatch.setattr(video, "check_backend", no_gl)
     monkeypatch.setattr(video, "osmesa_available", lambda: False)
-    res = runner.run(hop(), "pd", out_dir=tmp_path / "o", progress=False, video_size=SIZE, figures="none")
+    with pytest.warns(MjquadWarning) as caught:  # a Python caller gets the warning itself
+        res = runner.run(hop(), "pd", out_dir=tmp_path / "o", progress=False, video_size=SIZE, figures="none")
     assert res.status is ExitStatus.COMPLETED
+    (w,) = [str(c.message) for c in caught if issubclass(c.category, MjquadWarning)]
+    assert w.startswith("video unavailable: no off-screen OpenGL") and "libOSMesa is not installed" in w
+    assert capsys.readouterr().err == ""  # and nothing printed: printing it is the command line's choice
+    with one_line_warnings():  # the command line's: one line
+        runner.run(hop(), "pd", out_dir=tmp_path / "o2", progress=False, video_size=SIZE, figures="none")
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("mjquad: warning: video unavailable: no off-screen OpenGL")
-    assert "libOSMesa is not installed" in err[0]
     assert res.metrics["video"].startswith("unavailable: ")
     assert not (tmp_path / "o" / "video.mp4").exists()
 

@@ -5,7 +5,6 @@ cell flew the same compiled model (``scene.xml``), from the same initial state
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Sequence
 
@@ -14,7 +13,7 @@ import numpy as np
 from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.campaign.tables import Code, Paragraph, Strong, inline_md
-from mjquad.errors import ExitStatus, RunState, describe
+from mjquad.errors import ExitStatus, RunState, describe, warn
 from mjquad.files import read_metrics
 
 __all__ = [
@@ -92,9 +91,9 @@ def physics_paragraph(root: Path, spec: CampaignSpec) -> Paragraph:
             if ref is not None:
                 cells += 1
     for b in bad:
-        print(f"mjquad: warning: physics differ: {b}", file=sys.stderr)
+        warn(f"physics differ: {b}")
     for d, why in unreadable:
-        print(f"mjquad: warning: {d}: {why}; the identical-physics check could not read it", file=sys.stderr)
+        warn(f"{d}: {why}; the identical-physics check could not read it")
     if bad or unreadable:
         out: list = ["Identical physics: ", Strong("NOT verified"), ": "]
         parts: list[Paragraph] = [(b,) for b in bad] + [(Code(_rel(root, d)), f": {why}") for d, why in unreadable]

@@ -69,7 +69,7 @@ from mjquad.campaign.worker import (
     execute,
 )
 from mjquad.control.plugins import load_plugins
-from mjquad.errors import ConfigError, ExitStatus, describe
+from mjquad.errors import ConfigError, ExitStatus, describe, warn
 from mjquad.files import atomic_write_text
 
 __all__ = [
@@ -107,7 +107,7 @@ def _record(job: Job, res: Any) -> tuple[ExitStatus, str]:
                 write_shipped(job, res.files)
             except OSError as e:  # the run stays unfinished and is redone next time
                 msg = describe(e)
-                print(f"mjquad: warning: cannot write {job.run_dir}: {msg}", file=sys.stderr)
+                warn(f"cannot write {job.run_dir}: {msg}")
                 return ExitStatus.IO_ERROR, msg
         return res.exit_status, res.message
     status = ExitStatus.CRASHED if isinstance(res, WorkerCrashed) else ExitStatus.IO_ERROR if is_io_error(res) else ExitStatus.ERROR
@@ -117,7 +117,7 @@ def _record(job: Job, res: Any) -> tuple[ExitStatus, str]:
         clear_partial(out)
         write_failure_record(out, job, status, message=msg, traceback_text="".join(traceback.format_exception(type(res), res, res.__traceback__)))
     except OSError as e:  # the run stays unfinished and is redone next time
-        print(f"mjquad: warning: cannot record {job.label}: {describe(e)}", file=sys.stderr)
+        warn(f"cannot record {job.label}: {describe(e)}")
         status = ExitStatus.IO_ERROR
     return status, msg
 
@@ -232,7 +232,7 @@ def run_campaign(
     jobs = spec.jobs(root, ship=ex.ship)
     t0 = time.perf_counter()
 
-    def warn(line: str) -> None:
+    def say(line: str) -> None:  # the campaign's own status lines (interrupted, stopped): stderr, as they happen
         print(line, file=sys.stderr)
 
     def finished() -> int:
@@ -258,19 +258,19 @@ def run_campaign(
                 if bar is not None:
                     bar.write(line, file=sys.stderr)
                 else:
-                    warn(line)
+                    say(line)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix_str(f"{nfail} failed" if nfail else "")
         ok = True
     except KeyboardInterrupt:
-        warn(f"mjquad: campaign interrupted: {finished()} of {len(jobs)} runs finished and kept in {root}/; "
+        say(f"mjquad: campaign interrupted: {finished()} of {len(jobs)} runs finished and kept in {root}/; "
              "run the same command again to resume")
         raise
     except WorkersCouldNotStart as e:
         if not e.unguarded:
             raise
-        warn(f"mjquad: error: {e}")
+        say(f"mjquad: error: {e}")
         raise SystemExit(ExitStatus.CONFIG_ERROR.code) from None
     finally:
         if bar is not None:
@@ -283,7 +283,7 @@ def run_campaign(
         write_results(root, spec, result, ex=ex, report=report, phase=phase, video=video, video_seed=video_seed, video_size=video_size,
                       video_fps=video_fps, workers=workers)
     except KeyboardInterrupt:
-        warn(f"mjquad: campaign interrupted while making the {phase[0]}: {finished()} of {len(jobs)} runs finished and kept in "
+        say(f"mjquad: campaign interrupted while making the {phase[0]}: {finished()} of {len(jobs)} runs finished and kept in "
              f"{root}/; run the same command again to finish")
         raise
     return result

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
@@ -28,7 +27,7 @@ from mjquad.campaign.executors import (
 from mjquad.campaign.rundir import sweep
 from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.control.plugins import load_plugins
-from mjquad.errors import ConfigError, ExitStatus, one_line
+from mjquad.errors import ConfigError, ExitStatus, one_line, warn
 from mjquad.files import fsync_replace, read_metrics
 from mjquad.flight.metrics import success
 
@@ -158,14 +157,14 @@ def make_videos(root: Path, spec: CampaignSpec, seed: int, *, tile_size=DEFAULT_
         for task, res in ex.imap(render_tiled, tasks):
             if isinstance(res, BaseException):
                 line = one_line(str(res)) or type(res).__name__
-                print(f"mjquad: warning: no video for {task.scenario}: {line}", file=sys.stderr)
+                warn(f"no video for {task.scenario}: {line}")
                 out[f"video {task.scenario}"] = f"unavailable: {line}"
             else:
                 out[f"video {task.scenario}"] = str(task.path)
         ok = True
     except (WorkersCouldNotStart, ConfigError) as e:  # no render worker could start
         line = one_line(str(e))
-        print(f"mjquad: warning: no videos: {line}", file=sys.stderr)
+        warn(f"no videos: {line}")
         for task in tasks:
             out.setdefault(f"video {task.scenario}", f"unavailable: {line}")
         ok = True

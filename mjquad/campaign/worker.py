@@ -18,7 +18,7 @@ from pathlib import Path
 from mjquad.campaign.rundir import clear_partial, is_io_error, write_failure_record
 from mjquad.campaign.spec import Job
 from mjquad.control.plugins import load_plugins
-from mjquad.errors import ConfigError, ExitStatus, describe
+from mjquad.errors import ConfigError, ExitStatus, describe, print_warnings_as_lines
 
 __all__ = [
     "PARENT_POLL_S",
@@ -155,6 +155,7 @@ def worker_init(started=None, plugins: tuple[str, ...] = ()) -> None:
     how far the start went. Never raises.
     """
     global _PLUGIN_ERROR
+    print_warnings_as_lines()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})

@@ -23,14 +23,13 @@ it would fly with, :func:`expand_sweep` turns ``mpc.horizon_s=0.5,1,2`` into cam
 from __future__ import annotations
 
 import importlib
-import sys
 from importlib.metadata import entry_points
 from typing import Any, Callable, Mapping, Sequence
 
 from mjquad.control import params as _params
 from mjquad.control.base import Command, Controller, ControllerContext, DangerZone
 from mjquad.control.params import Variant
-from mjquad.errors import ConfigError, describe
+from mjquad.errors import ConfigError, describe, warn
 from mjquad.scenario.specs import format_spec, parse_param, parse_spec, split_specs
 
 ENTRY_POINT_GROUP = "mjquad.controllers"
@@ -88,7 +87,7 @@ def _load() -> None:
 
 
 def _warn(line: str) -> None:
-    print(f"mjquad: warning: {line}", file=sys.stderr)
+    warn(line)
 
 
 def names() -> list[str]:

@@ -26,14 +26,13 @@ import json
 import math
 import os
 import platform
-import sys
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable
+from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable, warn
 from mjquad.figures import FIGURE_SETS
 from mjquad.figures.sets import run_figures
 from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
@@ -248,15 +247,14 @@ def _render_with_osmesa(out: Path, err: RenderUnavailable, gif: bool, size, fps:
         raise err
     if not video.osmesa_available():
         raise RenderUnavailable(video.unavailable_message(backend, cause, "cannot start: libOSMesa is not installed")) from None
-    print(f"mjquad: MUJOCO_GL={backend or '(unset)'} cannot render here ({cause}); "
-          "rendering with OSMesa (software) in a child process", file=sys.stderr)
+    warn(f"MUJOCO_GL={backend or '(unset)'} cannot render here ({cause}); rendering with OSMesa (software) in a child process")
     extra = (["--video-size", f"{size[0]}x{size[1]}", "--fps", f"{fps:g}"] + (["--gif"] if gif else [])
              + (["--full-look"] if full_look else []) + (["--camera", camera] if camera else []))
     r = video.render_in_subprocess(out, "osmesa", extra)
     if r.returncode != 0:
         last = next((ln.strip() for ln in reversed(r.stderr.splitlines()) if ln.strip()), f"exit status {r.returncode}")
         raise RenderUnavailable(video.unavailable_message(backend, cause, f"failed too ({last[:200]})")) from None
-    print("mjquad: rendered the video with OSMesa", file=sys.stderr)
+    warn("rendered the video with OSMesa")
     return f"video.mp4 ({size[0]}x{size[1]} at {fps:g} fps, rendered with OSMesa)"
 
 
@@ -434,7 +432,7 @@ def _render_fallback(out: Path, reason: str, gif: bool) -> str:
     """No video could be made (write_video already tried OSMesa): say why in one line; the run
     itself goes on.
     """
-    print(f"mjquad: warning: video unavailable: {reason}", file=sys.stderr)
+    warn(f"video unavailable: {reason}")
     return f"unavailable: {reason}"
 
 

@@ -8,14 +8,13 @@ environments all start from.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from typing import Any, Sequence
 
 import numpy as np
 
 from mjquad import control
 from mjquad.control.model_check import MAX_ERROR, hover_model_error
-from mjquad.errors import ConfigError, MjquadError
+from mjquad.errors import ConfigError, MjquadError, warn
 from mjquad.model.world import World, build_scenario_world
 from mjquad.reference.formation import VirtualPointReference
 from mjquad.reference.trajectories import Reference, Trajectory, reference_for
@@ -147,7 +146,7 @@ def check_model(s: Scenario, world: World) -> None:
         if is_builtin(v.vehicle):
             raise MjquadError(f"vehicles[{i}] ({v.vehicle}): {what}")
         notes[i] = (*notes[i], f"warning: {what}")
-        print(f"mjquad: warning: {v.name} ({v.vehicle}): {what}", file=sys.stderr)
+        warn(f"{v.name} ({v.vehicle}): {what}")
     world.notes = tuple(notes)
 
 
