@@ -16,7 +16,11 @@ from pathlib import Path
 
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe, one_line_warnings
 from mjquad.figures import FIGURE_SETS
+from mjquad.files import describe_os_error, remove_leftovers
 from mjquad.gl import VIEWER_GL
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import apply_disturbance_overrides
+from mjquad.scenario.vehicles import is_builtin, resolve_path
 
 __all__ = [
     "build_parser",
@@ -53,7 +57,7 @@ def _fps(text: str) -> float:
 
 
 def _formats(text: str) -> tuple[str, ...]:
-    from mjquad.figures.style import FORMATS
+    from mjquad.figures.style import FORMATS  # local: matplotlib only when a figure format is parsed
 
     items = tuple(dict.fromkeys(x.strip().lower() for x in text.split(",") if x.strip()))
     if not items or any(x not in FORMATS for x in items):
@@ -183,7 +187,6 @@ def apply_vehicle_override(s, vehicle: str | None):
     """
     import dataclasses
 
-    from mjquad.scenario.vehicles import is_builtin, resolve_path
 
     if vehicle is None:
         return s
@@ -239,13 +242,14 @@ def _main(argv: list[str] | None) -> int:
     signal.signal(signal.SIGTERM, _sigterm)
     try:
         if args.cmd in ("run", "render", "view"):
-            from mjquad.control.plugins import load_plugins
+            from mjquad.control.plugins import load_plugins  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             load_plugins(args.plugin)
         if args.cmd == "list":
-            from mjquad import control
-            from mjquad.model.world import describe_builtin_vehicles
-            from mjquad.scenario import builtin as scenarios
+            from mjquad import control  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
+            from mjquad.model.world import (
+                describe_builtin_vehicles,  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
+            )
 
             print("scenarios:   " + ", ".join(scenarios.names()))
             print("controllers: " + ", ".join(control.names()))
@@ -255,9 +259,7 @@ def _main(argv: list[str] | None) -> int:
                       f"hull radius {p.radius_m:.3f} m  {what}")
             return 0
         if args.cmd == "run":
-            from mjquad.flight import runner
-            from mjquad.scenario import builtin as scenarios
-            from mjquad.scenario.disturbances import apply_disturbance_overrides
+            from mjquad.flight import runner  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             s = apply_vehicle_override(apply_disturbance_overrides(scenarios.load_scenario(args.scenario), args.disturb), args.vehicle)
             res = runner.run(
@@ -283,7 +285,7 @@ def _main(argv: list[str] | None) -> int:
                 print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
             return res.status.code
         if args.cmd == "compare":
-            from mjquad.campaign import CompareOptions, compare
+            from mjquad.campaign import CompareOptions, compare  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             return compare(CompareOptions(
                 scenarios=tuple(args.scenarios), controllers=args.controllers, sweep=tuple(args.sweep), vehicles=args.vehicles, seeds=args.seeds,
@@ -292,8 +294,8 @@ def _main(argv: list[str] | None) -> int:
                 video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet,
                 figures=args.figures))
         if args.cmd == "view":
-            from mjquad import video
-            from mjquad.flight import runner
+            from mjquad import video  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
+            from mjquad.flight import runner  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             if not video.has_display():  # before loading anything: one line, exit 2
                 video.view_run(None, None, args.run_dir)
@@ -303,8 +305,7 @@ def _main(argv: list[str] | None) -> int:
                 print(f"mjquad view: played to t = {rp.t:.3f} s, physics step {rp.index + 1} of {len(log.qpos)}", file=sys.stderr)
             return 0
         if args.cmd == "render":
-            from mjquad.files import remove_leftovers
-            from mjquad.flight import runner
+            from mjquad.flight import runner  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             prep, log = runner.load_run(args.run_dir)
             if args.camera is not None:
@@ -333,7 +334,6 @@ def _main(argv: list[str] | None) -> int:
         print(f"mjquad: interrupted{where}", file=sys.stderr)
         return ExitStatus.INTERRUPTED.code
     except OSError as e:
-        from mjquad.files import describe_os_error
 
         print(f"mjquad: error: {describe_os_error(e)}", file=sys.stderr)
         return ExitStatus.IO_ERROR.code

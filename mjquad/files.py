@@ -19,6 +19,8 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator
 
+from mjquad.errors import ConfigError
+
 __all__ = [
     "TMP_MARK",
     "tmp_name",
@@ -141,8 +143,6 @@ def read_metrics(run_dir: Path) -> dict | None:
 
 def prepare_out_dir(out: Path, field: str = "--out") -> Path:
     """Create the run directory and prove it is writable; ConfigError otherwise."""
-    from mjquad.errors import ConfigError
-
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -29,6 +29,8 @@ from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import read_metrics
+from mjquad.flight.metrics import success
+from mjquad.reference.trajectories import WaypointSchedule
 from mjquad.scenario import Scenario, VehicleSpec
 
 __all__ = [
@@ -85,8 +87,6 @@ def scheduled_waypoints(v: VehicleSpec, s: Scenario) -> int:
     active at the last physics step, plus one (the reach check of :mod:`mjquad.flight.metrics` looks at
     every physics step while its waypoint is active).
     """
-    from mjquad.reference.trajectories import WaypointSchedule
-
     if not v.waypoints:
         return 0
     ticks = round(s.duration_s / s.control_dt_s)
@@ -109,8 +109,6 @@ def run_success(m: dict[str, Any], s: Scenario) -> bool:
     """:func:`mjquad.flight.metrics.success` of the run, scored on the waypoints its flight scheduled;
     a vehicle of the scenario missing from the metrics fails it.
     """
-    from mjquad.flight.metrics import success
-
     if any(v.name not in (m.get("vehicles") or {}) for v in s.vehicles):
         return False
     return success(m, _scheduled(s))[0]
@@ -118,8 +116,6 @@ def run_success(m: dict[str, Any], s: Scenario) -> bool:
 
 def miss_reason(m: dict[str, Any], s: Scenario) -> str:
     """Why a run did not succeed (per vehicle: missed waypoints, tracking error, collisions)."""
-    from mjquad.flight.metrics import success
-
     return success(m, _scheduled(s))[1]
 
 

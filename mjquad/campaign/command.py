@@ -8,6 +8,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from mjquad import control
 from mjquad.campaign.runner import run_campaign, summary_text
 from mjquad.campaign.spec import (
     CampaignSpec,
@@ -20,6 +21,8 @@ from mjquad.campaign.spec import (
 from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS
 from mjquad.control.plugins import load_plugins, normalise_plugins
 from mjquad.errors import ConfigError, ExitStatus
+from mjquad.scenario import builtin as scenarios
+from mjquad.scenario.disturbances import apply_disturbance_overrides
 from mjquad.simulation.prepare import prepare
 
 __all__ = [
@@ -80,10 +83,6 @@ class CompareOptions:
 
 def build_spec(o: CompareOptions) -> CampaignSpec:
     """The campaign the options ask for (every name checked; nothing written)."""
-    from mjquad import control
-    from mjquad.scenario import builtin as scenarios
-    from mjquad.scenario.disturbances import apply_disturbance_overrides
-
     plugins = normalise_plugins(list(o.plugins))
     load_plugins(plugins)
     vehicles = parse_list(o.vehicles, "--vehicles", "vehicles") if o.vehicles is not None else None

@@ -52,8 +52,8 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjquad.figures import flight as plots
-    from mjquad.figures.flight import COLORS, DPI, FIGSIZE_IN
+    from mjquad.figures import flight as plots  # local: matplotlib only when the plots are drawn
+    from mjquad.figures.flight import COLORS, DPI, FIGSIZE_IN  # local: as above
 
     root = Path(root)
     (root / "plots").mkdir(exist_ok=True)

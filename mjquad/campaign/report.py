@@ -24,9 +24,25 @@ import json
 from pathlib import Path
 from typing import Any
 
+from mjquad.campaign.aggregate import aggregate, collect
+from mjquad.campaign.physics import physics_paragraph
+from mjquad.campaign.rundir import read_campaign
 from mjquad.campaign.spec import CampaignSpec
-from mjquad.campaign.tables import Code, Column, Document, Strong, Table, cell_text
+from mjquad.campaign.tables import (
+    Code,
+    Column,
+    Document,
+    Strong,
+    Table,
+    cell_text,
+    headline_document,
+    results_document,
+    timing_document,
+    timing_table,
+)
 from mjquad.files import atomic_write_text
+from mjquad.scenario.disturbances import Disturbances
+from mjquad.version import __version__
 
 __all__ = [
     "MAX_VIDEO_MB",
@@ -64,7 +80,6 @@ def _data_uri(path: Path, mime: str) -> str:
 
 
 def _flown(spec: CampaignSpec) -> Table:
-    from mjquad.scenario.disturbances import Disturbances
 
     defaults = Disturbances().to_dict()
     rows = []
@@ -84,9 +99,8 @@ def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results:
     """Write ``report.html`` for a campaign directory from its documents (``video_seed``: the
     seed its plots and videos show, default the first); returns its path.
     """
-    from mjquad.campaign.plots import plot_captions
-    from mjquad.campaign.video import video_captions
-    from mjquad.version import __version__
+    from mjquad.campaign.plots import plot_captions  # local: matplotlib only when the report is made
+    from mjquad.campaign.video import video_captions  # local: the rendering stack only when the report is made
 
     root = Path(root)
     out = Path(out) if out is not None else root / "report.html"
@@ -110,11 +124,6 @@ def rebuild_report(campaign_dir: Path, out: Path | None = None, max_video_mb: fl
     """Write ``report.html`` again from a campaign directory: its last request
     (``campaign.json``) and its run directories; returns its path.
     """
-    from mjquad.campaign.aggregate import aggregate, collect
-    from mjquad.campaign.physics import physics_paragraph
-    from mjquad.campaign.rundir import read_campaign
-    from mjquad.campaign.tables import headline_document, results_document, timing_document, timing_table
-
     root = Path(campaign_dir)
     spec, video_seed = read_campaign(root)
     rows = collect(root, spec)

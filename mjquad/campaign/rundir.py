@@ -24,7 +24,9 @@ from typing import Any, Sequence
 
 from mjquad.campaign.spec import CampaignSpec, ControllerEntry, Job, run_dir
 from mjquad.errors import ConfigError, ExitStatus, RunState, describe
-from mjquad.files import TMP_MARK, atomic_write_bytes, atomic_write_text
+from mjquad.files import TMP_MARK, atomic_write_bytes, atomic_write_text, prepare_out_dir, unique_dir
+from mjquad.scenario import scenario_from_dict
+from mjquad.version import __version__
 
 __all__ = [
     "CAMPAIGN_FORMAT",
@@ -238,8 +240,6 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
     """Check that ``root`` is new, empty or a campaign that this spec may resume (nothing is
     written); returns the campaign.json to write.
     """
-    from mjquad.version import __version__
-
     root = Path(root)
     old: dict[str, Any] = {}
     cfile = root / CAMPAIGN_FILE
@@ -280,8 +280,6 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
 
 def write_campaign_dir(root: Path, data: dict[str, Any]) -> None:
     """Create the campaign directory (probing that it is writable) and write campaign.json."""
-    from mjquad.files import prepare_out_dir
-
     prepare_out_dir(Path(root))
     atomic_write_text(Path(root) / CAMPAIGN_FILE, json.dumps(data, indent=2) + "\n")
 
@@ -290,8 +288,6 @@ def read_campaign(root: Path) -> tuple[CampaignSpec, int | None]:
     """The spec of the campaign in ``root`` (its last request) and its video seed, from
     campaign.json; a ConfigError naming the file when it is not a campaign's.
     """
-    from mjquad.scenario import scenario_from_dict
-
     cfile = Path(root) / CAMPAIGN_FILE
     try:
         camp = json.loads(cfile.read_text(encoding="utf-8"))
@@ -308,6 +304,4 @@ def read_campaign(root: Path) -> tuple[CampaignSpec, int | None]:
 
 def default_campaign_dir() -> Path:
     """campaigns/compare-<UTC time>[-n], never an existing directory."""
-    from mjquad.files import unique_dir
-
     return unique_dir(Path("campaigns"), "compare")

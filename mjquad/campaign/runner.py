@@ -26,6 +26,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from mjquad import control
 from mjquad.campaign import report as report_mod
 from mjquad.campaign.aggregate import aggregate, collect
 from mjquad.campaign.executors import (
@@ -133,7 +134,6 @@ def _bar(total: int, initial: int, progress: bool | None):
 
 
 def _check_controllers(spec: CampaignSpec) -> None:
-    from mjquad import control
 
     for c in spec.controllers:
         control.resolve(c.spec, where="--controllers")  # the name, and a variant's keys and bounds

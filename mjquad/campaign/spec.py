@@ -17,6 +17,7 @@ from typing import Sequence
 from mjquad.errors import ConfigError
 from mjquad.figures import FIGURE_SETS
 from mjquad.scenario import Scenario
+from mjquad.scenario.vehicles import is_builtin, resolve_path
 
 __all__ = [
     "RUNS_DIR",
@@ -61,8 +62,6 @@ def vehicle_label(s: Scenario) -> str:
     """The vehicles of a scenario, as the tables show them: built-in names, a user's file by
     its stem; several different ones joined with ``+``.
     """
-    from mjquad.scenario.vehicles import is_builtin
-
     names = [v.vehicle if is_builtin(v.vehicle) else Path(v.vehicle).stem for v in s.vehicles]
     return "+".join(dict.fromkeys(names))
 
@@ -221,8 +220,6 @@ def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None) -> list[tuple[
     scenario's own name as its label; without vehicles, the scenario as it is. Each variant is
     its own identical-physics cell (the vehicle changes the physics).
     """
-    from mjquad.scenario.vehicles import is_builtin, resolve_path
-
     if vehicles is None:
         return [(s, s.name)]
     out = []

@@ -37,6 +37,7 @@ from mjquad.campaign.aggregate import (
 )
 from mjquad.campaign.spec import CampaignSpec
 from mjquad.scenario import Scenario
+from mjquad.scenario.disturbances import Disturbances
 
 __all__ = [
     "CSV_DIGITS",
@@ -310,7 +311,6 @@ def runs_table(rows: Sequence[Row]) -> Table:
 
 
 def _disturbances(s: Scenario) -> Paragraph:
-    from mjquad.scenario.disturbances import Disturbances
 
     d, ref = s.disturbances.to_dict(), Disturbances().to_dict()
     diff = [f"{k}={json.dumps(v)}" for k, v in d.items() if v != ref[k]]

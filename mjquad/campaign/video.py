@@ -78,8 +78,8 @@ def render_tiled(task: VideoTask) -> str:
     that folder; the video is renamed into place when complete and the folder removed (by
     :func:`make_videos` too, when this worker is stopped). Returns a one-line description.
     """
-    from mjquad import video
-    from mjquad.flight import runner
+    from mjquad import video  # local: mujoco's renderer only when videos are made
+    from mjquad.flight import runner  # local: the flight stack only in the video workers
 
     load_plugins(task.plugins)
     video.check_backend()

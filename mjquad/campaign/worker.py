@@ -72,7 +72,7 @@ class PluginFailed(Exception):
 
 
 def _run_into(job: Job, out: Path) -> JobResult:
-    from mjquad.flight import runner
+    from mjquad.flight import runner  # local: a worker imports the flight stack when its first job runs, after its plugins
 
     t0 = time.perf_counter()
     try:

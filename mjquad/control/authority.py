@@ -44,6 +44,7 @@ import functools
 import numpy as np
 
 from mjquad.control.params import derive
+from mjquad.dynamics.mixer import Mixer
 from mjquad.model.vehicle import VehicleParams
 
 __all__ = [
@@ -90,7 +91,6 @@ def angular_authority(params: VehicleParams) -> dict[str, float]:
     to be the "+" quadrotor its fields describe.
     """
     if params.allocation is None:
-        from mjquad.dynamics.mixer import Mixer
 
         allocation = tuple(map(tuple, Mixer(params).matrix))
         rng = tuple((0.0, params.f_max_n) for _ in range(4))

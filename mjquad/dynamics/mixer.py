@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from mjquad.model.vehicle import VehicleParams
+from mjquad.model.vehicle import VehicleParams, max_collective_thrust
 
 __all__ = [
     "Mixer",
@@ -187,7 +187,6 @@ class GeneralMixer:
         self.inv = np.linalg.inv(A) if self.m == 4 else np.linalg.pinv(A)
         self.lo = np.asarray(ctrl_range, dtype=float)[:, 0].copy()
         self.hi = np.asarray(ctrl_range, dtype=float)[:, 1].copy()
-        from mjquad.model.vehicle import max_collective_thrust
 
         rng = np.stack([self.lo, self.hi], axis=1)
         self.u_max = max_collective_thrust(A, rng)

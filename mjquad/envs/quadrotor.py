@@ -14,10 +14,10 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from mjquad import control
+from mjquad import control, video
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.threads import single_threaded_blas
-from mjquad.dynamics.plant import VehicleState
+from mjquad.dynamics.plant import VehicleState, body_torques
 from mjquad.errors import ConfigError
 from mjquad.scenario import Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
@@ -277,7 +277,6 @@ class QuadrotorEnv(gymnasium.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from mjquad import video
 
         if self._renderer is None:
             model = video.look_model(self.sim.model, self.render_size)
@@ -324,7 +323,6 @@ class QuadrotorEnv(gymnasium.Env):
             m = self.max_accel_radps2
             a = np.array([2.0 * cmd[0] / self.max_thrust_n - 1.0, cmd[1] / m[0], cmd[2] / m[1], cmd[3] / m[2]])
         elif kind == "rotor_thrusts":
-            from mjquad.dynamics.plant import body_torques
 
             w = self.sim.state(self.agent).omega
             tphi, ttheta, tpsi = body_torques(self.params.inertia_for_plant, w[0], w[1], w[2], cmd[1], cmd[2], cmd[3])

@@ -32,14 +32,25 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mjquad import video
 from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable, warn
 from mjquad.figures import FIGURE_SETS
 from mjquad.figures.sets import run_figures
-from mjquad.files import atomic_write_text, deferred_interrupts, describe_os_error, prepare_out_dir, read_metrics, remove_leftovers, unique_dir
-from mjquad.flight.metrics import finite_or_none, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
+from mjquad.files import (
+    atomic_path,
+    atomic_write_text,
+    deferred_interrupts,
+    describe_os_error,
+    prepare_out_dir,
+    read_metrics,
+    remove_leftovers,
+    unique_dir,
+)
+from mjquad.flight.metrics import finite_or_none, formation_metrics, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
 from mjquad.model.world import build_scenario_world
 from mjquad.scenario import Scenario, scenario_from_dict, to_toml
 from mjquad.scenario.files import with_vehicle_paths
+from mjquad.scenario.vehicles import copy_vehicle_files, is_builtin, resolve_path
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
 from mjquad.simulation.simulation import Simulator
@@ -153,7 +164,6 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     solver["solve_time_overrun_ticks"] = overrun_ticks(cat, log.control_dt_s)
     out["solver"] = solver
     if s.formation is not None:
-        from mjquad.flight.metrics import formation_metrics
 
         out["formation"] = formation_metrics(log, s, prep.world)
     out["success"], out["success_reason"] = success(out)
@@ -191,8 +201,6 @@ def check_camera(model, camera: str) -> None:
     """:func:`mjquad.video.check_camera`, before anything is flown or written (the video module,
     and its renderer, are imported only when asked for).
     """
-    from mjquad import video
-
     video.check_camera(model, camera)
 
 
@@ -205,8 +213,6 @@ def write_video(prep: Prepared, log: Log, out: Path, *, gif: bool = False, size=
     process with ``MUJOCO_GL=osmesa``, and the user is told. Otherwise, or when that fails too,
     RenderUnavailable carries one line saying what to install.
     """
-    from mjquad import video
-
     try:
         video.check_backend()
     except RenderUnavailable as e:
@@ -239,8 +245,6 @@ def _render_with_osmesa(out: Path, err: RenderUnavailable, gif: bool, size, fps:
     """This process cannot render: re-render ``out`` with OSMesa in a child process (saying so),
     or raise RenderUnavailable with one line saying what to install.
     """
-    from mjquad import video
-
     backend = getattr(err, "backend", os.environ.get("MUJOCO_GL", ""))
     cause = getattr(err, "cause", str(err))
     if backend == "osmesa":  # this is the fallback (or the user's choice): nothing left to try
@@ -276,8 +280,6 @@ def _ship_vehicle(v, out: Path) -> str:
     """A user's vehicle file copied into the run directory (with what it includes); returns the
     path the resolved scenario records (relative to the run directory). Built-ins keep their name.
     """
-    from mjquad.scenario.vehicles import copy_vehicle_files, is_builtin, resolve_path
-
     if is_builtin(v.vehicle):
         return v.vehicle
     dest = copy_vehicle_files(resolve_path(v.vehicle), out / VEHICLES_DIR / v.name)
@@ -295,7 +297,6 @@ def _ship_trajectory(v, out: Path):
     """
     import shutil
 
-    from mjquad.files import atomic_path
 
     tr = v.trajectory
     if tr is None or tr.kind != "csv":

@@ -30,6 +30,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from mjquad.errors import ConfigError
+
 __all__ = [
     "PEAK_SEARCH_STEP_S",
     "PEAK_SEARCH_POINTS_PER_SEGMENT",
@@ -541,7 +543,6 @@ def read_csv_trajectory(path, field: str) -> CsvTrajectory:
     """
     from pathlib import Path
 
-    from mjquad.errors import ConfigError
 
     p = Path(path)
     try:

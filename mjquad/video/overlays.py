@@ -133,7 +133,7 @@ def vehicle_rgba(i: int) -> np.ndarray:
     """Vehicle i's colour (RGBA 0..1, float32): mjquad.figures.style's palette, as in the figures."""
     from matplotlib.colors import to_rgba
 
-    from mjquad.figures.style import color
+    from mjquad.figures.style import color  # local: matplotlib (the figures' palette) only when an overlay is drawn
 
     return np.asarray(to_rgba(color(i)), np.float32)
 

@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from mjquad.errors import ConfigError
+from mjquad.gl import VIEWER_GL
 from mjquad.video.render import replay_state
 
 __all__ = [
@@ -129,8 +130,6 @@ def view_run(model: mujoco.MjModel, log, run_dir: Path, *, once: bool = False) -
     physics step last shown: ``index``). Raises ConfigError (one line) when there is no
     display, or when mujoco was imported with another backend than :data:`mjquad.gl.VIEWER_GL`.
     """
-    from mjquad.gl import VIEWER_GL
-
     if not has_display():
         raise ConfigError(
             "DISPLAY",
