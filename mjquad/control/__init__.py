@@ -110,7 +110,8 @@ def get(name: str) -> type[Controller]:
 
 
 def resolve(spec: str, overrides: Mapping[str, Any] | None = None, where: str = "controller",
-            *, key_where: str | None = None) -> tuple[str, dict[str, Any]]:
+            *,
+            key_where: str | None = None) -> tuple[str, dict[str, Any]]:
     """(name, complete parameter values) of a controller name or spec string with ``overrides``
     on top of the spec's own values. A bad spec or name is a ConfigError naming ``where``, a bad
     key or value one naming ``<key_where>.<key>`` (``key_where`` defaults to ``where``).

@@ -444,7 +444,8 @@ class MPCController(Controller):
 
     # ------------------------------------------------------------------ outer loop
     def mpc_inputs(self, t: float, state: VehicleState, ref: Reference,
-                   *, preview: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   *,
+                   preview: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x(k), u(k−1) and the reference stack r(k+i|k), i = Hw…Hp, in the yaw-aligned frame.
 
         ``preview``: r(t + i·T), i = 1…Hp [m], when the caller has sampled it already; else

@@ -87,7 +87,8 @@ def vehicle_metrics(
     name: str,
     index: int,
     log,
-    *, scenario: Scenario,
+    *,
+    scenario: Scenario,
     params: VehicleParams,
     qpos_adr: int,
 ) -> dict[str, Any]:
@@ -133,7 +134,8 @@ def vehicle_metrics(
 
 
 def tracking_metrics(t: np.ndarray, err: np.ndarray, tolerance_m: float,
-                     *, settling_s: float = TRACKING_SETTLING_S) -> dict[str, Any]:
+                     *,
+                     settling_s: float = TRACKING_SETTLING_S) -> dict[str, Any]:
     """Tracking error of a trajectory from ``settling_s`` on: the times ``t`` [s] and distances
     to the reference ``err`` [m] of the control ticks → ``settling_time_s``, ``tracking_rms_m``,
     ``tracking_max_m`` (None without a tick after the settling time), ``tracking_tolerance_m``.

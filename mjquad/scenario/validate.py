@@ -320,7 +320,8 @@ def validate(s: Scenario) -> None:
 
 
 def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: float,
-                   *, paths: Mapping[str, tuple[Any, Any]] | None = None) -> None:
+                   *,
+                   paths: Mapping[str, tuple[Any, Any]] | None = None) -> None:
     """Geometric validation that needs the vehicle's size (read back from the MJCF).
 
     Rejects a start or waypoint whose vehicle hull would overlap an obstacle or the floor, and

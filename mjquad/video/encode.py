@@ -97,7 +97,8 @@ def write_video(
     frames: Iterable[np.ndarray],
     path: Path,
     fps: float = DEFAULT_FPS,
-    *, gif_path: Path | None = None,
+    *,
+    gif_path: Path | None = None,
     timings: dict[str, float] | None = None,
     duration_s: float | None = None,
 ) -> int:
