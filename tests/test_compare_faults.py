@@ -35,7 +35,7 @@ from mjquad.campaign.physics import check_identical_physics
 from mjquad.campaign.rundir import failure_record
 from mjquad.campaign.worker import execute
 from mjquad.cli import main
-from mjquad.errors import ExitStatus, RunState
+from mjquad.errors import ExitStatus, MjquadWarning, RunState
 from mjquad.files import TMP_MARK
 from mjquad.scenario import Formation
 from mjquad.scenario import builtin as scenarios
@@ -126,12 +126,13 @@ def test_corrupt_run_directories_are_named_cleared_and_run_again(finished, tmp_p
            ("pd", 1): "log.npz is missing", ("mpc", 1): "metrics.json does not parse"}
 
     # the identical-physics check names each bad directory and never raises
-    line = check_identical_physics(root, spec)
-    err = capsys.readouterr().err
+    with pytest.warns(MjquadWarning) as caught:  # each as a warning (the command line prints them as lines)
+        line = check_identical_physics(root, spec)
+    said = [str(w.message) for w in caught if issubclass(w.category, MjquadWarning)]
     assert line.startswith("Identical physics: **NOT verified**")
     for (c, s), why in bad.items():
         assert f"`runs/hop2/{c}/seed{s}`: {why}" in line
-        assert f"{rd(c, s)}: {why}" in err
+        assert any(w.startswith(f"{rd(c, s)}: {why}") for w in said), said
 
     code = main(compare_args(toml, root, "pd,mpc", "0-2", "2", "--no-video"))
     err = capsys.readouterr().err

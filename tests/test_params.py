@@ -181,7 +181,7 @@ def test_declared_bounds_hold_however_the_parameters_are_made():
 def test_declaration_errors():
     @dataclasses.dataclass(frozen=True)
     class Bad:
-        x: float | None = P.knob(1.0, "s", "(0, 1]", "an optional one that is not None by default")
+        x: float | None = P.knob(1.0, "s", "(0, 1]", doc="an optional one that is not None by default")
 
     class C(control.Controller):
         Params = Bad
@@ -195,7 +195,7 @@ def test_declaration_errors():
     with pytest.raises(TypeError, match="must default to None"):
         P.parameters(C)
     with pytest.raises(ValueError):
-        P.knob(1.0, "s", "(0 1]", "bad interval")
+        P.knob(1.0, "s", "(0 1]", doc="bad interval")
 
 
 # ----------------------------------------------------------------------------- scenario files

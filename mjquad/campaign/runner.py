@@ -243,7 +243,7 @@ def run_campaign(
         write_campaign_dir(root, data)
         for d in (root, root / "plots", root / "video"):
             sweep(d, frame_dirs=d.name == "video")
-        todo = scan_runs(root, jobs, warn)
+        todo = scan_runs(root, jobs, say)
         skipped = len(jobs) - len(todo)
         bar = _bar(len(jobs), skipped, progress)
         t0 = time.perf_counter()

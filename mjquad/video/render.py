@@ -25,23 +25,22 @@ two ``MjvScene`` (overview, chase); per frame (:class:`FrameRenderer`):
 4. one ``mjr_readPixels`` of the composed frame and a vertical flip.
 
 Against a first version (two ``mujoco.Renderer``, ``mj_forward``, PIL text, 4× multisampling,
-x264 at its default preset), on the same 2-core machine (Mesa llvmpipe EGL), three vehicles at
-640×480, end to end into the mp4: about 13 fps before, about 37 fps after, so the 50 s
-formation video takes about 40 s instead of about 2 minutes (``bench/bench_render.py`` has the
-current numbers and the per-stage costs). Where the time went: 4× multisample anti-aliasing
-made llvmpipe's rasterisation and read-back about 2× slower (``offsamples`` 4 → 0 in the
-default look); MuJoCo's default tessellation (28 slices) cost about a fifth of the frame with
-three vehicles in two views (12 slices look the same at these sizes); the second renderer
-cost a clear and read-back of its own framebuffer; PIL converted the whole frame twice for two
-lines of text; x264's default preset took CPU from the renderer on two cores (``veryfast``
-gives about the same file size here at half the encoder time). ``mj_forward``,
-``mjv_updateScene`` and the frame copies were never significant (well under 1 ms).
+x264 at its default preset), this renders about three times as many frames per second on a
+2-core machine with Mesa llvmpipe EGL (the numbers, and the cost of each stage, are in
+BENCHMARKS.md's video section, written by ``bench/bench_render.py``). Where the time went: 4×
+multisample anti-aliasing made llvmpipe's rasterisation and read-back about 2× slower
+(``offsamples`` 4 → 0 in the default look); MuJoCo's default tessellation (28 slices) cost
+about a fifth of the frame with three vehicles in two views (12 slices look the same at these
+sizes); the second renderer cost a clear and read-back of its own framebuffer; PIL converted
+the whole frame twice for two lines of text; x264's default preset took CPU from the renderer on
+two cores (``veryfast`` gives about the same file size here at half the encoder time).
+``mj_forward``, ``mjv_updateScene`` and the frame copies were never significant.
 
 **The full look** (``full_look=True``, ``--full-look``): 4× multisampling, shadows from the sun
-(2048² shadow map) and a floor reflection; about 6 fps on llvmpipe, for a GPU or a final cut.
-Shadow maps alone cost 2.3–8× the default frame time on llvmpipe and 2× multisampling 1.7–3.9×
-(``bench/bench_render.py``, three runs on a shared 2-core machine), which would take the default
-below 30 fps, so the default look has blob shadows (:data:`BLOB_SHADOW_RGBA`) instead.
+(2048² shadow map) and a floor reflection, for a GPU or a final cut. On llvmpipe shadow maps
+and multisampling each cost a multiple of the default frame time (BENCHMARKS.md), which would
+take the default below 30 fps, so the default look has blob shadows (:data:`BLOB_SHADOW_RGBA`)
+instead.
 
 **Backends.** ``mujoco.GLContext`` under ``MUJOCO_GL=egl`` (set by ``import mjquad`` unless the
 user set another value). MUJOCO_GL is read once, when mujoco is imported, so when this process
