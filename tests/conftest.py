@@ -35,6 +35,24 @@ def pytest_collection_modifyitems(config, items):
         if module is None or getattr(module, "SPREAD_OVER_WORKERS", False) or item.get_closest_marker("xdist_group"):
             continue
         item.add_marker(pytest.mark.xdist_group(module.__name__))
+    # Long work first: xdist hands work out in collection order, so the README's examples (a
+    # minute or more each, the campaigns longest) and the files of long tests start at once and
+    # the short tests fill in behind them, instead of one long case starting last on one worker.
+    items[:] = sorted(items, key=_start_rank)  # a stable sort: the order within a rank is kept
+
+
+#: Files whose tests start first (their sum is most of the suite's time), in this order.
+LONG_FILES = ("test_readme", "test_compare_faults", "test_compare", "test_video", "test_reliability")
+#: The README's examples by expected cost: campaigns, then Python scripts, then the demo.
+README_ORDER = ("[compare", "[python", "makefile")
+
+
+def _start_rank(item) -> tuple[int, int]:
+    name = getattr(getattr(item, "module", None), "__name__", "")
+    if name not in LONG_FILES:
+        return (len(LONG_FILES), 0)
+    sub = next((k for k, key in enumerate(README_ORDER) if key in item.nodeid), len(README_ORDER))
+    return (LONG_FILES.index(name), sub)
 
 
 @pytest.fixture(autouse=True)
