@@ -8,6 +8,7 @@ counts as an import of the module ``P.N`` when that is one of mjquad's modules, 
 """
 
 import ast
+import json
 import os
 import subprocess
 import sys
@@ -146,23 +147,73 @@ def test_the_command_line_is_the_top_of_the_graph():
     assert users == ["mjquad.cli"]
 
 
-#: Subprocesses started at once (each one is a Python interpreter importing mujoco and numpy).
-PARALLEL = max(2, os.cpu_count() or 2)
+#: Third-party packages a forked child finds already imported (what every mjquad module would
+#: import again, at 0.5-2 s per interpreter): the children differ from fresh interpreters only in
+#: these, never in an mjquad module.
+PRELOADED = ("numpy", "scipy.linalg", "scipy.sparse", "scipy.optimize", "mujoco", "dm_control.mjcf", "matplotlib.pyplot",
+             "osqp", "daqp", "threadpoolctl", "gymnasium", "imageio.v3", "mediapy", "jinja2", "tomli_w", "tqdm")
+
+#: The driver, run in a fresh interpreter: the third-party packages, then one forked child per
+#: mjquad module, each importing that module alone into a process where no mjquad module is loaded.
+_DRIVER = """
+import importlib, json, os, sys, traceback
+os.environ.setdefault("MPLBACKEND", "Agg")
+for p in PRELOADED:
+    try:
+        importlib.import_module(p)
+    except Exception:
+        pass
+assert not [m for m in sys.modules if m == "mjquad" or m.startswith("mjquad.")], "mjquad loaded before the children"
+failed = {}
+for name in NAMES:
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        try:
+            importlib.import_module(name)
+            code = 0
+        except BaseException as e:
+            os.write(w, (type(e).__name__ + ": " + str(e)).splitlines()[0].encode() if str(e) else type(e).__name__.encode())
+            code = 1
+        os._exit(code)
+    os.close(w)
+    msg = os.read(r, 4096).decode()
+    os.close(r)
+    _, status = os.waitpid(pid, 0)
+    if status:
+        failed[name] = msg or f"exit status {status}"
+print(json.dumps(failed))
+"""
 
 
 def test_every_module_imports_alone_in_a_fresh_interpreter():
+    """Each module imports by itself: no mjquad module relies on another having been imported
+    first. One interpreter imports the third-party packages (:data:`PRELOADED`), then forks a
+    child per module, so every child starts with no mjquad module loaded, as a fresh interpreter
+    does, without paying for numpy and mujoco again each time.
+    """
     env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="egl")
-    names = sorted(MODULES)
-    failed = {}
-    for i in range(0, len(names), PARALLEL):
-        batch = names[i:i + PARALLEL]
-        procs = {n: subprocess.Popen([sys.executable, "-c", f"import {n}"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.PIPE, text=True) for n in batch}
-        for n, p in procs.items():
-            _, err = p.communicate(timeout=120)
-            if p.returncode:
-                failed[n] = err.strip().splitlines()[-1] if err.strip() else f"exit {p.returncode}"
-    assert failed == {}
+    code = f"PRELOADED = {PRELOADED!r}\nNAMES = {sorted(MODULES)!r}\n" + _DRIVER
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == {}
+
+
+def test_the_import_check_finds_a_module_that_needs_another_first(tmp_path):
+    """The check can fail: ``pkg.c`` works after ``pkg.a`` (which loads ``pkg.b``), not alone."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "b.py").write_text("X = 1\n")
+    (pkg / "a.py").write_text("import pkg.b\n")
+    (pkg / "c.py").write_text("import pkg\nvalue = pkg.b.X\n")  # works only once something imported pkg.b
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    code = "PRELOADED = ()\nNAMES = ['pkg.a', 'pkg.c']\n" + _DRIVER.replace("m == \"mjquad\" or m.startswith(\"mjquad.\")", "m == \"pkg\"")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    failed = json.loads(r.stdout.strip().splitlines()[-1])
+    assert list(failed) == ["pkg.c"] and "AttributeError" in failed["pkg.c"]
 
 
 @pytest.mark.parametrize("name", ["mjquad.campaign.spec", "mjquad.campaign.tables"])
