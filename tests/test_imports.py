@@ -52,15 +52,10 @@ def _module_level(body: list[ast.stmt]):
 
 
 def _every_level(tree: ast.Module):
-    """Every import statement that can run: at module level, in functions and methods (the
-    function-local ones), but not under ``if TYPE_CHECKING:``, which never runs and names types
-    for annotations only.
+    """Every import statement: at module level, in functions and methods (the function-local
+    ones) and under ``if TYPE_CHECKING:`` too (a type-only import is a dependency all the same).
     """
-    skip = set()
-    for n in ast.walk(tree):
-        if isinstance(n, ast.If) and _is_type_checking(n.test):
-            skip.update(id(m) for b in n.body for m in ast.walk(b))
-    return [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom)) and id(n) not in skip]
+    return [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
 
 
 def _targets(name: str, node: ast.Import | ast.ImportFrom) -> set[str]:
@@ -127,7 +122,7 @@ def test_the_cycle_finder_finds_cycles():
 
 
 def test_imports_are_acyclic_at_every_level():
-    """Function-local imports count: a cycle hidden inside a function is still a cycle."""
+    """Function-local and type-only imports count: a cycle hidden inside a function is still a cycle."""
     graph = import_graph(all_levels=True)
     assert len(graph) > 30 and "mjquad.campaign.runner" in graph  # every module was read
     assert "mjquad.campaign.spec" in graph["mjquad.campaign.rundir"]  # and its imports

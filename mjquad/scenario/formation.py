@@ -1,16 +1,17 @@
 """The formation's geometry: each follower's slot in its target's yaw-aligned frame, the virtual
 point a slot gives, and the spacings that keep the slots apart and inside the arena.
+
+The schema's dataclasses call these functions when they are made, so this module takes them as
+plain objects (annotated ``Any``: a :class:`~mjquad.scenario.schema.Scenario`, ``Formation`` or
+``VehicleSpec`` by its docstrings) and never imports the schema.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 from mjquad.scenario.limits import ARENA_LIMIT_M, FORMATION_MARGIN_M
-
-if TYPE_CHECKING:  # the schema's dataclasses call these checks: only their names are needed here
-    from mjquad.scenario.schema import Formation, Scenario
 
 __all__ = [
     "slot_offsets",
@@ -21,7 +22,7 @@ __all__ = [
 ]
 
 
-def slot_offsets(fm: Formation) -> dict[str, tuple[str, tuple[float, float]]]:
+def slot_offsets(fm: Any) -> dict[str, tuple[str, tuple[float, float]]]:
     """follower → (root, offset) at unit spacing and yaw 0 [m per m of spacing_m].
 
     The root is the vehicle with waypoints at the end of the follower's chain of targets (the
@@ -44,7 +45,7 @@ def slot_offsets(fm: Formation) -> dict[str, tuple[str, tuple[float, float]]]:
     return out
 
 
-def max_formation_spacing_m(s: Scenario, paths: Mapping[str, Any] | None = None) -> float:
+def max_formation_spacing_m(s: Any, paths: Mapping[str, Any] | None = None) -> float:
     """Largest spacing_m [m] for which every follower's virtual point, for its root vehicle at
     its start and at each of its waypoints (yaw 0), lies within ``|x|, |y| <= ARENA_LIMIT_M``.
 
@@ -70,7 +71,7 @@ def max_formation_spacing_m(s: Scenario, paths: Mapping[str, Any] | None = None)
     return best
 
 
-def min_formation_spacing_m(fm: Formation, vehicle_radius_m: float) -> float:
+def min_formation_spacing_m(fm: Any, vehicle_radius_m: float) -> float:
     """Smallest spacing_m [m] that keeps every two vehicles of a formation at least
     2 ``vehicle_radius_m`` + :data:`FORMATION_MARGIN_M` apart (centres) when all sit on their slots.
 

@@ -1,13 +1,17 @@
 """The checks of a scenario: rates, names, points, trajectories, the formation's targets and
 spacing, geometry against the vehicles' hulls and the obstacles, the log's size. Each failure is a
 one-line :class:`~mjquad.errors.ConfigError` naming the field and what was expected.
+
+The schema's dataclasses call these functions when they are made, so this module takes them as
+plain objects (annotated ``Any``: a :class:`~mjquad.scenario.schema.Scenario`, ``Formation`` or
+``VehicleSpec`` by its docstrings) and never imports the schema.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import Any, Mapping
 
 from mjquad.errors import ConfigError
 from mjquad.scenario.formation import max_formation_spacing_m, min_formation_spacing_m
@@ -30,9 +34,6 @@ from mjquad.scenario.limits import (
     control_substeps,
     log_size_bytes,
 )
-
-if TYPE_CHECKING:  # the schema's dataclasses call these checks: only their names are needed here
-    from mjquad.scenario.schema import Formation, Scenario, VehicleSpec
 
 __all__ = [
     "check_scenario_name",
@@ -83,7 +84,7 @@ def _bytes_text(n: float) -> str:
     return f"{int(n)} B"
 
 
-def _check_log_size(s: Scenario) -> None:
+def _check_log_size(s: Any) -> None:
     V = len(s.vehicles)
     wind, noise = s.disturbances.wind_on, s.disturbances.noise_on
     est = log_size_bytes(s.duration_s, s.physics_dt_s, s.control_dt_s, n_vehicles=V, wind=wind, noise=noise)
@@ -101,7 +102,7 @@ def _check_log_size(s: Scenario) -> None:
     )
 
 
-def _check_rates(s: Scenario) -> None:
+def _check_rates(s: Any) -> None:
     dt = s.physics_dt_s
     if isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0 and not (MIN_PHYSICS_DT_S <= dt <= MAX_PHYSICS_DT_S):
         raise ConfigError(
@@ -117,7 +118,7 @@ def _check_rates(s: Scenario) -> None:
         )
 
 
-def _check_formation_targets(s: Scenario, paths: Mapping[str, Any] | None = None) -> None:
+def _check_formation_targets(s: Any, paths: Mapping[str, Any] | None = None) -> None:
     fm = s.formation
     assert fm is not None
     targets = {f: fm.target_of(f) for f in fm.followers}
@@ -149,7 +150,7 @@ def _float_field(field: str, x: Any, unit: str, strict: bool = True) -> float:
     return float(x)
 
 
-def check_trajectory(f: str, v: VehicleSpec) -> None:
+def check_trajectory(f: str, v: Any) -> None:
     """Structural checks of ``v.trajectory`` (``f``: the vehicle's field, ``vehicles[i]``): its
     kind and keys, every value's type, sign and unit, the curve inside the arena and below
     :data:`MAX_ALTITUDE_M` (circle and lemniscate: their extent; min-snap: its polynomial, sampled
@@ -235,7 +236,7 @@ def check_trajectory(f: str, v: VehicleSpec) -> None:
         )
 
 
-def validate(s: Scenario) -> None:
+def validate(s: Any) -> None:
     """Structural validation of a scenario (everything that needs no vehicle model)."""
     check_scenario_name(s.name)
     _positive("duration_s", s.duration_s, "s")
@@ -319,7 +320,7 @@ def validate(s: Scenario) -> None:
     _check_log_size(s)
 
 
-def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: float,
+def check_geometry(s: Any, vehicle_radius_m: float, vehicle_half_height_m: float,
                    *,
                    paths: Mapping[str, tuple[Any, Any]] | None = None) -> None:
     """Geometric validation that needs the vehicle's size (read back from the MJCF).
@@ -364,7 +365,7 @@ def check_geometry(s: Scenario, vehicle_radius_m: float, vehicle_half_height_m: 
             _check_formation_targets(s, {k: p for k, (_, p) in paths.items()})
 
 
-def check_trajectory_path(s: Scenario, i: int, times, *, pos, vehicle_radius_m: float,
+def check_trajectory_path(s: Any, i: int, times, *, pos, vehicle_radius_m: float,
                           vehicle_half_height_m: float) -> None:
     """The reference positions ``pos`` (N, 3) [m] of vehicle ``i``'s trajectory at ``times`` [s]
     (every control tick: what the controllers are asked to track) inside the arena, below
@@ -401,7 +402,7 @@ def check_trajectory_path(s: Scenario, i: int, times, *, pos, vehicle_radius_m: 
                                   f"({P[j, 0]:.3f}, {P[j, 1]:.3f}, {P[j, 2]:.3f}) m")
 
 
-def check_formation_spacing(fm: Formation, vehicle_radius_m: float) -> None:
+def check_formation_spacing(fm: Any, vehicle_radius_m: float) -> None:
     """ConfigError when two formation slots are closer than two hull radii plus the margin."""
     need = 2.0 * vehicle_radius_m + FORMATION_MARGIN_M
     lmin = min_formation_spacing_m(fm, vehicle_radius_m)
