@@ -28,7 +28,7 @@ from mjquad.control import params as P
 from mjquad.control.base import Command, ControllerContext
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.reference.base import WaypointSchedule
 from mjquad.scenario import Obstacle
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare

@@ -21,7 +21,7 @@ from mjquad.figures import flight as plots
 from mjquad.figures import style
 from mjquad.figures.sets import run_figures
 from mjquad.flight import runner
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 from mjquad.scenario import Obstacle, Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare

@@ -15,7 +15,7 @@ from mjquad.control.qp import SolverSettings
 from mjquad.dynamics.plant import quat_to_euler
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
-from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.reference.base import WaypointSchedule
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
 

@@ -15,16 +15,8 @@ from mjquad.cli import main
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
 from mjquad.flight.metrics import TRACKING_SETTLING_S, success
-from mjquad.reference.trajectories import (
-    Circle,
-    CsvTrajectory,
-    Lemniscate,
-    MinimumSnap,
-    WaypointSchedule,
-    read_csv_trajectory,
-    reference_for,
-    sample,
-)
+from mjquad.reference.base import WaypointSchedule, sample
+from mjquad.reference.trajectories import Circle, CsvTrajectory, Lemniscate, MinimumSnap, read_csv_trajectory, reference_for
 from mjquad.scenario import TrajectorySpec, VehicleSpec, load_scenario_file, scenario_from_dict, to_toml
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare

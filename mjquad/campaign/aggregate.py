@@ -30,7 +30,7 @@ from mjquad.campaign.spec import CampaignSpec, run_dir
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import read_metrics
 from mjquad.flight.metrics import success
-from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.reference.base import WaypointSchedule
 from mjquad.scenario import Scenario, VehicleSpec
 
 __all__ = [

@@ -7,7 +7,7 @@ A controller closes the loop for **one** vehicle. The simulation loop calls, in 
    the physics step, the obstacles, a seeded random generator). Clears all internal state.
 2. ``compute(t, state, ref)`` at every control tick (t = k·control_dt_s, k = 0, 1, …) with the
    vehicle's measured :class:`~mjquad.dynamics.plant.VehicleState` and its
-   :class:`~mjquad.reference.trajectories.Reference` (which may be read ahead). It returns either a
+   :class:`~mjquad.reference.base.Reference` (which may be read ahead). It returns either a
    :class:`Command` — held (zero-order hold) until the next tick — or ``None`` when the
    controller has an inner loop (``inner_loop = True``).
 3. If ``inner_loop`` is True, ``inner(phi, theta, psi, dphi, dtheta, dpsi)`` at **every
@@ -37,7 +37,7 @@ import numpy as np
 
 from mjquad.dynamics.plant import VehicleState
 from mjquad.model.vehicle import VehicleParams
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 from mjquad.scenario import Obstacle
 
 __all__ = [

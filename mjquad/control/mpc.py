@@ -25,7 +25,7 @@ it commanded, rotated into the new frame. With ψ = 0 every rotation is the iden
 
 so the vertical thrust is m·g + δf as the model assumes.
 
-**Trajectory feed-forward** (a reference with :attr:`~mjquad.reference.trajectories.Reference.feed_forward`,
+**Trajectory feed-forward** (a reference with :attr:`~mjquad.reference.base.Reference.feed_forward`,
 ``MPCParams.feed_forward``). The model has position and velocity as its state and the tilt and
 thrust change as its input, so the reference's acceleration is an input the MPC can be told in
 advance: over the horizon, u_ff(k+i) = (−r̈′_y/g, r̈′_x/g, m·r̈_z), i = 0…Hp−1, where r̈ is the
@@ -85,7 +85,7 @@ from mjquad.control.pd import PDGains, attitude_terms, sat, wrap_angle
 from mjquad.control.qp import QP_SOLVERS, SolverSettings
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 
 __all__ = [
     "MPC_ATTITUDE_GAINS",

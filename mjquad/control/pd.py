@@ -18,7 +18,7 @@ tilt θ ≈ −(σ_dx + σ_px)/k_pθ, so the largest tilt is (b_dx + b_px)/k_pθ
 k_px e) has ω_p = √(g·k_px/k_pθ) ≈ 1.0 rad/s, ζ ≈ 0.6, with a cruise speed b_px/k_dx ≈ 0.7 m/s
 while σ_px is saturated. The altitude loop has ω_z = 2 rad/s (k_pz = m·ω_z²) on every vehicle: its gains are per kg.
 
-Feed-forward (for a smooth trajectory, :attr:`mjquad.reference.trajectories.Reference.feed_forward`). The
+Feed-forward (for a smooth trajectory, :attr:`mjquad.reference.base.Reference.feed_forward`). The
 velocity terms act on ẋ − ẋ_r. The reference's acceleration r̈ enters through the same
 cascade: the position model ẍ = g·θ, ÿ = −g·φ (hover, yaw-aligned frame) needs the tilt
 θ_ff = r̈_x/g, φ_ff = −r̈_y/g to fly r̈ with no error; the attitude P-term −k_pθ·(θ − θ_ff) is
@@ -56,7 +56,7 @@ from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.params import check_knobs, knob
 from mjquad.dynamics.plant import VehicleState
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 
 __all__ = [
     "PDGains",

@@ -14,7 +14,7 @@ altitude panels), ``error`` (distance to the reference over time), ``inputs_<veh
 controller's compute time per control tick against the control period) and, when the log holds
 the MPC's plans, ``plans`` (a few predicted paths over the flown one).
 
-**The reference** drawn is sampled from the :class:`~mjquad.reference.trajectories.Reference` objects over the
+**The reference** drawn is sampled from the :class:`~mjquad.reference.base.Reference` objects over the
 log's times (:func:`reference_samples`), so a moving trajectory appears as it was flown; a
 reference that depends on other vehicles' measured states (a formation virtual point) is taken
 from the log, where the loop recorded it.

@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mjquad.model.vehicle import VehicleParams
-from mjquad.reference.trajectories import WaypointSchedule
+from mjquad.reference.base import WaypointSchedule
 from mjquad.scenario import Obstacle, Scenario
 
 __all__ = [

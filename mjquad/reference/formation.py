@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 from mjquad.scenario.formation import virtual_point
 
 __all__ = [

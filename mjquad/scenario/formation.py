@@ -28,7 +28,7 @@ def slot_offsets(fm: Any) -> dict[str, tuple[str, tuple[float, float]]]:
     The root is the vehicle with waypoints at the end of the follower's chain of targets (the
     leader in the triangle); the offset is where the follower's virtual point sits from the
     root's position when every vehicle of the chain has yaw 0, the yaw every reference holds
-    (:meth:`mjquad.reference.trajectories.Reference.yaw`). Slot +1 (the first follower) is (−√3/2, +½), slot
+    (:meth:`mjquad.reference.base.Reference.yaw`). Slot +1 (the first follower) is (−√3/2, +½), slot
     −1 (−√3/2, −½) from its target (:func:`mjquad.scenario.formation.virtual_point`). The targets must
     form no cycle (:func:`validate` checks that first).
     """

@@ -16,8 +16,9 @@ from mjquad import control
 from mjquad.control.model_check import MAX_ERROR, hover_model_error
 from mjquad.errors import ConfigError, MjquadError, warn
 from mjquad.model.world import World, build_scenario_world
+from mjquad.reference.base import Reference, Trajectory
 from mjquad.reference.formation import VirtualPointReference
-from mjquad.reference.trajectories import Reference, Trajectory, reference_for
+from mjquad.reference.trajectories import reference_for
 from mjquad.scenario import Scenario
 from mjquad.scenario.validate import check_geometry
 from mjquad.scenario.vehicles import is_builtin

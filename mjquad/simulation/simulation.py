@@ -40,7 +40,7 @@ from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
 from mjquad.errors import ExitStatus, one_line
 from mjquad.model.world import World
-from mjquad.reference.trajectories import Reference
+from mjquad.reference.base import Reference
 from mjquad.scenario import Scenario
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances, Realisation, realise
