@@ -17,8 +17,9 @@ from mjquad import control
 from mjquad.cli import main as cli_main
 from mjquad.control import DangerZone
 from mjquad.errors import ExitStatus
-from mjquad.figures import flight as plots
 from mjquad.figures import style
+from mjquad.figures.data import danger_zones, plan_array, reference_samples
+from mjquad.figures.paths import plot_paths_overlay
 from mjquad.figures.sets import run_figures
 from mjquad.flight import runner
 from mjquad.reference.base import Reference
@@ -119,10 +120,10 @@ def test_reference_is_sampled_from_the_reference_objects(hop_run):
     class Placed(Circle):  # placed from measured states (as a virtual point): its position() only extrapolates
         follows_states = True
 
-    r = plots.reference_samples([Circle()], log)
+    r = reference_samples([Circle()], log)
     np.testing.assert_allclose(r[:, 0, 0], np.cos(log.t))
     # a reference placed from measured states comes from the log
-    np.testing.assert_array_equal(plots.reference_samples([Placed()], log), log.ref)
+    np.testing.assert_array_equal(reference_samples([Placed()], log), log.ref)
 
 
 def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):
@@ -148,7 +149,7 @@ def test_plans_figure_from_a_log_with_plans(hop_run, tmp_path):
         formats=("png",),
     )
     assert figs["plans"] == "plans.png" and (tmp_path / "plans.png").stat().st_size > 1000
-    assert plots.plan_array(plan, 1).shape == (K, 1, H, 3)
+    assert plan_array(plan, 1).shape == (K, 1, H, 3)
 
 
 def test_danger_zones_are_labelled_with_their_radii():
@@ -156,12 +157,12 @@ def test_danger_zones_are_labelled_with_their_radii():
         return types.SimpleNamespace(danger_zones=lambda o: tuple(DangerZone(s, e, o.radius + 0.26 + e) for s, e in zones))
 
     o = Obstacle((0.0, 0.0), 0.15, 2.0)
-    z = plots.danger_zones([declaring(("d_D", 0.6), ("d_M", 0.8))], [o])
+    z = danger_zones([declaring(("d_D", 0.6), ("d_M", 0.8))], [o])
     assert [round(r, 2) for _, _, r, _ in z] == [1.01, 1.21]
     assert "d_D = 0.60 m" in z[0][3] and "1.01 m" in z[0][3] and "d_M = 0.80 m" in z[1][3]
-    (one,) = plots.danger_zones([declaring(("d_D", 0.6), ("d_M", 0.6))], [o])  # equal radii: one circle, both names
+    (one,) = danger_zones([declaring(("d_D", 0.6), ("d_M", 0.6))], [o])  # equal radii: one circle, both names
     assert "d_D = 0.60 m = d_M = 0.60 m" in one[3]
-    assert plots.danger_zones([control.make("pd")], [o]) == []  # a controller without zones draws none
+    assert danger_zones([control.make("pd")], [o]) == []  # a controller without zones draws none
 
 
 def test_obstacle_mpc_declares_its_zones_from_its_parameters_and_hull():
@@ -250,7 +251,7 @@ def test_overlaid_paths_never_hide_each_other(monkeypatch, tmp_path):
     monkeypatch.setattr(style, "save", grab)
     t = np.linspace(0, 1, 50)
     pos = np.stack([t, t, 0 * t + 1], axis=1)[:, None]
-    plots.plot_paths_overlay(
+    plot_paths_overlay(
         tmp_path / "o.png", "overlay", [("pd", pos, True), ("mpc", pos, True), ("pd", pos + 0.01, False)]
     )
     pd_, mpc = lines["pd"], lines["mpc"]

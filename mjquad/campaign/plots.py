@@ -52,8 +52,8 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjquad.figures import flight as plots  # local: matplotlib only when the plots are drawn
-    from mjquad.figures.flight import COLORS, DPI, FIGSIZE_IN  # local: as above
+    from mjquad.figures.data import COLORS, DPI, FIGSIZE_IN  # local: matplotlib only when the plots are drawn
+    from mjquad.figures.paths import plot_paths_overlay  # local: as above
 
     root = Path(root)
     (root / "plots").mkdir(exist_ok=True)
@@ -73,7 +73,7 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
         paths = [(c, a["pos"], sd == seed) for c in spec.labels for sd, a in logs.get(c, [])]
         main_logs = [a for c in spec.labels for sd, a in logs.get(c, []) if sd == seed and "ref" in a]
         refs = [main_logs[0]["ref"][:, vi] for vi in range(len(names))] if main_logs else []
-        p = plots.plot_paths_overlay(root / "plots" / f"{s.name}_xy.png", f"{s.name}: xy paths (seed {seed}{faint})",
+        p = plot_paths_overlay(root / "plots" / f"{s.name}_xy.png", f"{s.name}: xy paths (seed {seed}{faint})",
                                      paths, refs=refs, waypoints=[np.array(v.waypoints) for v in s.vehicles],
                                      obstacles=s.obstacles)
         out[f"plot {s.name} xy"] = str(p)

@@ -18,6 +18,8 @@ import numpy as np
 
 from mjquad.figures import flight as plots
 from mjquad.figures import style
+from mjquad.figures.data import draw_obstacles, thesis_title
+from mjquad.figures.paths import plot_3d, plot_xy
 from mjquad.figures.style import plt
 from mjquad.scenario import Scenario
 
@@ -114,7 +116,7 @@ def formation_figures(
                     log,
                     a,
                     out / f"{who}_{'xy'[a]}_t.png",
-                    title=plots.thesis_title(n, f"Position {'xy'[a]} of {who}"),
+                    title=thesis_title(n, f"Position {'xy'[a]} of {who}"),
                     refs=refs,
                     vehicles=[i],
                     roles=roles,
@@ -125,10 +127,10 @@ def formation_figures(
                 )
             )
         put(
-            plots.plot_3d(
+            plot_3d(
                 log,
                 out / f"{who}_3d.png",
-                plots.thesis_title(n, f"3-D position of {who}"),
+                thesis_title(n, f"3-D position of {who}"),
                 refs=refs,
                 vehicles=[i],
                 roles=roles,
@@ -138,7 +140,7 @@ def formation_figures(
         )
     put(
         plots.plot_angles(
-            log, out / "angles.png", plots.thesis_title(n, "Angles"), limit_deg=limit_deg, roles=roles, formats=formats
+            log, out / "angles.png", thesis_title(n, "Angles"), limit_deg=limit_deg, roles=roles, formats=formats
         )
     )
     T = float(log.t[-1]) if len(log.t) else 0.0
@@ -147,7 +149,7 @@ def formation_figures(
             log,
             refs,
             out / "formation_plane.png",
-            title=plots.thesis_title(n, "Formation"),
+            title=thesis_title(n, "Formation"),
             instants_s=[f * T for f in SNAPSHOT_FRACTIONS],
             roles=roles,
             hull_radius_m=hull_radius_m,
@@ -157,7 +159,7 @@ def formation_figures(
         )
     )
     # not a thesis figure: every path with its reference or virtual point
-    figs["xy_paths"] = plots.plot_xy(
+    figs["xy_paths"] = plot_xy(
         log,
         out / "xy_path.png",
         "Paths in the plane",
@@ -193,7 +195,7 @@ def plot_formation_plane(
     V = len(log.vehicle_names)
     with style.figure_style():
         fig, ax = style.figure(style.PLAN_HEIGHT_IN + 0.3)
-        plots.draw_obstacles(ax, obstacles, with_radius=False)
+        draw_obstacles(ax, obstacles, with_radius=False)
         for i in range(V):
             ax.plot(
                 log.pos[:, i, 0],

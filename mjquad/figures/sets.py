@@ -11,23 +11,10 @@ from typing import Sequence
 import numpy as np
 
 from mjquad.figures import style
-from mjquad.figures.flight import (
-    danger_zones,
-    log_plans,
-    plot_angles,
-    plot_axis,
-    plot_compute_time,
-    plot_error,
-    plot_inputs,
-    plot_plans,
-    plot_rotors,
-    plot_states,
-    plot_xy,
-    reference_samples,
-    thesis_title,
-    waypoints_of,
-)
+from mjquad.figures.data import danger_zones, log_plans, reference_samples, thesis_title, waypoints_of
+from mjquad.figures.flight import plot_angles, plot_axis, plot_compute_time, plot_error, plot_inputs, plot_rotors, plot_states
 from mjquad.figures.formation import formation_figures, reference_names, roles_of
+from mjquad.figures.paths import plot_plans, plot_xy
 
 __all__ = [
     "run_figures",
