@@ -20,7 +20,8 @@ import os
 import numpy as np
 
 from mjquad.control.mpc import MPCController
-from mjquad.control.obstacle_mpc import THESIS_OBSTACLE_ANGLE_DEG, ObstacleMPCController
+from mjquad.control.obstacle_mpc import ObstacleMPCController
+from mjquad.control.obstacle_params import THESIS_OBSTACLE_ANGLE_DEG
 from mjquad.control.qp import SolverSettings
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios

@@ -81,7 +81,7 @@ POSITIONAL_KERNELS = {
     "mjquad.dynamics.mixer:Mixer.mix", "mjquad.dynamics.mixer:Mixer.mix_unclamped",
     "mjquad.dynamics.mixer:GeneralMixer.mix", "mjquad.dynamics.mixer:GeneralMixer.mix_unclamped",
     "mjquad.control.base:Controller.inner", "mjquad.control.pd:SaturatedPD.inner", "mjquad.control.pd:attitude_terms",
-    "mjquad.control.pd:SaturatedPD.position_terms", "mjquad.control.mpc:MPCController.inner", "mjquad.control.mpc:AttitudeMPCController.inner",
+    "mjquad.control.pd:SaturatedPD.position_terms", "mjquad.control.mpc:MPCController.inner", "mjquad.control.mpc_variants:AttitudeMPCController.inner",
     "mjquad.control.mpc:MPCController.extra_step", "mjquad.control.mpc:MPCController.solve_step",
     "mjquad.control.obstacle_mpc:ObstacleMPCController.extra_step", "mjquad.control.obstacle_mpc:ObstacleMPCController.solve_step",
     "mjquad.control.obstacle_mpc:thesis_penalty", "mjquad.control.mpc_core:LinearMPC.solve", "mjquad.envs.quadrotor:RateLoop.inner",

@@ -19,7 +19,8 @@ from test_pd_square import attitude_overshoot
 
 from mjquad.control import authority, make
 from mjquad.control.base import ControllerContext
-from mjquad.control.mpc import MPC_ATTITUDE_GAINS, AttitudeMPCParams, MPCParams
+from mjquad.control.mpc_params import MPC_ATTITUDE_GAINS, MPCParams
+from mjquad.control.mpc_variants import AttitudeMPCParams
 from mjquad.control.pd import PDGains, sat
 from mjquad.flight import runner
 from mjquad.model.world import build_world

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from mjquad import control
-from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController, MPCParams, rotate_xy
+from mjquad.control.mpc import MPCController, rotate_xy
+from mjquad.control.mpc_params import MPC_ATTITUDE_GAINS, MPCParams
 from mjquad.control.qp import SolverSettings
 from mjquad.dynamics.plant import quat_to_euler
 from mjquad.errors import ConfigError
@@ -202,7 +203,7 @@ def test_bad_parameters_are_config_errors(kw, field):
 
 def test_a_first_costed_step_beyond_the_horizon_is_rejected_at_the_control_rate():
     """Hw counts steps, the horizon is in seconds: the check needs the control period."""
-    from mjquad.control.mpc import MPCParams
+    from mjquad.control.mpc_params import MPCParams
 
     assert MPCParams(hw=150).steps(0.01) == (200, 10)
     with pytest.raises(ConfigError) as e:
@@ -227,8 +228,8 @@ def test_stats_before_and_after_reset_are_json_serialisable():
 def attitude_mpc_step_overshoot(params=None) -> float:
     """Overshoot [fraction] of the attitude MPC on its own model for a 10° tilt step from rest."""
     from mjquad.control.linear_model import attitude_model
-    from mjquad.control.mpc import AttitudeMPCParams
     from mjquad.control.mpc_core import LinearMPC
+    from mjquad.control.mpc_variants import AttitudeMPCParams
     from mjquad.model.world import build_world
 
     a = params or AttitudeMPCParams()

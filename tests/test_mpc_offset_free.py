@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mjquad import control
-from mjquad.control.mpc import OFFSET_FREE_GAIN, MPCParams
+from mjquad.control.mpc_params import MPCParams
+from mjquad.control.mpc_variants import OFFSET_FREE_GAIN
 from mjquad.errors import ConfigError, ExitStatus
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios

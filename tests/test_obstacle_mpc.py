@@ -13,14 +13,10 @@ from conftest import logs_equal, short_scenario
 
 from mjquad import control
 from mjquad.control.base import ControllerContext
-from mjquad.control.mpc import MPC_ATTITUDE_GAINS, MPCController
-from mjquad.control.obstacle_mpc import (
-    PASSED,
-    THESIS_OBSTACLE_ANGLE_DEG,
-    ObstacleMPCController,
-    ObstacleParams,
-    thesis_penalty,
-)
+from mjquad.control.mpc import MPCController
+from mjquad.control.mpc_params import MPC_ATTITUDE_GAINS
+from mjquad.control.obstacle_mpc import PASSED, ObstacleMPCController, thesis_penalty
+from mjquad.control.obstacle_params import THESIS_OBSTACLE_ANGLE_DEG, ObstacleParams
 from mjquad.dynamics.plant import VehicleState, quat_to_euler
 from mjquad.errors import ConfigError
 from mjquad.flight import runner

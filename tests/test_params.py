@@ -17,12 +17,9 @@ from conftest import hop_toml
 from mjquad import control
 from mjquad.cli import main
 from mjquad.control import params as P
-from mjquad.control.mpc import (
-    AttitudeMPCController,
-    MPCController,
-    MPCParams,
-    OffsetFreeMPCController,
-)
+from mjquad.control.mpc import MPCController
+from mjquad.control.mpc_params import MPCParams
+from mjquad.control.mpc_variants import AttitudeMPCController, OffsetFreeMPCController
 from mjquad.control.obstacle_mpc import ObstacleMPCController
 from mjquad.control.pd import SaturatedPD
 from mjquad.errors import ConfigError

@@ -17,7 +17,7 @@ from test_mpc_flight import attitude_l1_gain, euler_per_physics_step
 from test_pd_square import attitude_overshoot
 
 from mjquad.cli import main
-from mjquad.control.mpc import MPCParams
+from mjquad.control.mpc_params import MPCParams
 from mjquad.control.pd import PDGains
 from mjquad.dynamics.mixer import GeneralMixer, Mixer, make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, body_torques, read_state_into

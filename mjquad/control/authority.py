@@ -184,7 +184,7 @@ def fit(params: VehicleParams, demand: tuple[float, float]) -> Fit:
 
 
 def fit_mpc_params(p, f: Fit):
-    """An :class:`~mjquad.control.mpc.MPCParams` on the time axis of ``f`` (module docstring):
+    """An :class:`~mjquad.control.mpc_params.MPCParams` on the time axis of ``f`` (module docstring):
     its inner attitude gains scaled, its tilt limit ×λ², tilt slew ×λ³, horizons and braking time
     ×1/λ, tilt-rate weight ×1/λ⁶. ``p`` itself when nothing is scaled.
     """

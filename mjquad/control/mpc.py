@@ -66,6 +66,10 @@ limits), i.e. "stop where you are" rather than coasting on with zero tilt.
 
 ``mpc-att`` (:class:`AttitudeMPCController`) is the same position MPC with the inner loop
 replaced by a linear MPC on the attitude model (A_R, B_R) at the physics rate.
+
+
+Its parameters are in :mod:`mjquad.control.mpc_params`, its variants ``mpc-of`` and ``mpc-att`` in
+:mod:`mjquad.control.mpc_variants`.
 """
 
 from __future__ import annotations
@@ -78,163 +82,25 @@ import numpy as np
 
 from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
-from mjquad.control.linear_model import attitude_model, position_model, with_acceleration_disturbance
+from mjquad.control.linear_model import position_model, with_acceleration_disturbance
 from mjquad.control.mpc_core import SOURCE_SAFE, LinearMPC, Solution
-from mjquad.control.params import check_knobs, derive, knob, knob_like
-from mjquad.control.pd import PDGains, attitude_terms, sat, wrap_angle
-from mjquad.control.qp import QP_SOLVERS, SolverSettings
+from mjquad.control.mpc_params import MIN_FEEDBACK_FRACTION, MPCParams
+from mjquad.control.pd import attitude_terms, sat
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.base import Reference
 
 __all__ = [
-    "MPC_ATTITUDE_GAINS",
-    "MIN_FEEDBACK_FRACTION",
-    "MPCParams",
-    "horizon_steps",
     "rotate_xy",
     "MPCController",
-    "OFFSET_FREE_GAIN",
-    "OffsetFreeMPCParams",
-    "OffsetFreeMPCController",
-    "AttitudeMPCParams",
-    "AttitudeMPCController",
 ]
 
-#: Inner attitude loop of the MPC: ω_a = √400 = 20 rad/s, ζ = 28/(2·20) = 0.7. The position
-#: model (A_T, B_T) treats the tilt command as the tilt; the residual lag of the attitude loop
-#: (≈ 2ζ/ω_a = 0.07 s) must be small against the position loop. With the PD's own attitude gains
-#: (ω_a = 8 rad/s, lag 0.17 s) a linear analysis of the MPC's closed loop gives 35% instead of
-#: 9% overshoot on a step. The bounds keep b_p + b_d = 70 rad/s² inside the roll/pitch
-#: authority at hover, 2·(f_max − m·g/4)·l/I_xx ≈ 78 rad/s² for the AR.Drone-like vehicle.
-MPC_ATTITUDE_GAINS = PDGains(kp_att=400.0, kd_att=28.0, b_p_att=40.0, b_d_att=30.0)
+
+
 
 #: ``Command(*fields)`` without the NamedTuple's Python-level ``__new__`` (the same object, built
 #: as that ``__new__`` builds it; the inner loop makes one per vehicle and physics step).
 _new_tuple = tuple.__new__
-
-#: Share of the tilt and thrust-change range kept for the feedback when a trajectory's
-#: feed-forward is on [-]: a trajectory that asks for more than 70% of the 10° tilt limit gets
-#: its feed-forward clipped there, so the MPC still has 3° (0.5 m/s² of correction) to reject
-#: errors with; the total stays within the limit either way.
-MIN_FEEDBACK_FRACTION = 0.3
-
-
-@dataclasses.dataclass(frozen=True)
-class MPCParams:
-    """Parameters of the position MPC (units in brackets).
-
-    Horizons are in seconds and the weights are those of a cost integrated over time, so a change
-    of the control period T changes how finely the controller samples the same problem, not the
-    problem (:meth:`steps`, :meth:`step_weights`): Hp = round(horizon_s / T), Hu = round(control_horizon_s
-    / T) (at least 1), and with e the tracking error and u̇ ≈ Δu/T the input's rate,
-    Σ q_step e² + r_step Δu² ≈ ∫ (q e² + r u̇²) dt for q_step = q·T and r_step = r/T. At the default
-    T = 0.02 s these are exactly the thesis' per-step values (Hp = 100, Hu = 5, q = 1 and 4, r = 1600
-    and 0.5).
-
-    Attributes:
-        horizon_s: prediction horizon Hp·T [s]. 2 s: the horizon must cover the braking
-            from the speeds the tilt limit allows: a 4 m leg at a = g·tan 10° = 1.7 m/s²
-            reaches about 2.6 m/s, which takes 1.5 s to brake. With a 1 s preview
-            the MPC sees the need to brake too late and overshoots the square's corners by
-            about 1 m; with 2 s by about 0.2 m. Hp costs little: the QP's size is set by Hu.
-        control_horizon_s: control horizon Hu·T [s] (Δu(k+i|k) = 0 for i ≥ Hu). 0.1 s: the first
-            move hardly changes with more moves, and the QP has 3·Hu variables.
-        hw: first costed prediction step Hw [steps]; 1 (the default) costs from the first
-            predicted step, at any rate.
-        q_xy: tracking weight on x and y [1/(m² s)] (50: 1 per step at 50 Hz).
-        q_z: tracking weight on z [1/(m² s)] (200: 4 per step at 50 Hz).
-        r_tilt: weight on the rate of φ_d and θ_d [s/rad²] (32: 1600 per step at 50 Hz). It sets
-            how gently the tilt changes: the default makes the square's legs smooth (0.2 m
-            overshoot) while the tilt still reaches its limit at the start of each leg; a
-            sixteenth of it overshoots by 0.5 m.
-        r_thrust: weight on the rate of δf [s/N²] (0.01: 0.5 per step at 50 Hz).
-        angle_limit_deg: range limit on φ_d and θ_d [deg], 10° as the thesis' angles on the
-            square (about ±10°); the obstacle flight uses 6°.
-        thrust_delta_fraction: range limit |δf| ≤ this × m·g [-]; 0.5 keeps the total thrust
-            within the rotors' 4·f_max ≈ 1.9·m·g with room for the attitude torques.
-        tilt_slew_degps: slew limit on φ_d and θ_d [deg/s]; None: no slew constraint.
-        thrust_slew_n_s: slew limit on δf [N/s]; None: no slew constraint.
-        safe_brake_time_s: time constant [s] of the braking hover used as the last fallback.
-        attitude: gains of the inner attitude loop (only the attitude and yaw terms of the
-            :class:`PDGains` are used); default :data:`MPC_ATTITUDE_GAINS`.
-        solver: QP solver settings and the acceptance test (:class:`SolverSettings`).
-        qp_solver: ``daqp`` or ``osqp`` for the constrained steps, replacing ``solver.qp_solver``
-            (a parameter a scenario or ``--param`` can set; None keeps the settings' own).
-        disturbance_gain: λ of the disturbance observer [-], in [0, 1). 0 (the default) is the
-            thesis' MPC, with no disturbance model. λ > 0 makes the MPC offset-free: the model is
-            augmented with a constant acceleration disturbance d (world frame, m/s²), estimated
-            each tick from the velocity innovation, d̂ ← d̂ + λ·(v_k − v̂_k)/T, where v̂_k is the
-            velocity one period after tick k−1 predicted with the *measured* attitude at both
-            ends (so the attitude loop's lag is not mistaken for a disturbance) and d̂. The
-            estimate converges as (1 − λ)^k; wind, drag and a mass mismatch are what it absorbs.
-        feed_forward: use a smooth trajectory's acceleration as a known input over the horizon
-            (see the module docstring); False: its position preview only, for comparison.
-    """
-
-    horizon_s: float = knob(2.0, "s", "(0, 10]", doc="prediction horizon Hp·T")
-    control_horizon_s: float = knob(0.1, "s", "(0, 10]", doc="control horizon Hu·T, at most horizon_s")
-    hw: int = knob(1, "steps", "[1, inf)", doc="first costed prediction step Hw")
-    q_xy: float = knob(50.0, "1/(m² s)", "(0, inf)", doc="tracking weight on x and y")
-    q_z: float = knob(200.0, "1/(m² s)", "(0, inf)", doc="tracking weight on z")
-    r_tilt: float = knob(32.0, "s/rad²", "[0, inf)", doc="weight on the rate of φ_d and θ_d")
-    r_thrust: float = knob(0.01, "s/N²", "[0, inf)", doc="weight on the rate of δf")
-    angle_limit_deg: float = knob(10.0, "deg", "(0, 45)", doc="range limit on φ_d and θ_d")
-    thrust_delta_fraction: float = knob(0.5, "-", "(0, 1)", doc="range limit |δf| ≤ this × m·g")
-    tilt_slew_degps: float | None = knob(None, "deg/s", "(0, inf)", doc="slew limit on φ_d and θ_d (none: no limit)")
-    thrust_slew_n_s: float | None = knob(None, "N/s", "(0, inf)", doc="slew limit on δf (none: no limit)")
-    safe_brake_time_s: float = knob(1.0, "s", "(0, inf)", doc="time constant of the braking hover (last fallback)")
-    attitude: PDGains = MPC_ATTITUDE_GAINS
-    solver: SolverSettings = dataclasses.field(default_factory=SolverSettings)
-    disturbance_gain: float = knob(0.0, "-", "[0, 1)", doc="λ of the disturbance observer (0: off)")
-    feed_forward: bool = knob(True, "-", None,
-                              doc="follow a trajectory's own input (its acceleration as tilt and thrust) and decide only the deviation")
-    qp_solver: str | None = knob(None, "-", None, doc="QP solver of the constrained steps, daqp or osqp (none: the solver settings', daqp)")
-
-    def __post_init__(self) -> None:
-        check_knobs(self, "mpc")  # each parameter against its declared kind and bounds
-        if self.qp_solver is not None and self.qp_solver not in QP_SOLVERS:
-            raise ConfigError("mpc.qp_solver", f"expected one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
-        if self.control_horizon_s > self.horizon_s:
-            raise ConfigError("mpc.control_horizon_s", f"the control horizon ({self.control_horizon_s} s) must not exceed "
-                                                       f"the prediction horizon ({self.horizon_s} s)")
-        if not isinstance(self.attitude, PDGains):
-            raise ConfigError("mpc.attitude", f"expected PDGains, got {type(self.attitude).__name__}")
-        if not isinstance(self.solver, SolverSettings):
-            raise ConfigError("mpc.solver", f"expected SolverSettings, got {type(self.solver).__name__}")
-
-    def steps(self, dt_s: float) -> tuple[int, int]:
-        """(Hp, Hu) [steps] at control period ``dt_s`` [s] (see the class docstring)."""
-        hp, hu = horizon_steps(self.horizon_s, self.control_horizon_s, dt_s)
-        if self.hw > hp:
-            raise ConfigError("mpc.hw", f"Hw = {self.hw} must not exceed Hp = {hp} (horizon_s = {self.horizon_s} s at T = {dt_s} s)")
-        return hp, hu
-
-    def step_weights(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """(Q, R) per step at control period ``dt_s`` [s]: q·T on (x, y, z), r/T on the moves."""
-        return (np.array([self.q_xy, self.q_xy, self.q_z]) * dt_s,
-                np.array([self.r_tilt, self.r_tilt, self.r_thrust]) / dt_s)
-
-    @property
-    def solver_settings(self) -> SolverSettings:
-        """``solver`` with ``qp_solver`` applied."""
-        if self.qp_solver is None or self.qp_solver == self.solver.qp_solver:
-            return self.solver
-        return dataclasses.replace(self.solver, qp_solver=self.qp_solver)
-
-    @property
-    def angle_limit_rad(self) -> float:
-        return math.radians(self.angle_limit_deg)
-
-
-def horizon_steps(horizon_s: float, control_horizon_s: float, dt_s: float) -> tuple[int, int]:
-    """(Hp, Hu) [steps] of horizons [s] at a step ``dt_s`` [s]: Hp = round(horizon_s/dt_s), Hu at
-    least control_horizon_s (ceil, less a rounding allowance: 0.1 s / 0.02 s = 5.000000000000001),
-    both at least 1 and Hu ≤ Hp.
-    """
-    hp = max(1, round(horizon_s / dt_s))
-    hu = min(hp, max(1, math.ceil(control_horizon_s / dt_s - 1e-9)))
-    return hp, hu
 
 
 def rotate_xy(a: np.ndarray, c: float, s: float) -> np.ndarray:
@@ -662,161 +528,4 @@ class MPCController(Controller):
                                    "thrust_cap_n": float(self._ff_cap[2]), "clipped_ticks": self._ff_clipped}
         if p.disturbance_gain > 0.0 and hasattr(self, "d_hat"):
             out["disturbance_estimate_mps2"] = [float(v) for v in self.d_hat]  # at the end of the flight
-        return out
-
-
-#: Observer gain λ of ``mpc-of`` [-]: the estimate's error shrinks by (1 − λ) per tick, a time
-#: constant of T/λ = 0.2 s at 50 Hz — fast against the 2 s preview, slow enough that velocity
-#: noise of σ_v enters d̂ with only λ·σ_v/T ≈ 0.1 m/s² per 0.02 m/s.
-OFFSET_FREE_GAIN = 0.1
-
-
-@dataclasses.dataclass(frozen=True)
-class OffsetFreeMPCParams(MPCParams):
-    """:class:`MPCParams` of ``mpc-of``: ``disturbance_gain`` defaults to :data:`OFFSET_FREE_GAIN`."""
-
-    disturbance_gain: float = knob_like(MPCParams, "disturbance_gain", OFFSET_FREE_GAIN)
-
-
-@register("mpc-of")
-class OffsetFreeMPCController(MPCController):
-    """``mpc`` with the disturbance observer on (offset-free tracking under wind, drag or a
-    mass mismatch); ``disturbance_gain`` defaults to :data:`OFFSET_FREE_GAIN`.
-    """
-
-    Params = OffsetFreeMPCParams
-
-    def __init__(self, params: MPCParams | None = None, **overrides: Any):
-        if params is None:
-            overrides.setdefault("disturbance_gain", OFFSET_FREE_GAIN)
-        super().__init__(params, **overrides)
-
-
-@dataclasses.dataclass(frozen=True)
-class AttitudeMPCParams:
-    """Parameters of the attitude MPC of ``mpc-att``, run at the physics step h.
-
-    As for :class:`MPCParams`, horizons are in seconds and the weights are those of a cost
-    integrated over time (:meth:`steps`, :meth:`step_weights`): q_step = q·h, r_step = r/h. At the
-    default h = 2 ms (500 Hz) they are the per-step values the attitude MPC was tuned with:
-    Hp = 50, Hu = 5, q = 1 (tilt) and 0.25 (yaw), r = 1e-5.
-
-    Attributes:
-        att_horizon_s: prediction horizon [s]; 0.1 s, about twice the 90% rise time it gives on a
-            tilt step (0.08 s).
-        att_control_horizon_s: control horizon [s].
-        q_tilt: weight on φ − φ_d and θ − θ_d [1/(rad² s)].
-        q_yaw: weight on ψ − ψ_d [1/(rad² s)].
-        r_acc: weight on the rate of τ̃ [s/(rad/s²)²]; 2e-8 gives about 8% overshoot on a tilt
-            step (smaller values saturate the torque limit on every step change).
-        acc_limit_tilt: range limit on τ̃φ and τ̃θ [rad/s²], within the roll/pitch authority at
-            hover of the AR.Drone-like vehicle (≈ 78 rad/s², see :data:`MPC_ATTITUDE_GAINS`).
-        acc_limit_yaw: range limit on τ̃ψ [rad/s²] (the rotors' yaw authority is small:
-            c·4·(f_max − m g/4)/I_zz ≈ 7.8 rad/s²).
-
-    On another vehicle both limits are at most its authority about the axis, and where the
-    authority is below what the position MPC's inner loop asks the whole controller flies on a
-    stretched time axis (:mod:`mjquad.control.authority`): then the limits scale by λ⁴, the
-    horizons by 1/λ and r_acc by 1/λ⁶, as the position MPC's own parameters do.
-    """
-
-    att_horizon_s: float = knob(0.1, "s", "(0, 1]", doc="prediction horizon of the attitude MPC")
-    att_control_horizon_s: float = knob(0.01, "s", "(0, 1]", doc="control horizon of the attitude MPC; at most att_horizon_s")
-    q_tilt: float = knob(500.0, "1/(rad² s)", "(0, inf)", doc="weight on φ − φ_d and θ − θ_d, integrated over time")
-    q_yaw: float = knob(125.0, "1/(rad² s)", "(0, inf)", doc="weight on ψ − ψ_d, integrated over time")
-    r_acc: float = knob(2e-8, "s/(rad/s²)²", "(0, inf)", doc="weight on the rate of τ̃, integrated over time")
-    acc_limit_tilt: float = knob(70.0, "rad/s²", "(0, inf)", doc="range limit on τ̃φ and τ̃θ (at most the vehicle's authority)")
-    acc_limit_yaw: float = knob(6.0, "rad/s²", "(0, inf)", doc="range limit on τ̃ψ (at most the vehicle's authority)")
-
-    def __post_init__(self) -> None:
-        check_knobs(self, "mpc-att")
-        if self.att_control_horizon_s > self.att_horizon_s:
-            raise ConfigError("mpc-att.att_control_horizon_s", f"the control horizon ({self.att_control_horizon_s} s) must "
-                                                               f"not exceed the prediction horizon ({self.att_horizon_s} s)")
-
-    def steps(self, dt_s: float) -> tuple[int, int]:
-        """(Hp, Hu) [steps] at the physics step ``dt_s`` [s]."""
-        return horizon_steps(self.att_horizon_s, self.att_control_horizon_s, dt_s)
-
-    def step_weights(self, dt_s: float) -> tuple[np.ndarray, float]:
-        """(Q, R) per step at step ``dt_s`` [s]: q·h on (φ, θ, ψ), r/h on the moves."""
-        return np.array([self.q_tilt, self.q_tilt, self.q_yaw]) * dt_s, self.r_acc / dt_s
-
-    def fitted(self, f: authority.Fit) -> "AttitudeMPCParams":
-        """These parameters on a vehicle of fit ``f`` (see the class docstring)."""
-        lam = f.time_scale
-        tilt = min(self.acc_limit_tilt * lam**4, min(f.authority_radps2[:2]))
-        yaw = min(self.acc_limit_yaw * f.time_scale_yaw**2, f.authority_radps2[2])
-        if not f.scaled and tilt == self.acc_limit_tilt and yaw == self.acc_limit_yaw:
-            return self
-        return derive(self, acc_limit_tilt=tilt, acc_limit_yaw=yaw, att_horizon_s=self.att_horizon_s / lam,
-                      att_control_horizon_s=self.att_control_horizon_s / lam, r_acc=self.r_acc / lam**6)
-
-
-@register("mpc-att")
-class AttitudeMPCController(MPCController):
-    """``mpc`` with its inner loop replaced by a linear MPC on (A_R, B_R) at the physics rate.
-
-    The attitude model (docs/models.md#attitude-model) is discretised by ZOH at the physics step; outputs (φ, θ, ψ),
-    input τ̃ (range-limited), reference (φ_d, θ_d, ψ_d) held over the horizon. The yaw error is
-    wrapped to [−π, π) before it enters the model (state ψ − ψ_d, reference 0). If the attitude
-    MPC ever reaches its safe fallback, that physics step uses the saturated PD's attitude terms of
-    :class:`MPCController` instead.
-
-    Args:
-        params: the position MPC's :class:`MPCParams`.
-        attitude_mpc: the attitude MPC's :class:`AttitudeMPCParams`.
-        **overrides: fields of :class:`MPCParams` to replace.
-    """
-
-    Params = (MPCParams, AttitudeMPCParams)
-
-    def __init__(self, params: MPCParams | None = None, attitude_mpc: AttitudeMPCParams | None = None, **overrides: Any):
-        super().__init__(params, **overrides)
-        self.attitude_mpc = _merge(AttitudeMPCParams, attitude_mpc, {})
-
-    def reset(self, ctx: ControllerContext) -> None:
-        super().reset(ctx)
-        a = self.attitude_mpc_flown = self.attitude_mpc.fitted(self.fit)
-        lim = np.array([a.acc_limit_tilt, a.acc_limit_tilt, a.acc_limit_yaw])
-        hp, hu = a.steps(ctx.physics_dt_s)
-        Q, R = a.step_weights(ctx.physics_dt_s)
-        self.att_core = LinearMPC(
-            attitude_model(ctx.params).discretise(ctx.physics_dt_s),
-            hp,
-            hu,
-            1,
-            Q=Q,
-            R=R,
-            u_min=-lim,
-            u_max=lim,
-            u_safe=np.zeros(3),
-            settings=self.params.solver_settings,
-        )
-        self._att_ref = np.zeros((hp, 3))
-        self._tau = np.zeros(3)
-        self._x_att = np.zeros(6)
-
-    def hold(self, u: np.ndarray, psi: float, psi_d: float) -> None:
-        super().hold(u, psi, psi_d)
-        self._att_ref[:, 0] = self.phi_d
-        self._att_ref[:, 1] = self.theta_d
-
-    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
-        x = self._x_att
-        x[0], x[1], x[2] = phi, theta, wrap_angle(psi - self.psi_d)
-        x[3], x[4], x[5] = dphi, dtheta, dpsi
-        sol = self.att_core.solve(x, self._tau, self._att_ref)
-        if sol.source == SOURCE_SAFE:
-            cmd = super().inner(phi, theta, psi, dphi, dtheta, dpsi)
-            self._tau = np.array([cmd.acc_phi, cmd.acc_theta, cmd.acc_psi])
-            return cmd
-        self._tau = tau = sol.u
-        u = self._lift_n / (math.cos(phi) * math.cos(theta))
-        return Command(u, float(tau[0]), float(tau[1]), float(tau[2]))
-
-    def stats(self) -> dict[str, Any]:
-        out = super().stats()
-        if hasattr(self, "att_core"):
-            out["attitude_mpc"] = self.att_core.stats()
         return out
