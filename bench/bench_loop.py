@@ -25,7 +25,7 @@ from mjquad.flight import runner
 from mjquad.model.world import build_world
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import prepare
-from mjquad.simulation.simulation import Simulator
+from mjquad.simulation.simulator import Simulator
 
 REPEATS = 5
 TARGET_RTF = 200.0  # PD square, whole loop: at least 200× real time

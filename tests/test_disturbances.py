@@ -15,7 +15,7 @@ from mjquad.model.world import build_scenario_world
 from mjquad.scenario import scenario_from_dict
 from mjquad.scenario.disturbances import Disturbances, realise
 from mjquad.simulation.prepare import make_references
-from mjquad.simulation.simulation import Simulator
+from mjquad.simulation.simulator import Simulator
 
 
 class HoverThrust(Controller):

@@ -12,7 +12,7 @@ from mjquad.errors import ConfigError, ExitStatus
 from mjquad.model.world import build_scenario_world
 from mjquad.scenario.limits import control_substeps
 from mjquad.simulation.prepare import make_references
-from mjquad.simulation.simulation import Simulator
+from mjquad.simulation.simulator import Simulator
 
 
 def make_sim(s, ctrls=None, **kw):

@@ -15,7 +15,8 @@ from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
-from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
+from mjquad.simulation.simulation import Simulation
+from mjquad.simulation.status import RotorThrusts, Status
 
 
 def _short_square(duration_s: float) -> object:
@@ -260,7 +261,7 @@ def test_one_status_vocabulary_the_exit_status_follows_from_the_state():
     """Status.exit_status is the one mapping: every state has exactly one exit status, the
     terminal failures keep their own, and the ones still flying have not failed."""
     from mjquad.errors import ExitStatus
-    from mjquad.simulation.simulation import Status
+    from mjquad.simulation.status import Status
 
     assert {s: s.exit_status for s in Status} == {
         Status.RUNNING: ExitStatus.COMPLETED, Status.COLLIDED: ExitStatus.COMPLETED, Status.COMPLETED: ExitStatus.COMPLETED,

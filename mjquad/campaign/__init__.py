@@ -4,7 +4,7 @@
 :class:`~mjquad.scenario.Scenario` object, so every controller of the cell flies the same
 compiled model (``scene.xml``), from the same initial state, against the same reference
 schedule, through the same disturbance realisation (drawn from the seed inside the
-:class:`~mjquad.simulation.simulation.Simulator`, independently of the controller). After the runs, the campaign
+:class:`~mjquad.simulation.simulator.Simulator`, independently of the controller). After the runs, the campaign
 checks this from the saved run directories (:mod:`mjquad.campaign.physics`) and states the
 result in ``table.md``.
 

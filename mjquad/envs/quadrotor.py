@@ -22,7 +22,8 @@ from mjquad.errors import ConfigError
 from mjquad.scenario import Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import make_references, prepare
-from mjquad.simulation.simulation import RotorThrusts, Simulation, Status
+from mjquad.simulation.simulation import Simulation
+from mjquad.simulation.status import RotorThrusts, Status
 
 __all__ = [
     "ACTIONS",

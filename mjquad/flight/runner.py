@@ -53,7 +53,7 @@ from mjquad.scenario.files import with_vehicle_paths
 from mjquad.scenario.vehicles import copy_vehicle_files, is_builtin, resolve_path
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
-from mjquad.simulation.simulation import Simulator
+from mjquad.simulation.simulator import Simulator
 
 __all__ = [
     "RunResult",
@@ -98,7 +98,7 @@ def default_out_dir(s: Scenario, controller_names: Sequence[str]) -> Path:
 
 
 def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulator]:
-    """Fly a prepared flight with its controllers: :meth:`mjquad.simulation.simulation.Simulator.run`, the step
+    """Fly a prepared flight with its controllers: :meth:`mjquad.simulation.simulator.Simulator.run`, the step
     API of :class:`mjquad.simulation.simulation.Simulation` stepped to the end (seed ``prep.seed``).
     """
     s = prep.scenario

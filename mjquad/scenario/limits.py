@@ -163,7 +163,7 @@ def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, 
     """Bytes of the arrays of the :class:`mjquad.simulation.log.Log` a completed flight produces.
 
     The loop runs K = round(duration_s / control_dt_s) control ticks of S = control_dt_s /
-    physics_dt_s physics steps (N = K S), as :class:`mjquad.simulation.simulation.Simulator` does. With V vehicles
+    physics_dt_s physics steps (N = K S), as :class:`mjquad.simulation.simulator.Simulator` does. With V vehicles
     (each a free body, nq = 7 V, and 4 rotors, nu = 4 V) and 8-byte floats:
 
     - per tick: ``t`` 1 + ``pos``, ``vel``, ``euler``, ``euler_rates``, ``ref`` 3 V each +

@@ -24,11 +24,9 @@ never renders: videos are made by replaying ``Log.qpos`` (see :mod:`mjquad.video
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
-import sys
 import time
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -37,41 +35,22 @@ from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.threads import single_threaded_blas
 from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
-from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, noisy_state, quat_to_euler, read_state_into
-from mjquad.errors import ExitStatus, one_line
+from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, noisy_state, read_state_into
+from mjquad.errors import ExitStatus
 from mjquad.model.world import World
 from mjquad.reference.base import Reference
 from mjquad.scenario import Scenario
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances, Realisation, realise
-from mjquad.scenario.limits import ARENA_HALF_EXTENT_M, control_substeps
+from mjquad.scenario.limits import control_substeps
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
+from mjquad.simulation.status import DEFAULT_ARENA_LIMITS, ArenaLimits, RotorThrusts, Status
+from mjquad.simulation.tick import ComputeContext, PhysicsContext, compute, step_physics
 
 __all__ = [
-    "PROGRESS_EVERY_TICKS",
-    "ArenaLimits",
-    "Status",
-    "RotorThrusts",
     "Simulation",
-    "Simulator",
 ]
-
-#: The progress bar (on a terminal) advances every this many control ticks.
-PROGRESS_EVERY_TICKS = 50
-
-
-@dataclasses.dataclass(frozen=True)
-class ArenaLimits:
-    """Where a vehicle may be [m]; leaving this box counts as divergence.
-
-    The horizontal limit is the floor's half-extent (assets/arena.xml); the floor is at z = 0,
-    so z below ``z_min_m`` means the vehicle went through it.
-    """
-
-    half_extent_m: float = ARENA_HALF_EXTENT_M
-    z_min_m: float = -0.5
-    z_max_m: float = 10.0
 
 
 class _WarningSink:
@@ -84,106 +63,8 @@ class _WarningSink:
         self.messages.append(str(msg).strip())
 
 
-class Status(enum.Enum):
-    """Where a :class:`Simulation` stands (see :attr:`Simulation.status`).
-
-    ``RUNNING`` and ``COLLIDED`` may be stepped on; the others end the flight (:attr:`done`).
-    ``COLLIDED``: a vehicle touched the floor, an obstacle or another vehicle (a contact event of
-    the log) and the flight goes on, as in ``mjquad run``, where contacts are counted, not stops.
-    ``LEFT_ARENA`` and ``DIVERGED`` (a MuJoCo warning, a non-finite state) are both
-    :attr:`ExitStatus.DIVERGED <mjquad.errors.ExitStatus.DIVERGED>` in the log and metrics.
-    """
-
-    RUNNING = "running"
-    COLLIDED = "collided"
-    COMPLETED = "completed"
-    LEFT_ARENA = "left_arena"
-    DIVERGED = "diverged"
-    CONTROLLER_FAILED = "controller_failed"
-    INTERRUPTED = "interrupted"
-
-    @property
-    def done(self) -> bool:
-        """True when the flight is over (no more steps)."""
-        return self not in (Status.RUNNING, Status.COLLIDED)
-
-    @property
-    def exit_status(self) -> ExitStatus:
-        """The run's exit status this state gives (the log's and ``metrics.json``'s): the one
-        mapping between the two vocabularies. A flight still running, or running with contacts,
-        has not failed: ``completed`` (what it will be if nothing else happens).
-        """
-        return _EXIT_STATUS[self]
-
-
-_EXIT_STATUS = {
-    Status.RUNNING: ExitStatus.COMPLETED,
-    Status.COLLIDED: ExitStatus.COMPLETED,
-    Status.COMPLETED: ExitStatus.COMPLETED,
-    Status.LEFT_ARENA: ExitStatus.DIVERGED,
-    Status.DIVERGED: ExitStatus.DIVERGED,
-    Status.CONTROLLER_FAILED: ExitStatus.CONTROLLER_FAILED,
-    Status.INTERRUPTED: ExitStatus.INTERRUPTED,
-}
-
-
-class RotorThrusts(NamedTuple):
-    """A command of a vehicle's actuator controls, bypassing the mixer: rotor thrusts [N] in the
-    allocation's column order (a wrench vehicle: thrust [N] and moments [N m]). Values outside
-    an actuator's ``ctrlrange`` are clipped to it (and the step counts as saturated).
-    """
-
-    controls: Sequence[float]
-
-
 def _finite4(c) -> bool:
     return math.isfinite(c[0] + c[1] + c[2] + c[3])
-
-
-class _ComputeContext(NamedTuple):
-    """What step 4 of a tick reads (built at reset: per-vehicle lists and persistent views)."""
-
-    n_vehicles: int
-    substeps: int
-    names: tuple
-    ctrl_adr: list
-    four_rotors: list
-    inertia: list
-    mix: list
-    controllers: list
-    references: list
-    ctrl: np.ndarray
-    noise_on: bool
-    state_log: np.ndarray
-    thrust_log: np.ndarray
-    saturated_log: np.ndarray
-    plan_log: np.ndarray | None
-    plan_idx: list
-    compute_time: np.ndarray
-
-
-class _PhysicsContext(NamedTuple):
-    """What step 5 of a tick reads (built at reset: the model, data, views and log buffers)."""
-
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    n_vehicles: int
-    substeps: int
-    qvel_adr: list
-    qpos: np.ndarray
-    qvel: np.ndarray
-    ctrl: np.ndarray
-    xfrc_applied: np.ndarray
-    wind_on: bool
-    wind_mps: np.ndarray
-    drag_nspm: list
-    frame_ids: list
-    thrust_log: np.ndarray
-    qpos_log: np.ndarray
-    ctrl_log: np.ndarray
-    saturated_log: np.ndarray
-    contacts: list
-    active_pairs: set
 
 
 class Simulation:
@@ -231,7 +112,7 @@ class Simulation:
         duration_s: float,
         control_dt_s: float,
         rng: np.random.Generator | None = None,
-        limits: ArenaLimits = ArenaLimits(),
+        limits: ArenaLimits = DEFAULT_ARENA_LIMITS,
         disturbances: Disturbances | None = None,
         realisation: Realisation | None = None,
         seed: int = 0,
@@ -395,13 +276,13 @@ class Simulation:
             self.limits.half_extent_m, self.limits.z_min_m, self.limits.z_max_m,
             self._t, self._state_log, self._ref,
         )
-        self._hot_compute = _ComputeContext(
+        self._hot_compute = ComputeContext(
             V, S, self.names, self._cadr, four, inertia, mix, controllers, self.references,
             d.ctrl,  # a persistent view into MjData
             self.disturbances.noise_on,
             self._state_log, self._thr, self._sat_log, self._plan_log, self._plan_idx, self._compute_time,
         )
-        self._hot_physics = _PhysicsContext(
+        self._hot_physics = PhysicsContext(
             m, d, V, S, vadr,
             d.qpos, d.qvel, d.ctrl, d.xfrc_applied,  # persistent views into MjData
             self.disturbances.wind_on, self.realisation.wind_mps,
@@ -593,125 +474,12 @@ class Simulation:
         inner = self._inner
         if cmds is not None:
             inner = [e for e in inner if cmds[e[0]] is None]
-        failed = self._compute(cmds)
+        failed = compute(self, cmds)
         if failed:
             self._status, self._over = Status.CONTROLLER_FAILED, True
             self.message = f"t = {self.k * self.control_dt_s:.3f} s: {failed}"
             return
-        self._step_physics(inner)
-
-    def _compute(self, cmds: list | None) -> str:
-        """Step 4: each vehicle's command (its controller's, on the measured state, or the one
-        given), turned into actuator controls once and held for the period. Returns what a
-        failing controller did ("" when none failed).
-        """
-        (V, S, names, cadr, four, inertia, mix, controllers, references, ctrl_v, noise_on, state_log, thr, sat_log,
-         plan_log, plan_idx, compute_time) = self._hot_compute
-        k, n = self.k, self.n
-        t = k * self.control_dt_s
-        states = self._state_list
-        perf = time.perf_counter
-        isfinite = math.isfinite
-        for i in range(V):
-            out = None if cmds is None else cmds[i]
-            if out is None:
-                c = controllers[i]
-                meas = states[i] if not noise_on else self.measured_state(i)
-                tc = perf()
-                try:
-                    out = c.compute(t, meas, references[i])
-                except Exception as e:  # a controller bug must not lose the flight's log
-                    # one line (the message is printed as one and fills a table cell)
-                    return f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
-                compute_time[k, i] = perf() - tc
-                if plan_log is not None and i in plan_idx:
-                    p = c.plan()
-                    if p is not None:
-                        h = min(len(p), plan_log.shape[2])
-                        plan_log[k, i, :h] = p[:h]
-                if out is None:
-                    if not c.inner_loop:
-                        return f"{names[i]}: compute returned None but the controller has no inner loop"
-                    continue
-                if not isfinite(out[0] + out[1] + out[2] + out[3]):
-                    return f"{names[i]}: non-finite command {tuple(out)}"
-            elif type(out) is RotorThrusts:
-                a = cadr[i]
-                f = out.controls
-                fc = np.clip(f, self._ctrl_lo[i], self._ctrl_hi[i])
-                ctrl_v[a] = fc
-                thr[k, i, : len(a)] = fc
-                if (fc != f).any():
-                    sat_log[n : n + S, i] = True
-                continue
-            row = state_log[k, i]
-            tphi, ttheta, tpsi = body_torques(inertia[i], row[12], row[13], row[14], out[1], out[2], out[3])
-            if four[i]:
-                f1, f2, f3, f4, sat = mix[i](out[0], tpsi, ttheta, tphi)
-                a = cadr[i]
-                ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
-                thr[k, i, :4] = (f1, f2, f3, f4)
-            else:
-                *fs, sat = mix[i](out[0], tpsi, ttheta, tphi)
-                ctrl_v[cadr[i]] = fs
-                thr[k, i, : len(fs)] = fs
-            if sat:
-                sat_log[n : n + S, i] = True
-        return ""
-
-    def _step_physics(self, inner: list) -> None:
-        """Step 5: the physics steps of the period, each vehicle's inner loop (``inner``: those
-        that run theirs this tick) before every step, wind drag, contacts, the physics-rate log.
-        """
-        (m, d, V, S, vadr, qpos_v, qvel_v, ctrl_v, xfrc_v, wind_on, wind, drag, frame_ids, thr, qpos_log, ctrl_log, sat_log,
-         contacts, active_pairs) = self._hot_physics
-        k, n = self.k, self.n
-        step = mujoco.mj_step
-        after_step = self.after_step
-        n0 = n
-        for j in range(S):
-            if inner:
-                ql = qpos_v.tolist()
-                vl = qvel_v.tolist()
-                cl = ctrl_v.tolist()  # the controls, written into MuJoCo's at once (one numpy call, not one per rotor)
-                for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i in inner:
-                    phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
-                    p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
-                    dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
-                    u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
-                    tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
-                    if four_i:
-                        f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)
-                        cl[a[0]], cl[a[1]], cl[a[2]], cl[a[3]] = f1, f2, f3, f4
-                        if j == 0:
-                            thr[k, i, :4] = (f1, f2, f3, f4)
-                    else:
-                        *fs, sat = mix_i(u, tpsi, ttheta, tphi)
-                        for c_, f in zip(a, fs):
-                            cl[c_] = f
-                        if j == 0:
-                            thr[k, i, : len(fs)] = fs
-                    if sat:
-                        sat_log[n, i] = True
-                ctrl_v[:] = cl
-                ctrl_log[n] = ctrl_v
-            if wind_on:  # linear drag on the air-relative velocity, at every physics step
-                wk = wind[k]
-                for i in range(V):
-                    b0 = vadr[i]
-                    xfrc_v[frame_ids[i], 0:3] = -drag[i] * (qvel_v[b0 : b0 + 3] - wk)
-            step(m, d)
-            qpos_log[n] = qpos_v
-            if d.ncon:
-                self._contacts(d, self._geom_vehicle, active_pairs, contacts)
-            elif active_pairs:
-                active_pairs.clear()
-            if after_step is not None:
-                after_step(d, n)
-            n += 1
-        if not inner:
-            ctrl_log[n0:n] = ctrl_v
-        self.k, self.n = k + 1, n
+        step_physics(self, inner)
 
     # ------------------------------------------------------------------ access
     @property
@@ -847,41 +615,3 @@ class Simulation:
         active_pairs.update(now)
 
 
-class Simulator(Simulation):
-    """A whole flight in one call (``mjquad run``): :meth:`Simulation.reset`, then
-    :meth:`Simulation.fly`, the ticks of :meth:`Simulation.step` with the scenario's
-    controllers until the flight is over.
-
-    Args: those of :class:`Simulation`, and ``progress``: show a progress bar (default: when
-    stderr is a terminal).
-    """
-
-    def __init__(self, *args: Any, progress: bool | None = None, **kw: Any):
-        super().__init__(*args, **kw)
-        self.progress = sys.stderr.isatty() if progress is None else progress
-
-    def run(self) -> Log:
-        """Fly the scenario; returns the log (complete, or up to the stop). An interrupt
-        (Ctrl-C) ends the flight with status ``interrupted`` and keeps the whole ticks.
-        """
-        self.reset()
-        bar = self._progress_bar(self.n_ticks)
-        tick = None if bar is None else (lambda k: bar.update(PROGRESS_EVERY_TICKS) if k % PROGRESS_EVERY_TICKS == 0 else None)
-        try:
-            self.fly(tick)
-        except KeyboardInterrupt:
-            if self._status is not Status.INTERRUPTED:  # between two steps
-                self._interrupted()
-        finally:
-            if bar is not None:
-                bar.close()
-        return self.log()
-
-    def _progress_bar(self, total: int):
-        if not self.progress:
-            return None
-        try:
-            from tqdm import tqdm
-        except ImportError:  # pragma: no cover
-            return None
-        return tqdm(total=total, unit="tick", desc="simulating", leave=False, file=sys.stderr)

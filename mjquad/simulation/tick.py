@@ -1,0 +1,181 @@
+"""Steps 4 and 5 of a control tick of :class:`~mjquad.simulation.simulation.Simulation` (see its
+module docstring): the commands, turned into actuator controls once and held for the period, then
+the physics steps with the inner loops, drag, contacts and the physics-rate log. Each step reads a
+context built at reset (:class:`ComputeContext`, :class:`PhysicsContext`) into locals.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
+from mjquad.errors import one_line
+from mjquad.simulation.status import RotorThrusts
+
+__all__ = ["ComputeContext", "PhysicsContext", "compute", "step_physics"]
+
+
+class ComputeContext(NamedTuple):
+    """What step 4 of a tick reads (built at reset: per-vehicle lists and persistent views)."""
+
+    n_vehicles: int
+    substeps: int
+    names: tuple
+    ctrl_adr: list
+    four_rotors: list
+    inertia: list
+    mix: list
+    controllers: list
+    references: list
+    ctrl: np.ndarray
+    noise_on: bool
+    state_log: np.ndarray
+    thrust_log: np.ndarray
+    saturated_log: np.ndarray
+    plan_log: np.ndarray | None
+    plan_idx: list
+    compute_time: np.ndarray
+
+
+class PhysicsContext(NamedTuple):
+    """What step 5 of a tick reads (built at reset: the model, data, views and log buffers)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    n_vehicles: int
+    substeps: int
+    qvel_adr: list
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    xfrc_applied: np.ndarray
+    wind_on: bool
+    wind_mps: np.ndarray
+    drag_nspm: list
+    frame_ids: list
+    thrust_log: np.ndarray
+    qpos_log: np.ndarray
+    ctrl_log: np.ndarray
+    saturated_log: np.ndarray
+    contacts: list
+    active_pairs: set
+
+
+def compute(sim, cmds: list | None) -> str:
+    """Step 4: each vehicle's command (its controller's, on the measured state, or the one
+    given), turned into actuator controls once and held for the period. Returns what a
+    failing controller did ("" when none failed).
+    """
+    (V, S, names, cadr, four, inertia, mix, controllers, references, ctrl_v, noise_on, state_log, thr, sat_log,
+     plan_log, plan_idx, compute_time) = sim._hot_compute
+    k, n = sim.k, sim.n
+    t = k * sim.control_dt_s
+    states = sim._state_list
+    perf = time.perf_counter
+    isfinite = math.isfinite
+    for i in range(V):
+        out = None if cmds is None else cmds[i]
+        if out is None:
+            c = controllers[i]
+            meas = states[i] if not noise_on else sim.measured_state(i)
+            tc = perf()
+            try:
+                out = c.compute(t, meas, references[i])
+            except Exception as e:  # a controller bug must not lose the flight's log
+                # one line (the message is printed as one and fills a table cell)
+                return f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
+            compute_time[k, i] = perf() - tc
+            if plan_log is not None and i in plan_idx:
+                p = c.plan()
+                if p is not None:
+                    h = min(len(p), plan_log.shape[2])
+                    plan_log[k, i, :h] = p[:h]
+            if out is None:
+                if not c.inner_loop:
+                    return f"{names[i]}: compute returned None but the controller has no inner loop"
+                continue
+            if not isfinite(out[0] + out[1] + out[2] + out[3]):
+                return f"{names[i]}: non-finite command {tuple(out)}"
+        elif type(out) is RotorThrusts:
+            a = cadr[i]
+            f = out.controls
+            fc = np.clip(f, sim._ctrl_lo[i], sim._ctrl_hi[i])
+            ctrl_v[a] = fc
+            thr[k, i, : len(a)] = fc
+            if (fc != f).any():
+                sat_log[n : n + S, i] = True
+            continue
+        row = state_log[k, i]
+        tphi, ttheta, tpsi = body_torques(inertia[i], row[12], row[13], row[14], out[1], out[2], out[3])
+        if four[i]:
+            f1, f2, f3, f4, sat = mix[i](out[0], tpsi, ttheta, tphi)
+            a = cadr[i]
+            ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
+            thr[k, i, :4] = (f1, f2, f3, f4)
+        else:
+            *fs, sat = mix[i](out[0], tpsi, ttheta, tphi)
+            ctrl_v[cadr[i]] = fs
+            thr[k, i, : len(fs)] = fs
+        if sat:
+            sat_log[n : n + S, i] = True
+    return ""
+
+
+def step_physics(sim, inner: list) -> None:
+    """Step 5: the physics steps of the period, each vehicle's inner loop (``inner``: those
+    that run theirs this tick) before every step, wind drag, contacts, the physics-rate log.
+    """
+    (m, d, V, S, vadr, qpos_v, qvel_v, ctrl_v, xfrc_v, wind_on, wind, drag, frame_ids, thr, qpos_log, ctrl_log, sat_log,
+     contacts, active_pairs) = sim._hot_physics
+    k, n = sim.k, sim.n
+    step = mujoco.mj_step
+    after_step = sim.after_step
+    n0 = n
+    for j in range(S):
+        if inner:
+            ql = qpos_v.tolist()
+            vl = qvel_v.tolist()
+            cl = ctrl_v.tolist()  # the controls, written into MuJoCo's at once (one numpy call, not one per rotor)
+            for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i in inner:
+                phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
+                p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
+                dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
+                u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
+                if four_i:
+                    f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)
+                    cl[a[0]], cl[a[1]], cl[a[2]], cl[a[3]] = f1, f2, f3, f4
+                    if j == 0:
+                        thr[k, i, :4] = (f1, f2, f3, f4)
+                else:
+                    *fs, sat = mix_i(u, tpsi, ttheta, tphi)
+                    for c_, f in zip(a, fs):
+                        cl[c_] = f
+                    if j == 0:
+                        thr[k, i, : len(fs)] = fs
+                if sat:
+                    sat_log[n, i] = True
+            ctrl_v[:] = cl
+            ctrl_log[n] = ctrl_v
+        if wind_on:  # linear drag on the air-relative velocity, at every physics step
+            wk = wind[k]
+            for i in range(V):
+                b0 = vadr[i]
+                xfrc_v[frame_ids[i], 0:3] = -drag[i] * (qvel_v[b0 : b0 + 3] - wk)
+        step(m, d)
+        qpos_log[n] = qpos_v
+        if d.ncon:
+            sim._contacts(d, sim._geom_vehicle, active_pairs, contacts)
+        elif active_pairs:
+            active_pairs.clear()
+        if after_step is not None:
+            after_step(d, n)
+        n += 1
+    if not inner:
+        ctrl_log[n0:n] = ctrl_v
+    sim.k, sim.n = k + 1, n
