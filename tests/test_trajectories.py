@@ -220,7 +220,6 @@ def load(tmp_path, text):
     (CIRCLE.replace("center_m = [0.0, 0.0]", "center_m = [8.5, 0.0]"), "vehicles[0].trajectory", "inside the arena"),
     (CIRCLE.replace("altitude_m = 1.0", "altitude_m = 7.0"), "vehicles[0].trajectory.altitude_m",
      "expected at most 6.0 m"),
-    (CIRCLE.replace("speed_mps = 1.0", "speed_mps = 3.0"), "vehicles[0].trajectory.speed_mps", "a tilt of 42.5 deg"),
     (CIRCLE + "dwell_s = 3.0\n", "vehicles[0].dwell_s", "not used with a trajectory"),
     (CIRCLE + "waypoints = [[1.0, 1.0, 1.0]]\n", "vehicles[0].waypoints", "takes no waypoints"),
     ('trajectory = { kind = "lemniscate", center_m = [0.0, 0.0], size_m = 1.0, period_s = -4.0, altitude_m = 1.0 }\n',
@@ -320,14 +319,15 @@ def test_scenario_toml_round_trips_every_kind(tmp_path):
 
 def test_success_is_judged_per_reference_kind():
     ok_wp = {"reference_kind": "waypoints", "waypoints_reached": 5, "waypoints_total": 5, "collisions": 0}
-    ok_tr = {"reference_kind": "circle", "tracking_max_m": 0.05, "tracking_tolerance_m": 0.15, "settling_time_s": 5.0,
-             "collisions": 0}
+    # judged on the RMS after the settling time: a gust's excursion above the tolerance is no failure
+    ok_tr = {"reference_kind": "circle", "tracking_rms_m": 0.05, "tracking_max_m": 0.3, "tracking_tolerance_m": 0.15,
+             "settling_time_s": 5.0, "collisions": 0}
     assert success({"exit_status": "completed", "vehicles": {"a": ok_wp, "b": ok_tr}}) == (True, "")
     assert success({"exit_status": "diverged", "vehicles": {"a": ok_wp}}) == (False, "exit status diverged")
-    far = dict(ok_tr, tracking_max_m=0.2)
+    far = dict(ok_tr, tracking_rms_m=0.2)
     assert success({"exit_status": "completed", "vehicles": {"b": far}}) == (
-        False, "b: circle tracking error 0.200 m > 0.15 m after 5.0 s")
-    short = dict(ok_tr, tracking_max_m=None)
+        False, "b: circle tracking error 0.200 m rms > 0.15 m after 5.0 s")
+    short = dict(ok_tr, tracking_rms_m=None, tracking_max_m=None)
     assert not success({"exit_status": "completed", "vehicles": {"b": short}})[0]
     old = {"waypoints_reached": 3, "waypoints_total": 5, "collisions": 0}  # a metrics.json from before trajectories
     assert success({"exit_status": "completed", "vehicles": {"a": old}}) == (False, "a: waypoints 3/5")

@@ -39,12 +39,9 @@ which asks 70 rad/s², slowed by 1 % (λ = 0.991).
 from __future__ import annotations
 
 import dataclasses
-import functools
-
-import numpy as np
 
 from mjquad.control.params import derive
-from mjquad.dynamics.mixer import Mixer
+from mjquad.dynamics.envelope import angular_authority
 from mjquad.model.vehicle import VehicleParams
 
 __all__ = [
@@ -57,51 +54,6 @@ __all__ = [
     "fit",
     "fit_mpc_params",
 ]
-
-#: Rows of the allocation matrix for (yaw, pitch, roll) torques (see mjquad.model.vehicle.AXES).
-_ROW = {"yaw": 1, "pitch": 2, "roll": 3}
-#: Index of each axis in the diagonal of the inertia tensor (Ixx, Iyy, Izz).
-_INERTIA = {"roll": 0, "pitch": 1, "yaw": 2}
-
-
-@functools.lru_cache(maxsize=64)
-def _torque_authority(allocation: tuple, ctrl_range: tuple, weight_n: float, row: int) -> float:
-    """Largest |τ| about one axis [N m] at hover thrust with the other torques zero: an LP."""
-    from scipy.optimize import linprog
-
-    A = np.asarray(allocation, dtype=float)
-    bounds = [(float(lo), float(hi)) for lo, hi in ctrl_range]
-    others = [i for i in range(4) if i != row]
-    b_eq = np.zeros(3)
-    b_eq[0] = weight_n  # row 0 (thrust) is always among the others
-    best = np.inf
-    for sign in (1.0, -1.0):  # the authority is the smaller of the two directions
-        res = linprog(-sign * A[row], A_eq=A[others], b_eq=b_eq, bounds=bounds, method="highs")
-        best = min(best, float(-res.fun) if res.status == 0 else 0.0)
-    return max(best, 0.0)
-
-
-def angular_authority(params: VehicleParams) -> dict[str, float]:
-    """The angular acceleration [rad/s²] the vehicle can give about roll, pitch and yaw.
-
-    Per axis: the largest torque about it, in either direction (the smaller), that the actuators
-    give within their ``ctrlrange`` while the total thrust stays m·g and the other two torques
-    zero, over the moment of inertia about that axis (the diagonal of the tensor about the COM).
-    A vehicle read without an allocation matrix (a hand-written :class:`VehicleParams`) is taken
-    to be the "+" quadrotor its fields describe.
-    """
-    if params.allocation is None:
-
-        allocation = tuple(map(tuple, Mixer(params).matrix))
-        rng = tuple((0.0, params.f_max_n) for _ in range(4))
-    else:
-        allocation, rng = params.allocation, params.ctrl_range
-    out = {}
-    for axis, row in _ROW.items():
-        tau = _torque_authority(allocation, tuple(map(tuple, rng)), params.hover_thrust_n, row)
-        out[axis] = tau / params.inertia_kgm2[_INERTIA[axis]]
-    return out
-
 
 def time_scale(authority_radps2: float, demand_radps2: float, power: float) -> float:
     """λ = min(1, α/D)^(1/power) [-]: 4 for the roll/pitch cascade, 2 for yaw (module docstring)."""

@@ -31,10 +31,12 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from mjquad.dynamics.envelope import LINEAR_MODEL_TILT_DEG
 from mjquad.dynamics.plant import VehicleState
 from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.base import Reference
@@ -102,6 +104,9 @@ class Controller(abc.ABC):
     #: step API then computes the tick on one BLAS thread (:func:`mjquad.control.threads.single_threaded_blas`,
     #: a few µs per tick). False for a law of scalar arithmetic, which that would only slow down.
     uses_blas: ClassVar[bool] = True
+    #: True for a law designed on the model linearised at hover (tilt ≈ a/g), which
+    #: :meth:`tilt_limits` then bounds at :data:`~mjquad.dynamics.envelope.LINEAR_MODEL_TILT_DEG`.
+    hover_linear: ClassVar[bool] = False
     #: The user-facing parameters: a frozen dataclass whose fields are declared with
     #: :func:`mjquad.control.params.knob` (unit, bounds, doc), or a tuple of them passed to the
     #: constructor in that order; None: no parameters (the constructor is called without
@@ -130,6 +135,30 @@ class Controller(abc.ABC):
         after :meth:`reset` or as requested before; None (the default): the law has none.
         """
         return None
+
+    @property
+    def tilt_limit_deg(self) -> float | None:
+        """The largest tilt (body z to world z) the law commands [deg], as flown after
+        :meth:`reset` or as requested before; None: no bound. The default reads
+        :attr:`angle_limit_deg` as a bound a on roll and on pitch, whose corner is the tilt
+        acos(cos² a); a law that bounds the tilt itself overrides this.
+        """
+        a = self.angle_limit_deg
+        return None if a is None else math.degrees(math.acos(math.cos(math.radians(a)) ** 2))
+
+    def tilt_limits(self) -> tuple[tuple[str, float], ...]:
+        """The tilts [deg] beyond which this controller cannot follow a reference, each with what
+        sets it (``prepare`` warns when a trajectory needs more, naming the first time): by
+        default its :attr:`angle_limit_deg` (a bound per axis, so a reference tilted along one axis
+        meets it), and for a law built on the hover-linear model (:attr:`hover_linear`) also
+        :data:`~mjquad.dynamics.envelope.LINEAR_MODEL_TILT_DEG`.
+        """
+        out = []
+        if self.angle_limit_deg is not None:
+            out.append(("its angle bound", float(self.angle_limit_deg)))
+        if self.hover_linear:
+            out.append(("its hover-linear model", LINEAR_MODEL_TILT_DEG))
+        return tuple(out)
 
     def danger_zones(self, obstacle: Obstacle) -> tuple[DangerZone, ...]:
         """The zones about ``obstacle`` where this controller changes its behaviour (the plan

@@ -169,6 +169,7 @@ class MPCController(Controller):
 
     inner_loop = True
     Params = MPCParams
+    hover_linear = True  # the position model about hover, ẍ = g·θ, ÿ = −g·φ (thesis §2.7)
 
     def __init__(self, params: MPCParams | None = None, **overrides: Any):
         self.params = _merge(MPCParams, params, overrides)

@@ -55,6 +55,7 @@ import math
 from mjquad.control import authority, register
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.params import check_knobs, knob
+from mjquad.dynamics.envelope import LINEAR_MODEL_TILT_DEG
 from mjquad.dynamics.plant import VehicleState
 from mjquad.reference.base import Reference
 
@@ -64,6 +65,7 @@ __all__ = [
     "wrap_angle",
     "attitude_terms",
     "SaturatedPD",
+    "TILT_COMMAND_FRACTION",
 ]
 
 
@@ -107,6 +109,17 @@ class PDGains:
 
 
 _ZERO3 = (0.0, 0.0, 0.0)  # the reference velocity when feed-forward is off [m/s]
+
+#: Fraction of the attitude P-term's bound b_pθ that the held tilt command (position terms and
+#: feed-forward together, as a vector in the yaw-aligned frame) may use [-]. The attitude loop
+#: θ̈ = −σ(k_dθ θ̇) − σ(k_pθ θ) + u has an equilibrium only while |u| < b_pθ: above it the
+#: saturated P-term cannot hold the tilt and the vehicle rotates on at θ̇ ≈ (|u| − b_pθ)/k_dθ
+#: until it flips (the 3 m/s circle did, before this bound). 0.9 leaves the P-term the 4.6 %
+#: overshoot of its ζ = 0.7 step response and some more for the coupling of the axes at the
+#: bound, so the tilt settles linearly at |u|/k_pθ ≤ 0.9·b_pθ/k_pθ = 16.1° with the default
+#: gains. The thesis' waypoint flights never reach it (|u| ≤ √2·(b_dx + b_px) = 15.8 < 18 rad/s²),
+#: so they are unchanged bit for bit.
+TILT_COMMAND_FRACTION = 0.9
 
 
 def sat(s: float, b: float) -> float:
@@ -156,6 +169,7 @@ class SaturatedPD(Controller):
 
     Params = PDGains
     uses_blas = False  # scalar arithmetic only
+    hover_linear = True  # the cascade reads ẍ = g·θ (thesis §3)
 
     def __init__(self, gains: PDGains | None = None, attitude_at_physics_rate: bool = False, feed_forward: bool = True,
                  tilt_rate_feed_forward: bool = True):
@@ -213,6 +227,13 @@ class SaturatedPD(Controller):
                 kd = g.kd_att / self.g  # [rad/s² per m/s³]: k_dθ·θ̇_ff with θ̇_ff = jerk/g
                 self.u_pitch -= sat(kd * (c * jx + s * jy), g.b_d_att)
                 self.u_roll -= sat(kd * (-s * jx + c * jy), g.b_d_att)
+        # the tilt command as a vector, within TILT_COMMAND_FRACTION of the P-term's bound
+        # (its direction kept: the vehicle saturates and lags instead of flipping)
+        b = TILT_COMMAND_FRACTION * g.b_p_att
+        norm = math.hypot(self.u_pitch, self.u_roll)
+        if norm > b:
+            self.u_pitch *= b / norm
+            self.u_roll *= b / norm
         self.psi_d = psi_d
 
     def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
@@ -244,3 +265,16 @@ class SaturatedPD(Controller):
         of the gains flown (after :meth:`reset`) or requested.
         """
         return math.degrees(getattr(self, "flown", self.gains).max_tilt_rad)
+
+    def tilt_limits(self) -> tuple[tuple[str, float], ...]:
+        # its bound on the tilt itself (not the position terms' 10° per axis, which the
+        # feed-forward adds to), and the hover-linear model
+        return (("its tilt bound", self.tilt_limit_deg), ("its hover-linear model", LINEAR_MODEL_TILT_DEG))
+
+    @property
+    def tilt_limit_deg(self) -> float:
+        """Largest tilt the law commands [deg]: the held tilt command's bound
+        (:data:`TILT_COMMAND_FRACTION` of b_pθ) over k_pθ, of the gains flown or requested.
+        """
+        g = getattr(self, "flown", self.gains)
+        return math.degrees(TILT_COMMAND_FRACTION * g.b_p_att / g.kp_att)

@@ -156,10 +156,12 @@ def success(m: Mapping[str, Any], scheduled: Mapping[str, int] | None = None) ->
     - ``waypoints`` (steps): every waypoint reached (within ``reach_tolerance_m`` while it was
       the active one); with ``scheduled`` (vehicle → how many of its waypoints had their turn
       within the flight, for a flight cut short of its schedule) only those;
-    - a trajectory (``min-snap``, ``circle``, ``lemniscate``, ``csv``): the tracking error
-      stayed within ``tracking_tolerance_m`` (the scenario's ``reach_tolerance_m``, the same
-      distance that counts a waypoint as reached) at every control tick after the settling time
-      (``tracking_max_m``); a run that ended before the settling time has no such ticks and fails;
+    - a trajectory (``min-snap``, ``circle``, ``lemniscate``, ``csv``): the RMS of the tracking
+      error over the control ticks after the settling time (``tracking_rms_m``) is within
+      ``tracking_tolerance_m`` (the scenario's ``reach_tolerance_m``, the same distance that
+      counts a waypoint as reached). The RMS, not the maximum: in gusty wind one gust's excursion
+      is not a reference left unfollowed, while a controller that saturates and lags has a large
+      error all along; a run that ended before the settling time has no such ticks and fails;
     - ``formation`` (a follower): none of its own (the formation's errors are reported apart).
 
     Older metrics files without ``reference_kind`` are read as waypoints. The reason is "" on
@@ -178,11 +180,11 @@ def success(m: Mapping[str, Any], scheduled: Mapping[str, int] | None = None) ->
                 cut = f" scheduled within the flight, of {total}" if need != total else ""
                 out.append(f"{name}: waypoints {vm.get('waypoints_reached')}/{need}{cut}")
         else:
-            mx, tol = vm.get("tracking_max_m"), vm.get("tracking_tolerance_m")
-            if mx is None or tol is None:
+            rms, tol = vm.get("tracking_rms_m"), vm.get("tracking_tolerance_m")
+            if rms is None or tol is None:
                 out.append(f"{name}: no tracking error after the settling time ({vm.get('settling_time_s')} s)")
-            elif mx > tol:
-                out.append(f"{name}: {kind} tracking error {mx:.3f} m > {tol:g} m after {vm.get('settling_time_s')} s")
+            elif rms > tol:
+                out.append(f"{name}: {kind} tracking error {rms:.3f} m rms > {tol:g} m after {vm.get('settling_time_s')} s")
         if (vm.get("collisions") or 0) > 0:
             out.append(f"{name}: {vm['collisions']} collision(s) with {', '.join(vm.get('collision_partners') or [])}")
     return not out, "; ".join(out)

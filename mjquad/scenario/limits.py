@@ -25,8 +25,6 @@ __all__ = [
     "TRAJECTORY_KEYS",
     "control_substeps",
     "log_size_bytes",
-    "MAX_TRAJECTORY_TILT_RAD",
-    "STANDARD_GRAVITY_MPS2",
 ]
 
 #: The numbers N of the thesis' chapter-8 figures (Fig. 8.N) that flights can reproduce.
@@ -182,14 +180,3 @@ def log_size_bytes(duration_s: float, physics_dt_s: float, control_dt_s: float, 
     per_step = 8 * (1 + 11 * V) + V
     return 8 * 7 * V + K * (per_tick + S * per_step)
 
-
-#: Largest tilt [rad] a circle or lemniscate may ask for, θ ≈ atan(a/g) at its largest
-#: acceleration a: 30°. Beyond it the hover linearisation that both controllers' feed-forward
-#: uses (θ ≈ a/g) is off by more than 10% and the thesis' vehicles have little thrust left for
-#: altitude (cos 30° = 0.87 of the thrust is vertical).
-MAX_TRAJECTORY_TILT_RAD = math.radians(30.0)
-
-
-#: Gravity [m/s²] for the tilt check above (the vehicles' own g is read from the MJCF later;
-#: MuJoCo's default, which the arena keeps).
-STANDARD_GRAVITY_MPS2 = 9.81

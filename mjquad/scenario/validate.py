@@ -25,10 +25,8 @@ from mjquad.scenario.limits import (
     MAX_LOG_BYTES,
     MAX_NAME_LENGTH,
     MAX_PHYSICS_DT_S,
-    MAX_TRAJECTORY_TILT_RAD,
     MIN_PHYSICS_DT_S,
     SCENARIO_NAME_RE,
-    STANDARD_GRAVITY_MPS2,
     THESIS_FIGURE_NUMBERS,
     TRAJECTORY_KEYS,
     control_substeps,
@@ -207,33 +205,23 @@ def check_trajectory(f: str, v: Any) -> None:
     _float_field(f"{ft}.ramp_s", tr.ramp_s, "seconds", strict=False)
     if tr.kind == "circle":
         r = _float_field(f"{ft}.radius_m", tr.radius_m, "metres")
-        speed = _float_field(f"{ft}.speed_mps", tr.speed_mps, "m/s")
+        _float_field(f"{ft}.speed_mps", tr.speed_mps, "m/s")
         if tr.direction not in ("ccw", "cw"):
             raise ConfigError(f"{ft}.direction", f"expected \"ccw\" or \"cw\", got {tr.direction!r}")
         ph = tr.phase_deg
         if isinstance(ph, bool) or not isinstance(ph, (int, float)) or not math.isfinite(ph):
             raise ConfigError(f"{ft}.phase_deg", f"expected a number of degrees, got {ph!r}")
         half = (r, r)
-        acc, what = speed**2 / r, "speed_mps"
     else:
         a = _float_field(f"{ft}.size_m", tr.size_m, "metres")
-        period = _float_field(f"{ft}.period_s", tr.period_s, "seconds")
+        _float_field(f"{ft}.period_s", tr.period_s, "seconds")
         half = (a, a / 2)
-        # once at speed: |r̈| = ω² a |(sin φ, 2 sin 2φ)| with ω = 2π/T, at most about 2.03 ω² a
-        w = 2.0 * math.pi / period
-        phi = [k * math.pi / 1800.0 for k in range(3600)]
-        acc, what = w * w * a * max(math.hypot(math.sin(p), 2.0 * math.sin(2.0 * p)) for p in phi), "period_s"
     for axis, (c, h) in enumerate(zip(tr.center_m, half)):
         if abs(c) + h > ARENA_LIMIT_M:
             raise ConfigError(ft, f"the {tr.kind} reaches |{'xy'[axis]}| = {abs(c) + h:g} m; "
                                   f"expected within {ARENA_LIMIT_M} m (inside the arena)")
-    tilt = math.atan(acc / STANDARD_GRAVITY_MPS2)
-    if tilt > MAX_TRAJECTORY_TILT_RAD:
-        raise ConfigError(
-            f"{ft}.{what}",
-            f"the {tr.kind} needs an acceleration of {acc:.3g} m/s² (a tilt of {math.degrees(tilt):.1f} deg); "
-            f"expected at most {math.degrees(MAX_TRAJECTORY_TILT_RAD):g} deg",
-        )
+    # how hard the curve is flown is checked against the vehicle's envelope once its model is
+    # compiled (mjquad.simulation.prepare.check_envelope)
 
 
 def validate(s: Any) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 
 from mjquad import control
 from mjquad.control.model_check import MAX_ERROR, hover_model_error
+from mjquad.dynamics.envelope import check_trajectory, controller_limit_warnings, trajectory_demand
 from mjquad.errors import ConfigError, MjquadError, warn
 from mjquad.model.world import World, build_scenario_world
 from mjquad.reference.base import Reference, Trajectory
@@ -31,6 +32,7 @@ __all__ = [
     "make_controllers",
     "make_references",
     "trajectory_paths",
+    "check_envelope",
     "check_model",
     "prepare",
 ]
@@ -127,6 +129,35 @@ def trajectory_paths(s: Scenario, refs: Sequence[Reference]) -> dict[str, tuple[
     return {v.name: (times, r.sample(times)[0]) for v, r in zip(s.vehicles, refs) if isinstance(r, Trajectory)}
 
 
+#: The field of a trajectory that sets how hard it is flown, by kind (what an envelope error names).
+_PACE_FIELD = {"circle": "speed_mps", "lemniscate": "period_s", "csv": "file"}
+
+
+def check_envelope(s: Scenario, world: World, refs: Sequence[Reference], *, controllers: Sequence,
+                   controller_names: Sequence[str]) -> None:
+    """Each trajectory against its vehicle's envelope (:func:`mjquad.dynamics.envelope.check_trajectory`:
+    an :class:`~mjquad.dynamics.envelope.EnvelopeError`, exit 2), at the control ticks of the flight;
+    then against its controller's own tilt limits (:meth:`~mjquad.control.base.Controller.tilt_limits`):
+    a warning per limit exceeded, naming the controller, the limit and the first time, also
+    recorded in the vehicle's notes (metrics.json); the flight is still flown.
+    """
+    times = np.arange(round(s.duration_s / s.control_dt_s)) * s.control_dt_s
+    notes = list(world.notes) if world.notes else [() for _ in world.vehicles]
+    for i, (v, ref) in enumerate(zip(s.vehicles, refs)):
+        if not isinstance(ref, Trajectory):
+            continue
+        p = world.vehicles[i]
+        demand = trajectory_demand(ref, times, p.gravity_mps2)
+        kind = v.trajectory.kind
+        field = _PACE_FIELD.get(kind) or ("speed_mps" if v.trajectory.speed_mps is not None else "segment_times_s")
+        check_trajectory(p, demand, where=f"vehicles[{i}].trajectory.{field}", what=f"the {kind}")
+        lines = controller_limit_warnings(controllers[i].tilt_limits(), demand, who=f"{v.name} ({controller_names[i]})")
+        for line in lines:
+            warn(line)
+        notes[i] = (*notes[i], *(f"warning: {x}" for x in lines))
+    world.notes = tuple(notes)
+
+
 def check_model(s: Scenario, world: World) -> None:
     """The controllers' hover model of each vehicle against MuJoCo's linearisation of the
     composed scene (:func:`mjquad.control.model_check.hover_model_error`). A mismatch is an
@@ -165,6 +196,7 @@ def prepare(s: Scenario, controller: str | None = None, seed: int = 0, *, render
     # the largest hull of the scenario's vehicles (conservative when they differ)
     check_geometry(s, max(p.radius_m for p in world.vehicles), max(p.half_height_m for p in world.vehicles),
                    paths=trajectory_paths(s, refs))
+    check_envelope(s, world, refs, controllers=ctrls, controller_names=names)
     check_model(s, world)
     check_log_size(s, world, ctrls)  # the log with the controllers' plans
     return Prepared(s, world, names, ctrls, refs, seed, values)
