@@ -113,6 +113,7 @@ def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulat
         progress=progress,
         disturbances=s.disturbances,
         seed=prep.seed,
+        timing=s.timing,
     )
     return sim.run(), sim
 
@@ -151,6 +152,10 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
         st.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
         st["solve_time_overrun_ticks"] = overrun_ticks(times, log.control_dt_s)
         vm["solver"] = st
+        if log.control_delay_steps is not None:  # the delays applied to this vehicle's commands [s]
+            dly = log.control_delay_steps[:, i] * log.physics_dt_s
+            vm["control_delay_mean_s"] = float(dly.mean()) if len(dly) else None
+            vm["control_delay_max_s"] = float(dly.max()) if len(dly) else None
         all_times.append(times)
         out["vehicles"][v.name] = vm
     out["controllers"] = {v.name: {"name": n, "params": dict(p)}
@@ -163,8 +168,9 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     solver.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(cat).items()})
     solver["solve_time_overrun_ticks"] = overrun_ticks(cat, log.control_dt_s)
     out["solver"] = solver
+    if sim.timing_stats is not None:
+        out["timing"] = sim.timing_stats
     if s.formation is not None:
-
         out["formation"] = formation_metrics(log, s, prep.world)
     out["success"], out["success_reason"] = success(out)
     out["versions"] = {

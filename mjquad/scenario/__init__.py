@@ -3,7 +3,7 @@ checked against, formation geometry, scenario files (TOML in and out), controlle
 the vehicles a scenario can name, disturbances, and the built-in scenarios.
 
 Modules, bottom up: :mod:`~mjquad.scenario.limits`, :mod:`~mjquad.scenario.specs`,
-:mod:`~mjquad.scenario.vehicles`, :mod:`~mjquad.scenario.disturbances`,
+:mod:`~mjquad.scenario.vehicles`, :mod:`~mjquad.scenario.disturbances`, :mod:`~mjquad.scenario.timing`,
 :mod:`~mjquad.scenario.formation`, :mod:`~mjquad.scenario.validate`,
 :mod:`~mjquad.scenario.schema`, :mod:`~mjquad.scenario.files`, :mod:`~mjquad.scenario.builtin`.
 """
@@ -22,8 +22,9 @@ from mjquad.scenario.schema import (
     TrajectorySpec,
     VehicleSpec,
 )
+from mjquad.scenario.timing import Timing
 
 __all__ = [
     "ANY_CONTROLLER", "DEFAULT_CONTROL_DT_S", "DEFAULT_PHYSICS_DT_S", "DEFAULT_REACH_TOLERANCE_M", "Disturbances", "Formation",
-    "Obstacle", "Scenario", "TrajectorySpec", "VehicleSpec", "load_scenario", "load_scenario_file", "scenario_from_dict", "to_toml",
+    "Obstacle", "Scenario", "Timing", "TrajectorySpec", "VehicleSpec", "load_scenario", "load_scenario_file", "scenario_from_dict", "to_toml",
 ]

@@ -24,6 +24,7 @@ from mjquad.scenario.schema import (
     VehicleSpec,
 )
 from mjquad.scenario.specs import parse_spec
+from mjquad.scenario.timing import timing_from_dict
 from mjquad.scenario.validate import _point, check_scenario_name
 from mjquad.scenario.vehicles import is_builtin
 
@@ -38,7 +39,7 @@ __all__ = [
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
-             "thesis_figures"}
+             "timing", "thesis_figures"}
 
 
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
@@ -200,6 +201,7 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),
         reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
         disturbances=disturbances_from_dict(d.get("disturbances", {})),
+        timing=timing_from_dict(d.get("timing", {})),
         thesis_figures=_thesis_figures(d.get("thesis_figures", {})),
     )
 

@@ -16,6 +16,7 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
   table follower → vehicle whose measured state places its virtual point; default the leader);
 - ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.scenario.disturbances`;
+- ``[timing]`` (optional, no delays by default): control and sensor latency, see :mod:`mjquad.scenario.timing`;
 - ``thesis_figures`` (optional table, controller name → number): the flight reproduces figures of
   the thesis' chapter 8, and this numbers them: ``{ pd = 1, "*" = 5 }`` titles the square's
   figures Fig. 8.1–8.4 when ``pd`` flies it and Fig. 8.5–8.8 for any other controller (``"*"``).
@@ -45,6 +46,7 @@ from typing import Any
 from mjquad.errors import ConfigError
 from mjquad.scenario.disturbances import Disturbances
 from mjquad.scenario.limits import TRAJECTORY_KEYS, control_substeps
+from mjquad.scenario.timing import Timing
 from mjquad.scenario.validate import validate
 
 __all__ = [
@@ -216,6 +218,8 @@ class Scenario:
     control_dt_s: float = DEFAULT_CONTROL_DT_S
     reach_tolerance_m: float = DEFAULT_REACH_TOLERANCE_M
     disturbances: Disturbances = Disturbances()
+    #: The delays a real computer adds (:mod:`mjquad.scenario.timing`); none by default.
+    timing: Timing = Timing()
     #: The thesis' figure number (8.N: N) of this flight's first figure, per controller name
     #: (``"*"``: any other controller); empty for a flight that is not one of the thesis'.
     thesis_figures: tuple[tuple[str, int], ...] = ()
@@ -289,6 +293,8 @@ class Scenario:
                 out["formation"]["targets"] = dict(f.targets)
         if self.disturbances.any_on:
             out["disturbances"] = self.disturbances.to_dict()
+        if self.timing.any_on:
+            out["timing"] = self.timing.to_dict()
         if self.thesis_figures:
             out["thesis_figures"] = dict(self.thesis_figures)
         return out

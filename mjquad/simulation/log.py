@@ -70,10 +70,13 @@ class Log:
     wind_mps: np.ndarray | None = None  # (K, 3) air velocity at each tick [m/s], when wind is on
     sensor_noise: np.ndarray | None = None  # (K, V, 12) noise added to the measured state, when on
     plan: np.ndarray | None = None  # (K, V, H, 3) predicted positions [m] of each tick's plan, NaN-padded
+    #: (K, V) physics steps after which each tick's commands reached the rotors, with a [timing]
+    #: control latency (mjquad.scenario.timing); None without one
+    control_delay_steps: np.ndarray | None = None
 
     #: arrays always present, and optional arrays (saved as empty when None)
     _ARRAYS = ("t", "pos", "vel", "euler", "euler_rates", "ref", "command", "thrust", "t_phys", "qpos", "ctrl", "saturated")
-    _OPTIONAL = ("qpos_initial", "wind_mps", "sensor_noise", "plan")
+    _OPTIONAL = ("qpos_initial", "wind_mps", "sensor_noise", "plan", "control_delay_steps")
 
     def save(self, path) -> None:
         """Write the log as ``.npz`` (deterministic content: no wall-clock data), atomically:

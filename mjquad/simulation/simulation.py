@@ -43,6 +43,8 @@ from mjquad.scenario import Scenario
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances, Realisation, realise
 from mjquad.scenario.limits import control_substeps
+from mjquad.scenario.timing import Timing
+from mjquad.simulation.delays import Delays, step_physics_delayed
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 from mjquad.simulation.status import DEFAULT_ARENA_LIMITS, ArenaLimits, RotorThrusts, Status
@@ -88,6 +90,7 @@ class Simulation:
         realisation: the wind and noise sequences (:func:`mjquad.scenario.disturbances.realise`) for
             ``seed``; drawn from the seed when not given, and again at a reset with a new seed.
         seed: the flight's seed (controllers' generator, wind and noise).
+        timing: control and sensor latency (:class:`~mjquad.scenario.timing.Timing`); None: none.
 
     Use::
 
@@ -116,6 +119,7 @@ class Simulation:
         disturbances: Disturbances | None = None,
         realisation: Realisation | None = None,
         seed: int = 0,
+        timing: Timing | None = None,
     ):
         self.world = world
         self.model = world.model
@@ -135,6 +139,7 @@ class Simulation:
         self.limits = limits
         self.mixers = [make_mixer(p) for p in world.vehicles]
         self.disturbances = disturbances or Disturbances()
+        self.timing = timing or Timing()
         self.seed = seed
         self._rng_once = rng
         self.realisation = realisation or realise(self.disturbances, seed, self.n_ticks, n_vehicles=len(world.vehicles),
@@ -168,6 +173,7 @@ class Simulation:
         """
         s = prep.scenario
         kw.setdefault("disturbances", s.disturbances)
+        kw.setdefault("timing", s.timing)
         kw.setdefault("seed", prep.seed)
         return cls(prep.world, prep.controllers, prep.references, starts=[v.start for v in s.vehicles], duration_s=s.duration_s,
                    control_dt_s=s.control_dt_s, **kw)
@@ -250,6 +256,11 @@ class Simulation:
         self._state_list: list[VehicleState] = []
         self._meas: list[VehicleState | None] = [None] * V
         self._noise_on = self.disturbances.noise_on
+        # the delays of a [timing] table (None without one: this flight's loop is the plain one)
+        self._delays = (Delays(self.timing, self.physics_dt_s, K, S, ctrl_cols=self._cadr, ctrl0=d.ctrl,
+                               qpos0=self.qpos_initial, qvel0=d.qvel) if self.timing.any_on else None)
+        # the controllers see a measured state, not the true one: sensor noise or latency
+        self._sensed = self._noise_on or (self._delays is not None and self._delays.sensor_steps > 0)
         sink = self._sink
         sink.messages.clear()
         warn = d.warning.number  # a persistent view of MuJoCo's warning counters
@@ -279,7 +290,7 @@ class Simulation:
         self._hot_compute = ComputeContext(
             V, S, self.names, self._cadr, four, inertia, mix, controllers, self.references,
             d.ctrl,  # a persistent view into MjData
-            self.disturbances.noise_on,
+            self._sensed,
             self._state_log, self._thr, self._sat_log, self._plan_log, self._plan_idx, self._compute_time,
         )
         self._hot_physics = PhysicsContext(
@@ -439,7 +450,7 @@ class Simulation:
             slist.append(st)
         self._states = states
         self._state_list = slist
-        if self._noise_on:
+        if self._sensed:
             self._meas = [None] * V
         # -- 2. divergence
         bad, kind = "", Status.DIVERGED
@@ -479,7 +490,10 @@ class Simulation:
             self._status, self._over = Status.CONTROLLER_FAILED, True
             self.message = f"t = {self.k * self.control_dt_s:.3f} s: {failed}"
             return
-        step_physics(self, inner)
+        if self._delays is None:
+            step_physics(self, inner)
+        else:
+            step_physics_delayed(self, inner)
 
     # ------------------------------------------------------------------ access
     @property
@@ -514,15 +528,20 @@ class Simulation:
         return self._state_list[self._index(vehicle)]
 
     def measured_state(self, vehicle: int | str = 0) -> VehicleState:
-        """What the controllers see at the current tick: the true state plus the scenario's
-        sensor noise (the true state when there is none).
+        """What the controllers see at the current tick: the true state, of the scenario's sensor
+        latency ago (:mod:`mjquad.scenario.timing`), plus its sensor noise (the true state when
+        there is neither).
         """
         i = self._index(vehicle)
-        if not self.disturbances.noise_on:
+        if not self._sensed:
             return self._state_list[i]
         s = self._meas[i]
         if s is None:
-            s = self._meas[i] = noisy_state(self._state_list[i], self.realisation.noise[min(self.k, self.n_ticks - 1), i])
+            dl = self._delays
+            s = self._state_list[i] if dl is None or not dl.sensor_steps else dl.delayed_state(self, i)
+            if self._noise_on:
+                s = noisy_state(s, self.realisation.noise[min(self.k, self.n_ticks - 1), i])
+            self._meas[i] = s
         return s
 
     @property
@@ -586,7 +605,13 @@ class Simulation:
             wind_mps=self.realisation.wind_mps[:kk].copy() if wind_on else None,
             sensor_noise=self.realisation.noise[:kk].copy() if noise_on else None,
             plan=self._plan_log[:kk] if self._plan_log is not None else None,
+            control_delay_steps=self._delays.tick_steps[:kk].copy() if self._delays is not None else None,
         )
+
+    @property
+    def timing_stats(self) -> dict | None:
+        """The delays applied so far (metrics.json ``timing``), None without a ``[timing]`` table."""
+        return None if self._delays is None else self._delays.stats(self._ticks_recorded())
 
     # ------------------------------------------------------------------ helpers
     @staticmethod

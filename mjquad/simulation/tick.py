@@ -33,7 +33,7 @@ class ComputeContext(NamedTuple):
     controllers: list
     references: list
     ctrl: np.ndarray
-    noise_on: bool
+    sensed: bool  # the controllers see Simulation.measured_state (noise, sensor latency)
     state_log: np.ndarray
     thrust_log: np.ndarray
     saturated_log: np.ndarray
@@ -71,7 +71,7 @@ def compute(sim, cmds: list | None) -> str:
     given), turned into actuator controls once and held for the period. Returns what a
     failing controller did ("" when none failed).
     """
-    (V, S, names, cadr, four, inertia, mix, controllers, references, ctrl_v, noise_on, state_log, thr, sat_log,
+    (V, S, names, cadr, four, inertia, mix, controllers, references, ctrl_v, sensed, state_log, thr, sat_log,
      plan_log, plan_idx, compute_time) = sim._hot_compute
     k, n = sim.k, sim.n
     t = k * sim.control_dt_s
@@ -82,7 +82,7 @@ def compute(sim, cmds: list | None) -> str:
         out = None if cmds is None else cmds[i]
         if out is None:
             c = controllers[i]
-            meas = states[i] if not noise_on else sim.measured_state(i)
+            meas = states[i] if not sensed else sim.measured_state(i)
             tc = perf()
             try:
                 out = c.compute(t, meas, references[i])
