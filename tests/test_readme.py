@@ -82,6 +82,7 @@ def test_scenario_and_config_blocks_parse(tmp_path):
     from mjquad import control
     from mjquad.scenario import load_scenario_file
     from mjquad.scenario.disturbances import disturbances_from_dict
+    from mjquad.scenario.timing import timing_from_dict
 
     tomls = [t for lang, t, skip in blocks() if lang == "toml" and skip is None]
     kinds = set()
@@ -92,12 +93,15 @@ def test_scenario_and_config_blocks_parse(tmp_path):
         elif "disturbances" in d:
             disturbances_from_dict(d["disturbances"])
             kinds.add("disturbances")
+        elif "timing" in d:
+            timing_from_dict(d["timing"])
+            kinds.add("timing")
         elif "project" in d:
             assert list(d["project"]["entry-points"]) == [control.ENTRY_POINT_GROUP]
             kinds.add("entry point")
         else:
             pytest.fail(f"a toml block of unknown kind: {t[:80]!r}")
-    assert kinds == {"scenario", "disturbances", "entry point"}
+    assert kinds == {"scenario", "disturbances", "timing", "entry point"}
     scens = [t for t in tomls if "vehicles" in tomllib.loads(t)]
     for i, text in enumerate(scens):  # every scenario example loads as a file
         p = tmp_path / f"example{i}.toml"

@@ -119,3 +119,27 @@ def test_timing_round_trips_through_the_scenario_file():
     assert s.timing == Timing(control_latency_s="measured", sensor_latency_s=0.004)
     assert scenario_from_dict(s.to_dict()).timing == s.timing
     assert "timing" not in builtin.load_scenario("circle").to_dict()  # none: no table
+
+
+def test_the_campaign_tables_record_the_delays_applied(tmp_path, capsys):
+    """``mjquad compare`` on a scenario with ``[timing]``: table.csv gives each run's applied
+    control delay (the fixed 6 ms, three physics steps of 2 ms) and the sensor latency is in the
+    run's metrics.json."""
+    import csv
+    import json
+
+    from conftest import hop_toml
+
+    from mjquad.cli import main
+
+    scen = tmp_path / "late.toml"
+    scen.write_text(hop_toml("late") + "[timing]\ncontrol_latency_s = 0.006\nsensor_latency_s = 0.004\n")
+    out = tmp_path / "c"
+    code = main(["compare", str(scen), "--controllers", "pd", "--seeds", "0", "--out", str(out),
+                 "--no-video", "--no-report", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    with open(out / "table.csv", newline="") as f:
+        rows = {r["metric"]: r for r in csv.DictReader(f)}
+    assert float(rows["control_delay_mean_s"]["mean"]) == pytest.approx(0.006)
+    (m,) = [json.loads(p.read_text()) for p in out.glob("runs/*/pd/*/metrics.json")]
+    assert m["timing"]["sensor_delay_s"] == pytest.approx(0.004) and m["timing"]["control_delay_steps"] == 3
