@@ -139,7 +139,7 @@ class SE3Params:
     feedback_tilt_deg: float = knob(20.0, "deg", "(0, 80]", doc="bound of the horizontal feedback acceleration, as the tilt g·tan of it")
     thrust_margin: float = knob(0.8, "-", "(0, 1]", doc="fraction of the largest thrust that holds altitude at the tilt limit")
     tilt_cap_deg: float = knob(60.0, "deg", "(0, 89]", doc="cap on the tilt limit that the thrust-to-weight ratio gives")
-    attitude_at_physics_rate: bool = knob(False, "-", None, doc="attitude loop at every physics step (false: the whole law at the control rate, held)")
+    attitude_at_physics_rate: bool = knob(False, "-", None, doc="attitude loop at every physics step (false: the law at the control rate, held)")
     jerk_feed_forward: bool = knob(True, "-", None, doc="feed the reference's jerk and snap to Ω_d, Ω̇_d (false: acceleration only)")
 
     def __post_init__(self) -> None:
@@ -199,7 +199,8 @@ def tilt_limit_rad(*, thrust_to_weight: float, margin: float, cap_deg: float) ->
 
 def derive_gains(p: SE3Params, vp, attitude_dt_s: float) -> Gains:
     """The gains of ``p`` on vehicle ``vp`` (:class:`~mjquad.model.vehicle.VehicleParams`) with the
-    attitude loop sampled every ``attitude_dt_s`` [s] (module docstring)."""
+    attitude loop sampled every ``attitude_dt_s`` [s] (module docstring).
+    """
     a = angular_authority(vp)
     alpha = min(a["roll"], a["pitch"])
     w_cap = 2.0 * math.pi / attitude_dt_s / SAMPLING_SEPARATION
@@ -219,7 +220,8 @@ def derive_gains(p: SE3Params, vp, attitude_dt_s: float) -> Gains:
 
 def saturate_thrust(f, g: Gains) -> tuple[tuple[float, float, float], bool]:
     """The desired thrust vector F [N] (world) within the vehicle: F_z in [u_min, u_max] first,
-    then the horizontal part within F_z·tan(tilt_max) and √(u_max² − F_z²). (F, whether clipped)."""
+    then the horizontal part within F_z·tan(tilt_max) and √(u_max² − F_z²). (F, whether clipped).
+    """
     fz = min(max(float(f[2]), g.thrust_min_n), g.thrust_max_n)
     h = math.hypot(float(f[0]), float(f[1]))
     h_max = min(fz * math.tan(g.tilt_max_rad), math.sqrt(max(g.thrust_max_n**2 - fz * fz, 0.0)))
@@ -333,7 +335,8 @@ def attitude_law(r, omega, rd, omega_d, domega_d, k_r, k_omega) -> tuple[float, 
 
 def lyapunov(r: np.ndarray, omega: np.ndarray, rd: np.ndarray, *, k_r) -> float:
     """V = ½ΩᵀK_R⁻¹Ω + ½tr(I − R_dᵀR) of the regulation problem (Ω_d = 0), non-increasing
-    under :func:`attitude_law` (module docstring)."""
+    under :func:`attitude_law` (module docstring).
+    """
     w = np.asarray(omega, dtype=float)
     return 0.5 * float(w @ (w / np.asarray(k_r, dtype=float))) + 0.5 * float(3.0 - np.trace(rd.T @ r))
 
@@ -450,7 +453,8 @@ class GeometricSE3(Controller):
 
     def _feedback(self, e_x, e_v) -> tuple[tuple[float, float, float], bool]:
         """(a_fb [m/s²], whether clipped) of the position error e_x [m] and velocity error
-        e_v [m/s]: the clipped PD of the position loop (module docstring)."""
+        e_v [m/s]: the clipped PD of the position loop (module docstring).
+        """
         kx, kv = self._kx, self._kv
         ex, ey, ez = e_x
         n = math.hypot(ex, ey)
@@ -471,7 +475,8 @@ class GeometricSE3(Controller):
 
     def _attitude(self, r, omega) -> Command:
         """The attitude law on rotation ``r`` (rows) and body rates ``omega``, clipped to the
-        authority, and the thrust F·R e3 within its range."""
+        authority, and the thrust F·R e3 within its range.
+        """
         tx, ty, tz = attitude_law(r, omega, self._rd, self._wd, self._dwd, self._k_r, self._k_w)
         self.steps += 1
         n = math.hypot(tx, ty)
