@@ -14,9 +14,11 @@ acceleration r̈ (zero for waypoints, :attr:`~mjquad.reference.base.Reference.fe
 
 then saturated (below): F_z within [u_min, u_max], the horizontal part within
 F_z·tan(tilt_max) and within √(u_max² − F_z²): the horizontal demand is clipped first, the
-altitude keeps priority. σ_E clips the horizontal position error's norm to E = A/k_x, so the
-P-term alone never asks more than A: a 4 m waypoint step flies at the cruise speed A/k_v and
-asks at most the tilt atan(A/g) = ``feedback_tilt_deg``.
+altitude keeps priority. σ_E clips the position error (the horizontal part's norm, and the
+vertical part) to E = v_c·k_v/k_x: far from a waypoint the P-term then balances the D-term at the
+velocity error v_c (``cruise_speed_mps``), so a 4 m waypoint step flies at v_c on every vehicle
+(its gains decide only how it arrives), and the sum's bound A = g·tan(``feedback_tilt_deg``) keeps
+its acceleration, and the tilt it asks, at most atan(A/g) = 20°.
 
 **Desired attitude** (Mellinger–Kumar): z_B = F/|F|, x_B = y_C × z_B/|y_C × z_B| with
 y_C = (−sin ψ_d, cos ψ_d, 0), y_B = z_B × x_B, R_d = [x_B y_B z_B]. Its body rates Ω_d from the
@@ -136,6 +138,7 @@ class SE3Params:
     separation: float = knob(4.0, "-", "[1, inf)", doc="ω_R/ω_p: time-scale separation of the position loop")
     zeta_pos: float = knob(0.7, "-", "(0, 5]", doc="damping ratio ζ_p of the position loop")
     omega_pos_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="ω_p of the position loop (none: ω_R/separation)")
+    cruise_speed_mps: float = knob(1.0, "m/s", "(0, inf)", doc="speed v_c between far waypoints: the position error is clipped to v_c·k_v/k_x")
     feedback_tilt_deg: float = knob(20.0, "deg", "(0, 80]", doc="bound of the horizontal feedback acceleration, as the tilt g·tan of it")
     thrust_margin: float = knob(0.8, "-", "(0, 1]", doc="fraction of the largest thrust that holds altitude at the tilt limit")
     tilt_cap_deg: float = knob(60.0, "deg", "(0, 89]", doc="cap on the tilt limit that the thrust-to-weight ratio gives")
@@ -392,8 +395,9 @@ class GeometricSE3(Controller):
         self.gains = derive_gains(self.params, vp, ctx.physics_dt_s if self.inner_loop else ctx.control_dt_s)
         g = self.gains
         self._kx, self._kv = g.omega_pos_radps**2, 2.0 * g.zeta_pos * g.omega_pos_radps
-        self._e_max_m = g.acc_fb_max_mps2 / self._kx
-        self._e_max_z_m = g.acc_fb_z_max_mps2 / self._kx
+        # σ_E: the P-term k_x·E equals the D-term at the cruise speed, k_v·v_c: far from a waypoint
+        # the vehicle flies at v_c whatever its gains (at most, with the bound A on the sum)
+        self._e_max_m = self._e_max_z_m = self.params.cruise_speed_mps * self._kv / self._kx
         self._k_r, self._k_w = g.k_r, g.k_omega
         self._a_rp, self._a_yaw = min(g.authority_radps2[:2]), g.authority_radps2[2]
         self._f = (0.0, 0.0, vp.hover_thrust_n)
