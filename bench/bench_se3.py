@@ -9,7 +9,6 @@ Run: ``.venv/bin/python bench/run_all.py bench_se3``.
 
 from __future__ import annotations
 
-import math
 import os
 import statistics
 
@@ -21,10 +20,8 @@ from mjquad.scenario.schema import Scenario, TrajectorySpec, VehicleSpec
 from mjquad.simulation.prepare import prepare
 
 REPEATS = 3
-#: The large-angle circle [m, m/s, s] and the tilt bound the scenario check is given for it (the
-#: fixed 30° of scenario/validate.py until the vehicle-based envelope replaces it).
+#: The large-angle circle [m, m/s, s] (inside heavy-x's envelope: 41 % of its thrust).
 CIRCLE_RADIUS_M, CIRCLE_SPEED_MPS, CIRCLE_RAMP_S, CIRCLE_DURATION_S = 2.0, 5.0, 2.0, 12.0
-CIRCLE_TILT_BOUND_DEG = 80.0
 
 
 def _circle() -> Scenario:
@@ -45,23 +42,16 @@ def _flights(make, spec: str) -> tuple[np.ndarray, float]:
 
 
 def run() -> str:
-    import mjquad.scenario.validate as validate
-
-    saved = validate.MAX_TRAJECTORY_TILT_RAD
-    validate.MAX_TRAJECTORY_TILT_RAD = max(saved, math.radians(CIRCLE_TILT_BOUND_DEG))
-    try:
-        rows = []
-        for label, make, spec in (
-            ("square, ardrone, `pd`", lambda: scenarios.load_scenario("square"), "pd"),
-            ("square, ardrone, `se3`", lambda: scenarios.load_scenario("square"), "se3"),
-            ("square, ardrone, `se3[attitude_at_physics_rate=true]`", lambda: scenarios.load_scenario("square"),
-             "se3[attitude_at_physics_rate=true]"),
-            ("5 m/s circle, heavy-x, `se3`", _circle, "se3"),
-        ):
-            t, rtf = _flights(make, spec)
-            rows.append((label, 1e6 * np.median(t), 1e6 * np.percentile(t, 95), 1e6 * t.max(), rtf))
-    finally:
-        validate.MAX_TRAJECTORY_TILT_RAD = saved
+    rows = []
+    for label, make, spec in (
+        ("square, ardrone, `pd`", lambda: scenarios.load_scenario("square"), "pd"),
+        ("square, ardrone, `se3`", lambda: scenarios.load_scenario("square"), "se3"),
+        ("square, ardrone, `se3[attitude_at_physics_rate=true]`", lambda: scenarios.load_scenario("square"),
+         "se3[attitude_at_physics_rate=true]"),
+        ("5 m/s circle, heavy-x, `se3`", _circle, "se3"),
+    ):
+        t, rtf = _flights(make, spec)
+        rows.append((label, 1e6 * np.median(t), 1e6 * np.percentile(t, 95), 1e6 * t.max(), rtf))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
         "## SE(3) geometric controller: compute time per tick",

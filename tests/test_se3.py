@@ -197,18 +197,9 @@ def test_hover_step_has_the_requested_frequency_and_damping(step_flights):
 
 
 @pytest.fixture(scope="module")
-def heavy_circle(request):
-    """heavy-x on a 2 m circle at 5 m/s (12.5 m/s², 52° of tilt) after a 2 s ramp; 12 s.
-
-    mjquad/scenario/validate.py still refuses circles needing more than 30° of tilt
-    (MAX_TRAJECTORY_TILT_RAD, a fixed bound being replaced by a vehicle-based envelope on main):
-    the bound is raised for this one fixture only (monkeypatch, undone after it).
-    """
-    import mjquad.scenario.validate as validate
-
-    mp = pytest.MonkeyPatch()
-    request.addfinalizer(mp.undo)
-    mp.setattr(validate, "MAX_TRAJECTORY_TILT_RAD", math.radians(80.0))
+def heavy_circle():
+    """heavy-x on a 2 m circle at 5 m/s (12.5 m/s², 52° of tilt) after a 2 s ramp; 12 s. The
+    vehicle's envelope accepts it (41 % of its thrust, mjquad.dynamics.envelope)."""
     tr = TrajectorySpec(kind="circle", center_m=(0.0, 0.0), radius_m=2.0, speed_mps=5.0, altitude_m=1.0, ramp_s=2.0)
     s = Scenario(name="c", duration_s=12.0, vehicles=(VehicleSpec("uav1", (2.0, 0.0, 1.0), trajectory=tr, vehicle="heavy-x"),))
     p = prepare(s, "se3")

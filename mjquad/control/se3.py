@@ -45,7 +45,7 @@ the mixer would; yaw by itself): what the rotors can give at hover.
 without retuning; the numbers for the built-in ones are in docs/controllers.md):
 
 - attitude: ω_R = √(f·α / sin(step)), α the roll/pitch authority [rad/s²]
-  (:func:`mjquad.control.authority.angular_authority`): an attitude step of ``att_step_deg``
+  (:func:`mjquad.dynamics.envelope.angular_authority`): an attitude step of ``att_step_deg``
   from rest asks K_R·|e_R| = K_R sin(step) = f·α at its start, a fraction f (``att_authority_fraction``)
   of what the rotors give; the D-term opposes the P-term during the step, so that is its peak
   demand. 20° and 0.7 keep the steps of the tracking flights linear and leave 30 % for the yaw and
@@ -80,9 +80,9 @@ import math
 import numpy as np
 
 from mjquad.control import register
-from mjquad.control.authority import angular_authority
 from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.params import check_knobs, knob
+from mjquad.dynamics.envelope import angular_authority
 from mjquad.dynamics.plant import VehicleState, quat_to_matrix
 from mjquad.reference.base import Reference
 
