@@ -274,7 +274,7 @@ def test_formation_keeps_spacing(formation_flight):
     assert sim.status is Status.COMPLETED and _inside_arena(log)
     fm = formation_metrics(log, p.scenario, p.world)
     # a follower tracks a virtual point that jumps with its leader's 1–4 m waypoint steps: its
-    # error is the leader's transient, bounded by ~ the leader's cruise speed A/k_v ≈ 0.8 m/s
+    # error is the leader's transient, bounded by ~ the leader's cruise speed v_c = 1 m/s
     # times the follower loop's lag 2ζ_p/ω_p ≈ 0.45 s; the hulls never touch
     assert fm["rms_error_m"] < 0.25
     assert fm["min_separation_m"] > fm["hull_diameter_m"]
