@@ -108,7 +108,7 @@ def test_a_reference_beyond_a_controllers_limits_flies_with_a_warning_naming_it(
 
 
 #: Every built-in controller on the issue's test case.
-CONTROLLERS = ("pd", "mpc", "mpc-att", "mpc-of", "obstacle-mpc")
+CONTROLLERS = ("pd", "mpc", "mpc-att", "mpc-of", "obstacle-mpc", "se3")
 #: Margin [-] on a controller's own tilt bound: its inner attitude loop (ω_a ≈ 8 rad/s, ζ ≈ 0.7)
 #: tracks a tilt command that turns with the circle (v/R = 1.5 rad/s); a second-order loop's
 #: error on a command at w is about (w/ω_a)²·(1 + 4ζ²) ≈ 0.1 of it, so 20 % bounds it with room
@@ -141,10 +141,13 @@ def test_no_controller_flips_over_on_the_3_mps_circle(flights, vehicle, ctrl):
     tilt = np.degrees(tilt_rad(log.qpos[:, 3:7])).max()
     assert tilt <= limit * (1 + TILT_MARGIN), (tilt, limit)
     assert np.abs(log.pos[:, 0, 2] - 1.0).max() <= ALTITUDE_BAND_M
-    # it saturates and lags: not followed, and metrics.json says so with the RMS against the tolerance
     vm = m["vehicles"]["uav1"]
-    assert m["success"] is False and vm["tracking_rms_m"] > vm["tracking_tolerance_m"]
-    assert f"circle tracking error {vm['tracking_rms_m']:.3f} m rms > " in m["success_reason"]
+    beyond = [n for n in p.world.notes[0] if "the controller will saturate and lag" in n]
+    if beyond:  # beyond its own limits it saturates and lags: not followed, and metrics.json says so
+        assert m["success"] is False and vm["tracking_rms_m"] > vm["tracking_tolerance_m"]
+        assert f"circle tracking error {vm['tracking_rms_m']:.3f} m rms > " in m["success_reason"]
+    else:  # within them (se3: 24.6° against its 49.9° or more) the circle is followed
+        assert m["success"] is True, m["success_reason"]
 
 
 def test_pd_keeps_the_thesis_law_where_its_tilt_command_is_within_bound():

@@ -533,6 +533,14 @@ class GeometricSE3(Controller):
         g = getattr(self, "gains", None)
         return math.degrees(g.tilt_max_rad) if g is not None else self.params.tilt_cap_deg
 
+    @property
+    def tilt_limit_deg(self) -> float | None:
+        """The bound is on the tilt itself (the thrust direction's angle to the vertical), not per axis."""
+        return self.angle_limit_deg
+
+    def tilt_limits(self) -> tuple[tuple[str, float], ...]:
+        return (("its tilt limit", float(self.angle_limit_deg)),)
+
 
 def _wrap(a: float) -> float:
     """Angle wrapped to [−π, π) [rad]."""
