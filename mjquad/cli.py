@@ -282,7 +282,7 @@ def _main(argv: list[str] | None) -> int:
                 print(runner.vehicle_summary(res.metrics))
                 print(f"results in {res.out_dir}/ (metrics.json, log.npz, plots, {res.metrics.get('video')})")
             if res.status is not ExitStatus.COMPLETED:
-                print(f"mjquad: run stopped: {res.status.label}: {res.log.message}", file=sys.stderr)
+                print(f"mjquad: run stopped: {res.status.label}: {res.metrics.get('message') or res.log.message}", file=sys.stderr)
             return res.status.code
         if args.cmd == "compare":
             from mjquad.campaign import CompareOptions, compare  # local: only the subcommand that needs it pays for its import (mjquad --help, list)

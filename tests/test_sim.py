@@ -161,7 +161,7 @@ def test_a_controller_exception_of_several_lines_is_recorded_in_one():
     fills one table cell: the exception's first line."""
     log = make_sim(short_scenario(0.5), [RaisesLines()]).run()
     assert log.exit_status is ExitStatus.CONTROLLER_FAILED
-    assert log.message == "t = 0.000 s: uav1: ValueError: first line"
+    assert log.message == "t = 0.000 s: uav1: compute raised ValueError: first line"
 
 
 def test_interrupt_keeps_whole_ticks():

@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import os
 import platform
 from importlib.metadata import version
@@ -33,7 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mjquad import video
-from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable, warn
+from mjquad.errors import ConfigError, ExitStatus, RenderUnavailable, one_line, warn
 from mjquad.figures import FIGURE_SETS
 from mjquad.figures.sets import run_figures
 from mjquad.files import (
@@ -118,6 +117,36 @@ def simulate(prep: Prepared, progress: bool | None = None) -> tuple[Log, Simulat
     return sim.run(), sim
 
 
+def _jsonable(x: Any) -> Any:
+    """numpy arrays and scalars as JSON's lists and numbers (for a controller's stats)."""
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"{type(x).__name__} is not JSON-serialisable")
+
+
+def controller_stats(c: Any) -> tuple[dict[str, Any], str]:
+    """(``c.stats()`` as JSON data, "") or, when it raises or returns what JSON cannot hold,
+    ({"stats_error": why}, why): a controller's bug never loses the flight's metrics.
+    """
+    try:
+        st = c.stats()
+        if not isinstance(st, dict):
+            raise TypeError(f"stats() returned {type(st).__name__}, expected a dict")
+        converted = []
+
+        def hook(x: Any) -> Any:
+            converted.append(x)
+            return _jsonable(x)
+
+        text = json.dumps(st, default=hook)  # raises for what JSON cannot hold
+        return (json.loads(text) if converted else st), ""
+    except (Exception, SystemExit) as e:
+        why = f"stats() raised {type(e).__name__}: {one_line(str(e))}"
+        return {"stats_error": why}, why
+
+
 def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
     """The run's metrics (the content of ``metrics.json``) from its flight log and simulator."""
     s = prep.scenario
@@ -147,7 +176,10 @@ def compute_metrics(prep: Prepared, log: Log, sim: Simulator) -> dict[str, Any]:
             "notes": list(prep.world.notes[i]) if prep.world.notes else [],
         }
         times = sim.compute_time_s[:, i] if len(sim.compute_time_s) else np.zeros(0)
-        st = dict(prep.controllers[i].stats())
+        st, failed = controller_stats(prep.controllers[i])
+        if failed and log.exit_status is ExitStatus.COMPLETED:  # the flight is kept; the run is the controller's failure
+            out["exit_status"] = ExitStatus.CONTROLLER_FAILED.label
+            out["message"] = f"after the flight: {v.name}: {failed}"
         # wall time of the controller's compute per control tick (time.perf_counter, monotonic)
         st.update({f"solve_time_{k}": v_ for k, v_ in percentiles_us(times).items()})
         st["solve_time_overrun_ticks"] = overrun_ticks(times, log.control_dt_s)
@@ -400,7 +432,8 @@ def run(
                        gif=gif, size=video_size, fps=video_fps, full_look=full_look, camera=camera)
     finally:
         remove_leftovers(out)
-    return RunResult(out, log.exit_status, metrics, log)
+    # a controller that failed after the flight (its stats) makes the run its failure (exit 4)
+    return RunResult(out, ExitStatus.from_label(metrics["exit_status"]) or log.exit_status, metrics, log)
 
 
 def _write_outputs(prep: Prepared, log: Log, out: Path, metrics: dict[str, Any], video: bool, figure_kw=None, **video_kw) -> None:
@@ -465,34 +498,40 @@ def load_run(run_dir: Path) -> tuple[Prepared, Log]:
     return prep, log
 
 
+def _num(x: Any, fmt: str) -> str:
+    """``x`` formatted, or ``n/a`` when the run has no such number (it stopped at its start)."""
+    return "n/a" if x is None else format(x, fmt)
+
+
 def vehicle_summary(metrics: dict[str, Any]) -> str:
-    """A few lines for the terminal."""
+    """A few lines for the terminal (a number the run could not measure reads ``n/a``)."""
     lines = [f"{metrics['scenario']} with {metrics['controller']}: {metrics['exit_status']}"
              + (f" ({metrics['message']})" if metrics.get("message") else "")
-             + f", {metrics['sim_time_s']:.1f} s simulated at {metrics['realtime_factor'] or math.nan:.0f}x real time"]
+             + f", {metrics['sim_time_s']:.1f} s simulated"
+             + (f" at {metrics['realtime_factor']:.0f}x real time" if metrics.get("realtime_factor") else "")]
     followers = (metrics.get("formation") or {}).get("followers", {})
     for name, v in metrics["vehicles"].items():
         if name in followers:
             f = followers[name]
             lines.append(
-                f"  {name}: follows {f['target']}, error to its virtual point rms {f['rms_error_m']:.3f} m, "
-                f"max {f['max_error_m']:.3f} m, max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
+                f"  {name}: follows {f['target']}, error to its virtual point rms {_num(f['rms_error_m'], '.3f')} m, "
+                f"max {_num(f['max_error_m'], '.3f')} m, max tilt {_num(v['max_tilt_deg'], '.1f')} deg, collisions {v['collisions']}"
             )
             continue
         if v.get("reference_kind") not in (None, "waypoints", "formation"):
             tr = v.get("tracking_rms_m")
             lines.append(
                 f"  {name}: {v['reference_kind']}, tracking error after {v['settling_time_s']:g} s "
-                + (f"rms {tr:.3f} m, max {v['tracking_max_m']:.3f} m" if tr is not None
+                + (f"rms {tr:.3f} m, max {_num(v['tracking_max_m'], '.3f')} m" if tr is not None
                    else "(none: the run ended before)")
-                + f", max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
+                + f", max tilt {_num(v['max_tilt_deg'], '.1f')} deg, collisions {v['collisions']}"
             )
             continue
         lines.append(
-            f"  {name}: waypoints {v['waypoints_reached']}/{v['waypoints_total']}, rmse {v['rmse_m']:.3f} m, "
-            f"max tilt {v['max_tilt_deg']:.1f} deg, collisions {v['collisions']}"
+            f"  {name}: waypoints {v['waypoints_reached']}/{v['waypoints_total']}, rmse {_num(v['rmse_m'], '.3f')} m, "
+            f"max tilt {_num(v['max_tilt_deg'], '.1f')} deg, collisions {v['collisions']}"
             + (f", min clearance {v['min_clearance_m']:.3f} m" if v.get("min_clearance_m") is not None else "")
         )
     if metrics.get("formation"):
-        lines.append(f"  formation: min separation {metrics['formation']['min_separation_m']:.3f} m")
+        lines.append(f"  formation: min separation {_num(metrics['formation']['min_separation_m'], '.3f')} m")
     return "\n".join(lines)

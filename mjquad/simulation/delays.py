@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, quat_to_euler, read_state_into
+from mjquad.errors import one_line
 from mjquad.scenario.timing import Timing, latency_steps
 
 __all__ = ["Delays", "step_physics_delayed"]
@@ -137,7 +138,11 @@ def step_physics_delayed(sim, inner: list) -> None:
                 phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
                 p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
                 dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
-                u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                try:
+                    u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                except (Exception, SystemExit) as e:  # as in step_physics: the flight's log is kept
+                    sim.inner_failed(i, n, f"inner raised {type(e).__name__}: {one_line(str(e))}")
+                    return
                 tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
                 *fs, sat = mix_i(u, tpsi, ttheta, tphi)
                 ctrl_v[a] = fs

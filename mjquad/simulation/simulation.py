@@ -36,7 +36,7 @@ from mjquad.control.threads import single_threaded_blas
 from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, noisy_state, read_state_into
-from mjquad.errors import ExitStatus
+from mjquad.errors import ExitStatus, one_line
 from mjquad.model.world import World
 from mjquad.reference.base import Reference
 from mjquad.scenario import Scenario
@@ -227,10 +227,14 @@ class Simulation:
         # the controllers build their matrices single-threaded too: a BLAS call split over worker
         # threads here leaves them spinning for a while after it, and the first ticks of the
         # flight would wait for a core (a stall of one scheduler slice, ≈ 4 ms, seen on 2 cores)
+        failed = ""
         with single_threaded_blas():
-            for c, p in zip(self.controllers, world.vehicles):
-                if c is not None:
-                    c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng))
+            for name, c, p in zip(self.names, self.controllers, world.vehicles):
+                if c is not None and not failed:
+                    try:
+                        c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng))
+                    except (Exception, SystemExit) as e:  # the flight is recorded as failed at t = 0, not lost
+                        failed = f"{name}: reset raised {type(e).__name__}: {one_line(str(e))}"
         plan_h = [int(c.plan_steps(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles))) if c is not None else 0
                   for c, p in zip(self.controllers, world.vehicles)]
         H = max(plan_h, default=0)
@@ -307,6 +311,9 @@ class Simulation:
             self._observe()
         finally:
             mujoco.set_mju_user_warning(None)
+        if failed and not self._over:
+            self._status, self._over = Status.CONTROLLER_FAILED, True
+            self.message = f"t = 0.000 s: {failed}"
         self.wall_time_s = 0.0
         return self
 
@@ -385,6 +392,14 @@ class Simulation:
             mujoco.set_mju_user_warning(None)
             self.wall_time_s += time.perf_counter() - t0
         return self.status
+
+    def inner_failed(self, i: int, n: int, what: str) -> None:
+        """Vehicle i's inner loop failed before physics step n of the current tick: the flight
+        stops as ``controller_failed`` with the steps done kept (called by step 5).
+        """
+        self._status, self._over = Status.CONTROLLER_FAILED, True
+        self.message = f"t = {n * self.physics_dt_s:.3f} s: {self.names[i]}: {what}"
+        self.n = n
 
     def _interrupted(self) -> None:
         self._status, self._over = Status.INTERRUPTED, True

@@ -13,11 +13,28 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from mjquad.control.base import Command
 from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
 from mjquad.errors import one_line
 from mjquad.simulation.status import RotorThrusts
 
-__all__ = ["ComputeContext", "PhysicsContext", "compute", "step_physics"]
+__all__ = ["ComputeContext", "PhysicsContext", "as_command", "compute", "step_physics"]
+
+
+def as_command(out) -> "Command | str":
+    """A controller's return value that is not a :class:`Command`, as one: any 4 real numbers
+    (a tuple, a numpy array); else the one-line reason it is none (a ``str``).
+    """
+    if not isinstance(out, (str, bytes)):
+        try:
+            vals = [float(x) for x in out]
+        except (TypeError, ValueError):
+            vals = None
+        if vals is not None and len(vals) == 4:
+            return Command(*vals)
+    text = one_line(repr(out))
+    return (f"{text[:60] + '…' if len(text) > 60 else text} ({type(out).__name__}); "
+            "expected a Command (u [N], τ̃φ, τ̃θ, τ̃ψ [rad/s²]) or None")
 
 
 class ComputeContext(NamedTuple):
@@ -86,10 +103,14 @@ def compute(sim, cmds: list | None) -> str:
             tc = perf()
             try:
                 out = c.compute(t, meas, references[i])
-            except Exception as e:  # a controller bug must not lose the flight's log
+            except (Exception, SystemExit) as e:  # a controller bug (or its sys.exit) must not lose the flight's log
                 # one line (the message is printed as one and fills a table cell)
-                return f"{names[i]}: {type(e).__name__}: {one_line(str(e))}"
+                return f"{names[i]}: compute raised {type(e).__name__}: {one_line(str(e))}"
             compute_time[k, i] = perf() - tc
+            if out is not None and type(out) is not Command:
+                out = as_command(out)
+                if type(out) is str:
+                    return f"{names[i]}: compute returned {out}"
             if plan_log is not None and i in plan_idx:
                 p = c.plan()
                 if p is not None:
@@ -145,7 +166,11 @@ def step_physics(sim, inner: list) -> None:
                 phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
                 p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
                 dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
-                u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                try:
+                    u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
+                except (Exception, SystemExit) as e:  # a bug in the inner loop must not lose the flight's log
+                    sim.inner_failed(i, n, f"inner raised {type(e).__name__}: {one_line(str(e))}")
+                    return
                 tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
                 if four_i:
                     f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)

@@ -1,0 +1,75 @@
+"""A misbehaving controller never costs the flight: whatever a user's plugin does in ``compute``,
+``inner``, ``reset`` or ``stats`` (short of crashing the interpreter), ``mjquad run`` keeps the log,
+the metrics and the plots of what was flown, ends with exit 4 and one line naming the controller,
+the time and what it did; inside ``mjquad compare`` that run is a failure with its reason and the
+campaign goes on. The controllers are in tests/misbehaving_plugin.py (each flies like ``pd`` until
+1 s, then does its one bad thing)."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import hop_toml
+
+from mjquad.cli import main
+from mjquad.simulation.log import Log
+
+PLUGIN = str(Path(__file__).with_name("misbehaving_plugin.py"))
+
+#: controller → (the time [s] in its one line, what the line says it did)
+CASES = {
+    "bad-stats-raises": ("after the flight", "stats() raised RuntimeError: stats exploded"),
+    "bad-stats-json": ("after the flight", "stats() raised TypeError: object is not JSON-serialisable"),
+    "bad-returns-str": ("t = 1.000 s", "compute returned 'full throttle' (str); expected a Command"),
+    "bad-sys-exit": ("t = 1.000 s", "compute raised SystemExit: 9"),
+    "bad-reset": ("t = 0.000 s", "reset raised ValueError: no gains for this vehicle"),
+    "bad-nan-at-start": ("t = 0.000 s", "non-finite command (nan, 0.0, 0.0, 0.0)"),
+    "bad-none-at-start": ("t = 0.000 s", "compute returned None but the controller has no inner loop"),
+    "bad-inner-raises": ("t = 1.0", "inner raised ZeroDivisionError: no attitude today"),
+}
+
+
+@pytest.fixture(scope="module")
+def hop(tmp_path_factory):
+    p = tmp_path_factory.mktemp("hop") / "hop.toml"
+    p.write_text(hop_toml(duration_s=2.0))
+    return p
+
+
+@pytest.mark.parametrize("ctrl", sorted(CASES))
+def test_mjquad_run_keeps_the_flight_and_says_what_the_controller_did(ctrl, hop, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", str(hop), "--plugin", PLUGIN, "--controller", ctrl, "--out", str(out), "--no-video"])
+    cap = capsys.readouterr()
+    assert code == 4, cap.err
+    when, what = CASES[ctrl]
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in cap.err + cap.out, cap.err
+    assert err[0].startswith(f"mjquad: run stopped: controller_failed: {when}") and f"uav1: {what}" in err[0], err[0]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "controller_failed" and what in m["message"]
+    log = Log.load(out / "log.npz")
+    flown_s = len(log.qpos) * log.physics_dt_s
+    if when == "after the flight":
+        assert flown_s == pytest.approx(2.0) and "stats_error" in m["vehicles"]["uav1"]["solver"]
+    elif when == "t = 0.000 s":
+        assert flown_s == 0.0 and len(log.t) == 1  # the state of t = 0, which shows where it stood
+    else:  # what was flown until the failure is kept, ticks and physics steps
+        assert 0.99 <= flown_s <= 1.03 and np.isfinite(log.pos).all()
+    assert (out / "xy_path.png").exists()  # the plots of what was flown
+
+
+def test_mjquad_compare_records_each_misbehaving_run_and_goes_on(hop, tmp_path, capsys):
+    out = tmp_path / "c"
+    ctrls = ["pd", "bad-sys-exit", "bad-returns-str", "bad-stats-raises", "bad-reset"]
+    code = main(["compare", str(hop), "--plugin", PLUGIN, "--controllers", ",".join(ctrls), "--seeds", "0",
+                 "--workers", "2", "--out", str(out), "--no-video", "--no-report", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    with open(out / "runs.csv", newline="") as f:
+        runs = {r["controller"]: r for r in csv.DictReader(f)}
+    assert runs["pd"]["exit_status"] == "completed"
+    for c in ctrls[1:]:
+        assert runs[c]["exit_status"] == "controller_failed" and CASES[c][1][:20] in runs[c]["message"], runs[c]
+    assert not list(out.rglob("*.tmp*"))  # nothing half-written anywhere
