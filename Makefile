@@ -18,7 +18,7 @@ install: $(STAMP)
 
 # The main job: fly the demo flight and write its video, plots and metrics.
 demo: $(STAMP)
-	$(BIN)/mjquad run formation --controller mpc --out runs/demo
+	$(BIN)/mjquad run formation --controller mpc --out runs/demo --overwrite
 
 # The linter (configuration in pyproject.toml), then the whole test suite, headless (rendering included),
 # on every core (pytest-xdist; a test file's tests stay on one worker, so its module fixtures fly once,

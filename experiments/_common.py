@@ -40,6 +40,7 @@ def main(name: str, scenario: str, controller: str, doc: str, *, figures: range)
         str(a.seed),
         "--figure-format",
         a.figure_format,
+        "--overwrite",  # the experiment's own folder: running it again replaces its last run
     ] + (["--camera", a.camera] if a.camera else [])
     status = cli.main(argv + (["--no-video"] if a.no_video else []))
     if status != 0:

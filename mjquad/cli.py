@@ -94,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "vehicles flying mpc (repeatable; see docs/parameters.md)")
     r.add_argument("--vehicle", metavar="NAME|FILE",
                    help="vehicle for every vehicle of the scenario: a built-in name (see `mjquad list`) or an MJCF file")
-    r.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<controller>-<time>)")
+    r.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<controller>-<time>); new or empty, "
+                                            "or holding a run only with --overwrite")
+    r.add_argument("--overwrite", action="store_true", help="replace the run in --out (its files are removed first)")
     r.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     r.add_argument("--no-video", action="store_true", help="skip the video")
     r.add_argument("--gif", action="store_true", help="also write video.gif")
@@ -277,6 +279,7 @@ def _main(argv: list[str] | None) -> int:
                 figure_formats=args.figure_format,
                 camera=args.camera,
                 figures=args.figures,
+                overwrite=args.overwrite,
             )
             if not args.quiet:
                 print(runner.vehicle_summary(res.metrics))

@@ -33,6 +33,10 @@ __all__ = [
     "describe_os_error",
     "read_metrics",
     "prepare_out_dir",
+    "RUN_MARKERS",
+    "LOCK_FILE",
+    "DirectoryLock",
+    "claim_run_dir",
     "unique_dir",
     "deferred_interrupts",
 ]
@@ -152,6 +156,94 @@ def prepare_out_dir(out: Path, field: str = "--out") -> Path:
     except OSError as e:
         raise ConfigError(field, f"cannot write to output directory {str(out)!r}: {e.strerror or e}") from None
     return out
+
+
+#: Files whose presence makes a directory a run's (``mjquad run`` writes them first, before the flight).
+RUN_MARKERS = ("scenario.toml", "scene.xml", "metrics.json", "log.npz")
+#: The lock file of a run or campaign directory: held (``flock``) by the process writing into it,
+#: released by the kernel when that process ends, however it ends, so a crash never leaves it
+#: stuck (the file itself is removed when the lock is released; a killed process leaves it, unlocked).
+LOCK_FILE = ".mjquad.lock"
+
+
+class DirectoryLock:
+    """An exclusive, non-blocking lock on ``directory`` (:data:`LOCK_FILE`), held until :meth:`release`.
+
+    Raises ConfigError naming ``field`` when another process holds it. Where ``fcntl`` does not
+    exist (Windows) nothing is locked.
+    """
+
+    def __init__(self, directory: Path, field: str = "--out"):
+        self.path = Path(directory) / LOCK_FILE
+        self._f = None
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not on Linux or macOS
+            return
+        f = open(self.path, "a+b")
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            # the holder before removed the file as it released it: this lock is on a dead inode
+            if os.fstat(f.fileno()).st_ino != os.stat(self.path).st_ino:
+                raise OSError("lock file replaced")
+        except OSError:
+            f.close()
+            raise ConfigError(field, f"another mjquad process is writing to {str(Path(directory))!r} (it holds "
+                                     f"{LOCK_FILE}); wait for it to finish or choose another directory") from None
+        self._f = f
+
+    def release(self) -> None:
+        """Remove the lock file (still holding it, so no one locks the old one after) and unlock."""
+        if self._f is not None:
+            with contextlib.suppress(OSError):
+                self.path.unlink()
+            self._f.close()
+            self._f = None
+
+
+def _dead_leftovers(directory: Path) -> list[Path]:
+    """Temporary files and folders (hidden names holding ``.tmp.``) in ``directory``: with its
+    lock held, they were left by a process that was killed.
+    """
+    return [p for p in directory.iterdir() if p.name.startswith(".") and TMP_MARK in p.name]
+
+
+def claim_run_dir(out: Path, *, overwrite: bool = False, field: str = "--out") -> DirectoryLock:
+    """Make ``out`` the directory of one new run, locked (:class:`DirectoryLock`; release it
+    when the run is written). A new or empty directory is used; one that holds another run
+    (:data:`RUN_MARKERS`) is refused unless ``overwrite``, and then emptied first, so no file of
+    the old run sits beside the new one's; one that holds anything else (the user's own files) is
+    never written into. What a killed process left there (temporary files) is removed. Every
+    refusal is a one-line ConfigError naming ``field``; nothing is written then.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(field, f"{str(out)!r} is a file; expected a directory for the run")
+    if out.is_dir():
+        names = sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE and TMP_MARK not in p.name)
+        if names and not any((out / m).is_file() for m in RUN_MARKERS):
+            shown = ", ".join(names[:3]) + (", …" if len(names) > 3 else "")
+            raise ConfigError(field, f"{str(out)!r} holds files that are not a run's ({shown}); "
+                                     "expected a new or empty directory, or one that holds a run")
+        if names and not overwrite:
+            raise ConfigError(field, f"{str(out)!r} holds another run; give --overwrite to replace it, "
+                                     "or choose another directory")
+    prepare_out_dir(out, field)
+    lock = DirectoryLock(out, field)
+    try:
+        for p in _dead_leftovers(out):
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else _unlink(p)
+        if overwrite:
+            for p in out.iterdir():
+                if p.name != LOCK_FILE:
+                    shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+    except OSError as e:
+        lock.release()
+        raise ConfigError(field, f"cannot clear the old run in {str(out)!r}: {e.strerror or e}") from None
+    except BaseException:
+        lock.release()
+        raise
+    return lock
 
 
 def unique_dir(parent: Path, name: str) -> Path:

@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 from mjquad.campaign.spec import CampaignSpec, ControllerEntry, Job, run_dir
 from mjquad.errors import ConfigError, ExitStatus, RunState, describe
-from mjquad.files import TMP_MARK, atomic_write_bytes, atomic_write_text, prepare_out_dir, unique_dir
+from mjquad.files import LOCK_FILE, TMP_MARK, atomic_write_bytes, atomic_write_text, prepare_out_dir, unique_dir
 from mjquad.scenario import scenario_from_dict
 from mjquad.version import __version__
 
@@ -258,7 +258,7 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
                     f"{str(root)!r} holds a campaign whose scenario {s.name!r} has other settings "
                     "(disturbances, duration, ...); use another --out, or delete the directory to start over",
                 )
-    elif root.exists() and any(root.iterdir()):
+    elif root.exists() and any(p.name != LOCK_FILE for p in root.iterdir()):
         raise ConfigError("--out", f"{str(root)!r} exists and is not a campaign directory (no {CAMPAIGN_FILE}); use another --out")
     scen = dict(old.get("scenarios", {}))
     scen.update({s.name: s.to_dict() for s in spec.scenarios})

@@ -71,7 +71,7 @@ from mjquad.campaign.worker import (
 )
 from mjquad.control.plugins import load_plugins
 from mjquad.errors import ConfigError, ExitStatus, describe, warn
-from mjquad.files import atomic_write_text
+from mjquad.files import DirectoryLock, atomic_write_text, prepare_out_dir
 
 __all__ = [
     "CampaignResult",
@@ -227,6 +227,18 @@ def run_campaign(
         check_executor(executor, address)
     root = Path(out_dir) if out_dir is not None else default_campaign_dir()
     data = campaign_data(root, spec, video_seed)
+    prepare_out_dir(root)
+    lock = DirectoryLock(root)  # one campaign process per directory; the kernel frees it if this one dies
+    try:
+        return _run_locked(spec, root, data, executor=executor, workers=workers, address=address, video=video,
+                           video_seed=video_seed, video_size=video_size, video_fps=video_fps, report=report, progress=progress)
+    finally:
+        lock.release()
+
+
+def _run_locked(spec: CampaignSpec, root: Path, data: dict, *, executor, workers, address, video, video_seed, video_size,
+                video_fps, report, progress) -> "CampaignResult":
+    """:func:`run_campaign` in its locked directory."""
     ex = make_executor(executor, workers, address, plugins=spec.plugins) if isinstance(executor, str) else executor
     bar = None
     ok = False

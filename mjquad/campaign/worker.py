@@ -78,8 +78,9 @@ def _run_into(job: Job, out: Path) -> JobResult:
     try:
         # the run's own figures as the campaign asks (the thesis' by default; the campaign draws
         # its own overlays of every run from the logs)
+        # the campaign owns its run directories: a run it flies again (a resume) replaces what was there
         res = runner.run(job.scenario, controller=job.controller.spec, out_dir=out, seed=job.seed, video=False, progress=False,
-                         figures=job.figures)
+                         figures=job.figures, overwrite=True)
         return JobResult(res.status, res.metrics.get("message", ""), time.perf_counter() - t0)
     except KeyboardInterrupt:
         raise

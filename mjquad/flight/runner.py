@@ -38,9 +38,9 @@ from mjquad.figures.sets import run_figures
 from mjquad.files import (
     atomic_path,
     atomic_write_text,
+    claim_run_dir,
     deferred_interrupts,
     describe_os_error,
-    prepare_out_dir,
     read_metrics,
     remove_leftovers,
     unique_dir,
@@ -373,8 +373,13 @@ def run(
     figure_formats: Sequence[str] = ("png",),
     camera: str | None = None,
     figures: str = "all",
+    overwrite: bool = False,
 ) -> RunResult:
     """Fly a scenario and write its run directory (see the module docstring).
+
+    One directory holds one run (:func:`mjquad.files.claim_run_dir`): ``out_dir`` new or empty,
+    or holding another run only with ``overwrite`` (its files are removed first); never a folder
+    of other files; locked while this run writes into it, so a second process refuses at once.
 
     Order of the writes, each atomic (temporary name, then rename): ``scenario.toml`` and
     ``scene.xml``; the flight; ``log.npz`` and ``metrics.json`` (SIGINT/SIGTERM held meanwhile,
@@ -403,7 +408,8 @@ def run(
     prep = prepare(s, controller, seed, render_size=video_size, params=params)
     if camera is not None:  # bad input: refused before anything is flown or written
         check_camera(prep.world.model, camera)
-    out = prepare_out_dir(out_dir or default_out_dir(s, prep.controller_names))
+    out = Path(out_dir or default_out_dir(s, prep.controller_names))
+    lock = claim_run_dir(out, overwrite=overwrite)
     try:
         resolved = dataclasses.replace(
             s, vehicles=tuple(dataclasses.replace(v, controller=c, controller_params=tuple(p.items()),
@@ -432,6 +438,7 @@ def run(
                        gif=gif, size=video_size, fps=video_fps, full_look=full_look, camera=camera)
     finally:
         remove_leftovers(out)
+        lock.release()
     # a controller that failed after the flight (its stats) makes the run its failure (exit 4)
     return RunResult(out, ExitStatus.from_label(metrics["exit_status"]) or log.exit_status, metrics, log)
 
