@@ -61,9 +61,9 @@ def run() -> str:
             for n in SIZES:
                 x, u = _batch(model, n, rng)
                 seq = np.broadcast_to(u, (HORIZON, n, model.input_size))
-                step = _median_ms(lambda: model.step(x, u, MAX_STEP_S))
-                roll = _median_ms(lambda: model.rollout(x, seq, MAX_STEP_S))
-                jac = _median_ms(lambda: model.jacobians(x, u, MAX_STEP_S))
+                step = _median_ms(lambda m=model, x=x, u=u: m.step(x, u, MAX_STEP_S))
+                roll = _median_ms(lambda m=model, x=x, seq=seq: m.rollout(x, seq, MAX_STEP_S))
+                jac = _median_ms(lambda m=model, x=x, u=u: m.jacobians(x, u, MAX_STEP_S))
                 rows.append(f"| `{name}` | {n} | {step:.3f} | {roll:.2f} | {jac:.3f} |")
     return "\n".join([
         "## Nonlinear rigid-body model, batched (`bench_rigid_body`)",

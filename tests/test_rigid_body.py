@@ -216,7 +216,7 @@ def test_the_model_is_read_from_the_vehicle_and_hovers(cases, name):
     assert np.all(u >= mdl.input_low) and np.all(u <= mdl.input_high)
     assert np.abs(mdl.dynamics(mdl.hover_state(START_M), u)).max() < 1e-12
     # the wrench form gives the same motion as the actuators, through the allocation
-    wrench_model = RigidBodyModel.from_vehicle(p, inputs="wrench")
+    wrench_model = RigidBodyModel.from_vehicle(p, input_kind="wrench")
     x, ctrl = state_and_ctrl(mdl, "turn")
     assert np.allclose(wrench_model.step(x, mdl.wrench(ctrl), c.h_s), mdl.step(x, ctrl, c.h_s), rtol=0, atol=1e-15)
     assert np.allclose(wrench_model.hover_input(), (p.hover_thrust_n, 0.0, 0.0, 0.0))
@@ -307,7 +307,7 @@ def test_jacobians_match_finite_differences_of_the_step(cases, name, inputs):
     """The analytic tangent Jacobians of the RK4 step at MAX_STEP_S (random states, linear drag
     on) against centred differences of the step through ⊞ and ⊟."""
     c = cases[name]
-    mdl = RigidBodyModel.from_vehicle(c.params, inputs=inputs, drag_nspm=DRAG_NSPM, wind_mps=(1.0, -2.0, 0.5))
+    mdl = RigidBodyModel.from_vehicle(c.params, input_kind=inputs, drag_nspm=DRAG_NSPM, wind_mps=(1.0, -2.0, 0.5))
     rng = np.random.default_rng(3)
     n = 6
     x = random_states(rng, n)

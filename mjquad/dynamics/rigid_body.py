@@ -12,9 +12,9 @@ state because the Newton–Euler equations separate there; :func:`state_from_muj
 :func:`state_to_mujoco` convert from and to MuJoCo's free joint, whose qpos/qvel are the free
 body's origin (p_com = p_o + R c, v_com = v_o + R (ω × c), c the COM in the free body's frame).
 
-Input: the vehicle's m actuator controls (rotor thrusts [N] for a rotor vehicle; ``inputs=
+Input: the vehicle's m actuator controls (rotor thrusts [N] for a rotor vehicle; ``input_kind=
 "actuators"``), mapped by its allocation matrix A (4 × m) to the wrench (u, τψ, τθ, τφ) [N, N m]
-(the project's wrench order, docs/conventions.md), or the wrench itself (``inputs="wrench"``).
+(the project's wrench order, docs/conventions.md), or the wrench itself (``input_kind="wrench"``).
 With w = (u, τ) the collective thrust along body z and the body torques τ = (τφ, τθ, τψ) about
 body x, y, z through the COM:
 
@@ -30,8 +30,9 @@ flies: the built-in ones and a user's MJCF file.
 Discrete step: classical RK4 at a step h with the input held (zero-order hold), then q
 renormalised. RK4's local error is O(h⁵), MuJoCo's semi-implicit Euler's O(h²); per unit time
 RK4's error is below Euler's at 2 ms for any h up to about (60·h_mj/λ³)^¼ (λ the fastest rate
-of the motion): 0.1 s at λ = 10 rad/s. :data:`MAX_STEP_S` = 0.02 s (a 50 Hz MPC) keeps a margin
-of 10⁴ on that bound (docs/models.md#the-step; ``tests/test_rigid_body.py`` measures it).
+of the motion): 0.1 s at λ = 10 rad/s. At :data:`MAX_STEP_S` = 0.02 s (a 50 Hz MPC) RK4 is
+5·10³–10⁵ times more accurate than MuJoCo's Euler at 2 ms over 0.2 s of a fast turn
+(docs/models.md#the-step; ``tests/test_rigid_body.py`` measures it).
 
 Jacobians: analytic (the chain rule through the four RK4 stages, batched with numpy), in the
 12-dimensional tangent (error state)
@@ -300,7 +301,7 @@ class RigidBodyModel:
         gravity_mps2: g [m/s²].
         drag_nspm: linear drag coefficient k [N s/m] (0: none).
         wind_mps: the air's velocity w_air (3,) [m/s], world frame (only with drag).
-        inputs: "actuators" or "wrench".
+        input_kind: "actuators" or "wrench" (:data:`INPUT_KINDS`).
     """
 
     mass_kg: float
@@ -312,15 +313,15 @@ class RigidBodyModel:
     gravity_mps2: float
     drag_nspm: float = 0.0
     wind_mps: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-    inputs: str = "actuators"
+    input_kind: str = "actuators"
 
     def __post_init__(self) -> None:
         I = np.asarray(self.inertia_kgm2, dtype=float).reshape(3, 3)
         B = np.asarray(self.input_matrix, dtype=float)
         if B.ndim != 2 or B.shape[0] != 4:
             raise ValueError(f"input_matrix must be 4 × n_u, got shape {B.shape}")
-        if self.inputs not in INPUT_KINDS:
-            raise ValueError(f"inputs must be one of {INPUT_KINDS}, got {self.inputs!r}")
+        if self.input_kind not in INPUT_KINDS:
+            raise ValueError(f"input_kind must be one of {INPUT_KINDS}, got {self.input_kind!r}")
         for name, val in (("inertia_kgm2", I), ("com_m", np.asarray(self.com_m, dtype=float)), ("input_matrix", B),
                           ("input_low", np.asarray(self.input_low, dtype=float)),
                           ("input_high", np.asarray(self.input_high, dtype=float)),
@@ -334,13 +335,13 @@ class RigidBodyModel:
         object.__setattr__(self, "_body_wrench", B[_BODY_ROWS])  # (u, τx, τy, τz) per input
 
     @classmethod
-    def from_vehicle(cls, params: VehicleParams, *, inputs: str = "actuators", drag_nspm: float = 0.0,
+    def from_vehicle(cls, params: VehicleParams, *, input_kind: str = "actuators", drag_nspm: float = 0.0,
                      wind_mps=(0.0, 0.0, 0.0)) -> "RigidBodyModel":
         """The model of a vehicle read from the compiled scene (:func:`mjquad.model.vehicle.read_vehicle`).
 
         Args:
             params: the vehicle (mass, full inertia tensor, COM, allocation, ctrl_range, g).
-            inputs: "actuators" (its m controls, through the allocation) or "wrench" (u, τψ, τθ, τφ).
+            input_kind: "actuators" (its m controls, through the allocation) or "wrench" (u, τψ, τθ, τφ).
             drag_nspm: linear drag k [N s/m] on the COM (0: none, the default).
             wind_mps: the air's velocity [m/s] (world frame) the drag is relative to.
         """
@@ -348,14 +349,14 @@ class RigidBodyModel:
             raise ValueError(f"{params.name}: no allocation or ctrl_range (read the vehicle with read_vehicle)")
         I = (np.array(params.inertia_tensor_kgm2, dtype=float).reshape(3, 3) if params.inertia_tensor_kgm2 is not None
              else np.diag(params.inertia_kgm2))
-        if inputs == "wrench":
+        if input_kind == "wrench":
             B, lo, hi = np.eye(4), np.full(4, -np.inf), np.full(4, np.inf)
         else:
             rng = np.array(params.ctrl_range, dtype=float)
             B, lo, hi = np.array(params.allocation, dtype=float), rng[:, 0], rng[:, 1]
         return cls(mass_kg=float(params.mass_kg), inertia_kgm2=I, com_m=np.array(params.com_m, dtype=float),
                    input_matrix=B, input_low=lo, input_high=hi, gravity_mps2=float(params.gravity_mps2),
-                   drag_nspm=float(drag_nspm), wind_mps=np.array(wind_mps, dtype=float), inputs=inputs)
+                   drag_nspm=float(drag_nspm), wind_mps=np.array(wind_mps, dtype=float), input_kind=input_kind)
 
     @property
     def input_size(self) -> int:
@@ -366,7 +367,7 @@ class RigidBodyModel:
         """Inputs (n_u,) that hover: u = m g, τ = 0, within the limits (the actuators' LP of
         :func:`mjquad.model.vehicle.hover_controls`; the wrench form: (m g, 0, 0, 0)).
         """
-        if self.inputs == "wrench":
+        if self.input_kind == "wrench":
             return np.array([self.mass_kg * self.gravity_mps2, 0.0, 0.0, 0.0])
         rng = np.stack([self.input_low, self.input_high], axis=1)
         f = hover_controls(self.input_matrix, rng, self.mass_kg * self.gravity_mps2)
