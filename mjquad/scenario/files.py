@@ -38,7 +38,7 @@ __all__ = [
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
-             "thesis_figures"}
+             "thesis_figures", "parameters"}
 
 
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
@@ -201,7 +201,15 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         reach_tolerance_m=_number("reach_tolerance_m", d.get("reach_tolerance_m", DEFAULT_REACH_TOLERANCE_M)),
         disturbances=disturbances_from_dict(d.get("disturbances", {})),
         thesis_figures=_thesis_figures(d.get("thesis_figures", {})),
+        parameters=_parameters(d.get("parameters", {})),
     )
+
+
+def _parameters(d: Any) -> tuple[tuple[str, float], ...]:
+    """``[parameters]``: the values a parameterised built-in was made with (a record)."""
+    if not isinstance(d, Mapping):
+        raise ConfigError("parameters", f"expected a table name = number, e.g. {{ speed_mps = 3.0 }}, got {d!r}")
+    return tuple((str(k), _number(f"parameters.{k}", v)) for k, v in d.items())
 
 
 def _thesis_figures(d: Any) -> tuple[tuple[str, int], ...]:

@@ -40,6 +40,7 @@ plain file-name components of at most :data:`MAX_NAME_LENGTH` characters.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from mjquad.errors import ConfigError
@@ -219,8 +220,15 @@ class Scenario:
     #: The thesis' figure number (8.N: N) of this flight's first figure, per controller name
     #: (``"*"``: any other controller); empty for a flight that is not one of the thesis'.
     thesis_figures: tuple[tuple[str, int], ...] = ()
+    #: The values a parameterised built-in was made with (``agile-circle[speed_mps=3]``:
+    #: ``(("speed_mps", 3.0),)``), a record for the campaign's tables; empty for any other.
+    parameters: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
+        for k, x in self.parameters:  # a record only: names and finite numbers (TOML: [parameters])
+            if not (isinstance(k, str) and k.isidentifier() and isinstance(x, (int, float)) and not isinstance(x, bool)
+                    and math.isfinite(x)):
+                raise ConfigError(f"parameters.{k}", f"expected a finite number, got {x!r}")
         for i, v in enumerate(self.vehicles):  # the one check that needs the class (validate.py does not import it)
             tr = getattr(v, "trajectory", None)
             if tr is not None and not isinstance(tr, TrajectorySpec):
@@ -291,6 +299,8 @@ class Scenario:
             out["disturbances"] = self.disturbances.to_dict()
         if self.thesis_figures:
             out["thesis_figures"] = dict(self.thesis_figures)
+        if self.parameters:
+            out["parameters"] = dict(self.parameters)
         return out
 
 
