@@ -134,9 +134,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scenarios", nargs="*", help="built-in scenario names or .toml files (default: every built-in scenario)")
     c.add_argument("--controllers", help="comma-separated controller names or specs, e.g. pd,mpc[horizon_s=1] "
                                          "(default: every registered controller)")
-    c.add_argument("--sweep", action="append", default=[], metavar="CONTROLLER.KEY=V1,V2,...",
+    c.add_argument("--sweep", action="append", default=[], metavar="[CONTROLLER.|SCENARIO.]KEY=V1,V2,...",
                    help="fly one variant of CONTROLLER per value, each a row of the tables, e.g. mpc.horizon_s=0.5,1,2 "
-                        "(repeatable: several keys of one controller give every combination)")
+                        "(repeatable: several keys of one controller give every combination); a KEY without a dot, or "
+                        "SCENARIO.KEY, is a scenario parameter: one variant of every (or that) built-in scenario with it per "
+                        "value, e.g. speed_mps=1,2,3 for agile-circle and agile-lemniscate")
+    c.add_argument("--baseline", metavar="CONTROLLER", help="the controller the tables' paired differences (controller - "
+                   "baseline, on identical seeds) are taken from (default: the first controller listed)")
     c.add_argument("--vehicles", metavar="A,B,...", help="fly every scenario with each of these vehicles (built-in names or MJCF files); "
                    "the vehicle is a column of the tables")
     c.add_argument("--seeds", default="0-2", help="seeds, e.g. 0,1,2 or 0-4 or 0-2,7 (default 0-2)")
@@ -292,7 +296,7 @@ def _main(argv: list[str] | None) -> int:
                 out=args.out, workers=args.workers, executor=args.executor, address=args.address, plugins=tuple(args.plugin),
                 disturb=tuple(args.disturb), duration_s=args.duration, video=not args.no_video, video_seed=args.video_seed,
                 video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet,
-                figures=args.figures))
+                figures=args.figures, baseline=args.baseline))
         if args.cmd == "view":
             from mjquad import video  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
             from mjquad.flight import runner  # local: only the subcommand that needs it pays for its import (mjquad --help, list)

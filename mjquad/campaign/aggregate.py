@@ -9,8 +9,11 @@ began within the flight. A flight shorter than its waypoint schedule (``--durati
 waypoints it scheduled (:func:`scheduled_waypoints`), and the tables say that the schedule was
 cut (:func:`schedule_cuts`).
 
-**Statistics.** Metric statistics (mean, sample standard deviation over seeds, min, max) are
-over the *completed* runs (``n`` of them); the success rate is over all seeds. When every
+**Statistics.** Metric statistics (mean, sample standard deviation over seeds, min, max, and the
+mean's 95 % Student-t interval, :mod:`mjquad.campaign.stats`) are over the *completed* runs
+(``n`` of them); the success rate is over all seeds, with its Wilson score interval
+(:meth:`Cell.success_interval`). Each controller's paired difference from the baseline
+(``CampaignSpec.baseline``) is over the seeds both completed (:attr:`Aggregate.paired`). When every
 seed of a cell completed and gave the same run (every metric bit-identical: a scenario without
 gusts and sensor noise, flown by a controller that draws no random numbers), the cell is marked
 ``identical`` and the tables show one value instead of a spread of zero.
@@ -27,6 +30,7 @@ import numpy as np
 
 from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
+from mjquad.campaign.stats import Interval, Paired, paired_difference, t_quantile, wilson_interval
 from mjquad.errors import ExitStatus, RunState
 from mjquad.files import read_metrics
 from mjquad.flight.metrics import success
@@ -52,10 +56,12 @@ __all__ = [
     "Aggregate",
     "metric_order",
     "aggregate",
+    "paired_differences",
     "seeds_matter",
     "HEADLINE_METRICS",
     "headline_values",
     "headline_stats",
+    "headline_paired",
 ]
 
 #: Parameters in the ``formation`` block of metrics.json (constants, not results).
@@ -245,7 +251,9 @@ def collect(root: Path, spec: CampaignSpec) -> list[Row]:
 @dataclasses.dataclass(frozen=True)
 class Stat:
     """A metric of one cell over its seeds: ``n`` completed runs of ``total``; ``std`` is None
-    for a single run; ``identical``: every seed of the cell gave the same run.
+    for a single run; ``identical``: every seed of the cell gave the same run; ``ci_low``,
+    ``ci_high``: the mean's 95 % Student-t interval (None for a single run; zero width when the
+    values are equal).
     """
 
     n: int
@@ -255,6 +263,8 @@ class Stat:
     min: float
     max: float
     identical: bool = False
+    ci_low: float | None = None
+    ci_high: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,16 +279,24 @@ class Cell:
     succeeded: int
     identical: bool
 
+    def success_interval(self) -> Interval:
+        """The success rate over all seeds with its 95 % Wilson score interval."""
+        return wilson_interval(self.succeeded, self.runs)
+
 
 @dataclasses.dataclass(frozen=True)
 class Aggregate:
     """Every cell (scenario-major, controllers in spec order), the metric names of each
-    scenario in a stable order, and the statistics ``stats[(scenario, controller, metric)]``.
+    scenario in a stable order, the statistics ``stats[(scenario, controller, metric)]``, and
+    ``paired[(scenario, controller, metric)]``: the paired difference (controller − ``baseline``)
+    over the seeds both completed, for every controller but the baseline.
     """
 
     cells: tuple[Cell, ...]
     metrics: dict[str, tuple[str, ...]]
     stats: dict[tuple[str, str, str], Stat]
+    baseline: str = ""
+    paired: dict[tuple[str, str, str], Paired] = dataclasses.field(default_factory=dict)
 
     def cell(self, scenario: str, controller: str) -> Cell:
         return next(c for c in self.cells if c.scenario.name == scenario and c.controller == controller)
@@ -334,6 +352,8 @@ def aggregate(rows: Sequence[Row], spec: CampaignSpec) -> Aggregate:
         same = lo == hi
         mean = np.where(same, lo, mean)
         std = np.where(same, 0.0, std)
+        # the mean's 95 % t-interval, x̄ ± t_{0.975, n−1}·s/√n (mjquad.campaign.stats); none for n = 1
+        half = np.where(n > 1, t_quantile(np.maximum(n - 1, 1)) * std / np.sqrt(n), np.nan)
         gcell = keys // K
         differs = (lo != hi) | (n != completed[gcell])
         spread = np.bincount(gcell, weights=differs, minlength=C) > 0
@@ -343,11 +363,13 @@ def aggregate(rows: Sequence[Row], spec: CampaignSpec) -> Aggregate:
     # identical: several seeds, every one completed with the same status and every metric bit-equal
     identical = [runs[i] > 1 and completed[i] == runs[i] and len(statuses.get(i, ())) == 1 and not spread[i] for i in range(C)]
     if value.size:
-        for g, cnt, mu, sd, a, b in zip(keys, n, mean, std, lo, hi):
+        for g, cnt, mu, sd, a, b, h in zip(keys, n, mean, std, lo, hi, half):
             ci, k = divmod(int(g), K)
             sc, c = cells_keys[ci]
-            stats[(sc, c, names[k])] = Stat(int(cnt), int(runs[ci]), float(mu), float(sd) if cnt > 1 else None,
-                                            float(a), float(b), bool(identical[ci]))
+            many = cnt > 1
+            stats[(sc, c, names[k])] = Stat(int(cnt), int(runs[ci]), float(mu), float(sd) if many else None,
+                                            float(a), float(b), bool(identical[ci]),
+                                            float(mu - h) if many else None, float(mu + h) if many else None)
     cells = []
     for s in spec.scenarios:
         label, vehicle = spec.origin(s)
@@ -355,7 +377,27 @@ def aggregate(rows: Sequence[Row], spec: CampaignSpec) -> Aggregate:
             i = cell_index[(s.name, c)]
             cells.append(Cell(s, label, vehicle, c, int(runs[i]), int(succeeded[i]), bool(identical[i])))
     metrics = {s.name: tuple(metric_order([k for r in rows if r.scenario == s.name for k in r.values])) for s in spec.scenarios}
-    return Aggregate(tuple(cells), metrics, stats)
+    return Aggregate(tuple(cells), metrics, stats, spec.baseline, paired_differences(rows, spec.baseline))
+
+
+def paired_differences(rows: Sequence[Row], baseline: str) -> dict[tuple[str, str, str], Paired]:
+    """(scenario, controller, metric) → the paired difference of the metric, controller −
+    ``baseline``, over the seeds of the scenario whose runs both completed
+    (:func:`mjquad.campaign.stats.paired_difference`); every controller but the baseline.
+    """
+    per: dict[tuple[str, str, str], dict[int, float]] = {}
+    for r in rows:
+        for k, v in r.values.items():
+            per.setdefault((r.scenario, r.controller, k), {})[r.seed] = v
+    out = {}
+    for (sc, c, k), x in per.items():
+        base = per.get((sc, baseline, k))
+        if c == baseline or base is None:
+            continue
+        p = paired_difference(x, base)
+        if p is not None:
+            out[(sc, c, k)] = p
+    return out
 
 
 def seeds_matter(s: Scenario) -> bool:
@@ -393,3 +435,10 @@ def headline_stats(rows: Sequence[Row], spec: CampaignSpec, agg: Aggregate) -> d
     derived = [dataclasses.replace(r, values=headline_values(r.values)) for r in rows]
     stats = aggregate(derived, spec).stats
     return {k: dataclasses.replace(st, identical=agg.cell(k[0], k[1]).identical) for k, st in stats.items()}
+
+
+def headline_paired(rows: Sequence[Row], spec: CampaignSpec) -> dict[tuple[str, str, str], Paired]:
+    """The paired differences from the baseline of :func:`headline_values`, keyed (scenario,
+    controller, headline metric), by the rule of :func:`paired_differences`.
+    """
+    return paired_differences([dataclasses.replace(r, values=headline_values(r.values)) for r in rows], spec.baseline)

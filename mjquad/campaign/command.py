@@ -16,6 +16,8 @@ from mjquad.campaign.spec import (
     parse_list,
     parse_seeds,
     run_dir,
+    scenario_variants,
+    split_sweeps,
     vehicle_variants,
 )
 from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS
@@ -41,7 +43,9 @@ class CompareOptions:
         controllers: comma-separated controller names or specs such as ``mpc[horizon_s=1]``
             (None: every registered controller).
         sweep: ``CONTROLLER.KEY=V1,V2,...`` grids; each value a variant of that controller, a row
-            of the tables (several sweeps of one controller: every combination).
+            of the tables (several sweeps of one controller: every combination). ``KEY=V1,...``
+            (no dot) or ``SCENARIO.KEY=V1,...``: a scenario parameter, one variant of every
+            (or that) built-in scenario with the key per value (``speed_mps=1,2,3``).
         vehicles: comma-separated vehicles to fly every scenario with (None: the scenarios' own).
         seeds: seed list text (``0-2``, ``0,1,5``).
         out: campaign directory (None: ``campaigns/compare-<UTC time>``).
@@ -58,6 +62,7 @@ class CompareOptions:
         report: write report.html.
         quiet: no progress bar, no summary.
         figures: each run's own figures: ``thesis`` (the thesis', default), ``all`` or ``none``.
+        baseline: the controller (label) the paired differences are taken from (None: the first).
     """
 
     scenarios: tuple[str, ...] = ()
@@ -79,6 +84,7 @@ class CompareOptions:
     report: bool = True
     quiet: bool = False
     figures: str = "thesis"
+    baseline: str | None = None
 
 
 def build_spec(o: CompareOptions) -> CampaignSpec:
@@ -87,21 +93,25 @@ def build_spec(o: CompareOptions) -> CampaignSpec:
     load_plugins(plugins)
     vehicles = parse_list(o.vehicles, "--vehicles", "vehicles") if o.vehicles is not None else None
     scen, labels = [], []
-    for n in o.scenarios or scenarios.names():
-        s = apply_disturbance_overrides(scenarios.load_scenario(n), list(o.disturb))
-        if o.duration_s is not None:
-            s = dataclasses.replace(s, duration_s=o.duration_s)
-        for variant, label in vehicle_variants(s, vehicles):
-            scen.append(variant)
-            labels.append(label)
+    texts = list(o.scenarios or scenarios.names())
+    scenario_sweeps, controller_sweeps = split_sweeps(list(o.sweep), texts)
+    for n in texts:
+        for s, label in scenario_variants(n, scenario_sweeps):
+            s = apply_disturbance_overrides(s, list(o.disturb))
+            if o.duration_s is not None:
+                s = dataclasses.replace(s, duration_s=o.duration_s)
+            for variant, vlabel in vehicle_variants(s, vehicles, label):
+                scen.append(variant)
+                labels.append(vlabel)
     names = control.split_specs(o.controllers, "--controllers") if o.controllers is not None else list(control.names())
     for c in names:
         control.resolve(c, where="--controllers")  # each name (and a spec's keys), before the sweeps
     # variants: a spec flies each one, its label names it in the tables and the run directories
-    ctrls = tuple(ControllerEntry(v.label, v.spec) for v in control.expand_sweep(names, list(o.sweep)))
+    ctrls = tuple(ControllerEntry(v.label, v.spec) for v in control.expand_sweep(names, controller_sweeps))
     for c in ctrls:
         control.resolve(c.spec, where="--controllers")  # names, keys and bounds, before anything is written
-    return CampaignSpec(tuple(scen), ctrls, parse_seeds(o.seeds), tuple(plugins), tuple(labels), figures=o.figures)
+    return CampaignSpec(tuple(scen), ctrls, parse_seeds(o.seeds), tuple(plugins), tuple(labels), figures=o.figures,
+                        baseline=o.baseline or "")
 
 
 def compare(o: CompareOptions) -> int:

@@ -274,6 +274,7 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
             "seeds": list(spec.seeds),
             "plugins": list(spec.plugins),
             "video_seed": video_seed,
+            "baseline": spec.baseline,
         },
     }
 
@@ -296,7 +297,7 @@ def read_campaign(root: Path) -> tuple[CampaignSpec, int | None]:
         specs = req.get("controller_specs") or {}
         ctrls = tuple(ControllerEntry(c, specs.get(c, c)) for c in req["controllers"])
         spec = CampaignSpec(scen, ctrls, tuple(req["seeds"]), tuple(req.get("plugins") or ()),
-                            tuple(req.get("scenario_labels") or ()))
+                            tuple(req.get("scenario_labels") or ()), baseline=req.get("baseline") or "")
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ConfigError(str(cfile), f"cannot read the campaign: {describe(e)}") from None
     return spec, req.get("video_seed")

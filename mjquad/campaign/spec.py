@@ -10,13 +10,16 @@ and seeds. :meth:`CampaignSpec.jobs` turns it into one :class:`Job` per run.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import re
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from mjquad.errors import ConfigError
 from mjquad.figures import FIGURE_SETS
 from mjquad.scenario import Scenario
+from mjquad.scenario import builtin as _builtin
+from mjquad.scenario.specs import KEY_RE, NAME_RE, _split_top, format_value, parse_value
 from mjquad.scenario.vehicles import is_builtin, resolve_path
 
 __all__ = [
@@ -31,6 +34,8 @@ __all__ = [
     "parse_seeds",
     "parse_list",
     "vehicle_variants",
+    "split_sweeps",
+    "scenario_variants",
 ]
 
 RUNS_DIR = "runs"
@@ -117,6 +122,8 @@ class CampaignSpec:
         figures: each run's own figures (``--figures``): ``thesis`` (the thesis' figures, the
             default), ``all`` or ``none`` (no per-run figure; the campaign's tables, overlay
             plots, videos and report are made from the logs either way).
+        baseline: the label of the controller the tables' paired differences are taken from
+            (``--baseline``); default the first controller.
     """
 
     scenarios: tuple[Scenario, ...]
@@ -125,6 +132,7 @@ class CampaignSpec:
     plugins: tuple[str, ...] = ()
     scenario_labels: tuple[str, ...] = ()
     figures: str = "thesis"
+    baseline: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
@@ -160,6 +168,10 @@ class CampaignSpec:
             raise ConfigError("--seeds", f"a seed is listed twice in {list(self.seeds)}")
         if self.figures not in FIGURE_SETS:
             raise ConfigError("--figures", f"expected one of {', '.join(FIGURE_SETS)}, got {self.figures!r}")
+        if not self.baseline:
+            object.__setattr__(self, "baseline", labels[0])
+        elif self.baseline not in labels:
+            raise ConfigError("--baseline", f"expected one of the campaign's controllers {labels}, got {self.baseline!r}")
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -214,19 +226,84 @@ def parse_list(text: str, field: str, what: str) -> tuple[str, ...]:
     return items
 
 
-def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None) -> list[tuple[Scenario, str]]:
+def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None, label: str | None = None) -> list[tuple[Scenario, str]]:
     """``--vehicles A,B,...``: per vehicle, the scenario with that vehicle for every one of its
-    vehicles, named ``<scenario>-<vehicle>`` (a file's stem for a user's file), with the
-    scenario's own name as its label; without vehicles, the scenario as it is. Each variant is
-    its own identical-physics cell (the vehicle changes the physics).
+    vehicles, named ``<scenario>-<vehicle>`` (a file's stem for a user's file), with ``label``
+    (default the scenario's own name) as its label; without vehicles, the scenario as it is.
+    Each variant is its own identical-physics cell (the vehicle changes the physics).
     """
+    label = s.name if label is None else label
     if vehicles is None:
-        return [(s, s.name)]
+        return [(s, label)]
     out = []
     for v in vehicles:
         spec = v if is_builtin(v) else str(resolve_path(v, "--vehicles"))
         label = v if is_builtin(v) else Path(spec).stem
         variant = dataclasses.replace(s, name=f"{s.name}-{label}",
                                       vehicles=tuple(dataclasses.replace(x, vehicle=spec) for x in s.vehicles))
-        out.append((variant, s.name))
+        out.append((variant, label))
+    return out
+
+
+#: A scenario sweep: (the built-in it applies to, None for every one with the key; key; values).
+ScenarioSweep = tuple[str | None, str, list[Any]]
+
+
+def split_sweeps(sweeps: Sequence[str], scenarios: Sequence[str]) -> tuple[list[ScenarioSweep], list[str]]:
+    """``--sweep`` items → (scenario sweeps, controller sweeps). ``KEY=V1,V2,...`` (no dot)
+    sweeps a scenario parameter of every scenario of the campaign that has it;
+    ``SCENARIO.KEY=...`` where SCENARIO is a built-in the campaign flies sweeps it there only;
+    anything else (``CONTROLLER.KEY=...``) is a controller's sweep, left to
+    :func:`mjquad.control.expand_sweep`.
+    """
+    bases = {p[0] for x in scenarios if (p := _builtin.split_scenario_spec(x)) is not None}
+    out: list[ScenarioSweep] = []
+    rest = []
+    for text in sweeps:
+        key, eq, val = text.partition("=")
+        target, dot, k = key.strip().rpartition(".")
+        if dot and target not in bases:
+            rest.append(text)
+            continue
+        where = f"--sweep {key.strip()}"
+        if not eq or not KEY_RE.match(k) or (dot and not NAME_RE.match(target)):
+            raise ConfigError("--sweep", f"expected KEY=V1,V2,... (a scenario parameter, e.g. speed_mps=1,2,3), SCENARIO.KEY=... "
+                                         f"or CONTROLLER.KEY=..., got {text!r}")
+        items = _split_top(val)
+        if not val.strip() or any(not x.strip() for x in items):
+            raise ConfigError(where, f"expected comma-separated values, got {val!r}")
+        vals = [parse_value(x) for x in items]
+        if len({format_value(v) for v in vals}) != len(vals):
+            raise ConfigError(where, f"a value is listed twice in {val!r}")
+        t = target or None
+        if any(s == t and kk == k for s, kk, _ in out):
+            raise ConfigError(where, "swept twice; give all its values in one --sweep")
+        if not any(k in {p.name for p in _builtin.parameters(b)} for b in (bases if t is None else {t})):
+            have = "; ".join(f"{b}: {', '.join(p.name for p in _builtin.parameters(b))}" for b in sorted(bases) if _builtin.parameters(b))
+            raise ConfigError(where, f"no scenario of the campaign has the parameter {k!r} "
+                                     f"({'parameters: ' + have if have else 'none of them takes parameters'}); "
+                                     "a controller's parameter is swept as CONTROLLER.KEY=V1,V2,...")
+        out.append((t, k, vals))
+    return out, rest
+
+
+def scenario_variants(text: str, sweeps: Sequence[ScenarioSweep]) -> list[tuple[Scenario, str]]:
+    """The scenario ``text`` names (a built-in, a spec ``agile-circle[speed_mps=3]`` or a file),
+    one variant per combination of the swept values of its parameters (the first sweep varying
+    slowest), each with its label: the spec that loads it (``agile-circle[speed_mps=3]``), a
+    file's scenario by its own name.
+    """
+    parsed = _builtin.split_scenario_spec(text)
+    if parsed is None:
+        s = _builtin.load_scenario(text)
+        return [(s, s.name)]
+    base, given = parsed
+    names = {p.name for p in _builtin.parameters(base)}
+    mine = [(k, vals) for t, k, vals in sweeps if (t is None or t == base) and k in names]
+    out = []
+    for combo in itertools.product(*[vals for _, vals in mine]) if mine else [()]:
+        over = {**given, **dict(zip([k for k, _ in mine], combo))}
+        where = f"--sweep {base}.{mine[0][0]}" if mine else "scenario"
+        s = _builtin.load_scenario(_builtin.scenario_spec(base, over) if over else base, where=where)
+        out.append((s, _builtin.scenario_spec(base, over)))
     return out

@@ -29,6 +29,7 @@ from mjquad.campaign.aggregate import (
     Aggregate,
     Row,
     Stat,
+    headline_paired,
     headline_stats,
     metric_unit,
     miss_reason,
@@ -36,6 +37,7 @@ from mjquad.campaign.aggregate import (
     seeds_matter,
 )
 from mjquad.campaign.spec import CampaignSpec
+from mjquad.campaign.stats import NO_INTERVAL, SIGNIFICANT_MARK, T_METHOD, WILSON_METHOD, Paired, wilson_interval
 from mjquad.scenario import Scenario
 from mjquad.scenario.disturbances import Disturbances
 
@@ -57,6 +59,9 @@ __all__ = [
     "READABLE_MIN",
     "number_text",
     "stat_text",
+    "paired_text",
+    "rate_text",
+    "STATISTICS_SENTENCE",
     "cell_text",
     "csv_text",
     "to_csv",
@@ -109,9 +114,11 @@ class Column:
     """A column: ``key`` heads it in CSV, ``title`` (with ``[unit]``) in Markdown and HTML.
 
     ``kind``: ``text``, ``code`` (names), ``int``, ``num`` (a number), ``stat`` (a
-    :class:`Stat`), ``percent`` (a fraction shown in per cent), ``fraction`` (``k/n``) or
-    ``overrun`` (a count of ticks over the control period: :data:`OVERRUN_MARK` before it when
-    it is not zero).
+    :class:`Stat`: its mean and 95 % interval), ``paired`` (a
+    :class:`~mjquad.campaign.stats.Paired` difference), ``percent`` (a fraction shown in per
+    cent), ``rate`` (``(k, n)``: the success rate in per cent with its Wilson interval),
+    ``fraction`` (``k/n``) or ``overrun`` (a count of ticks over the control period:
+    :data:`OVERRUN_MARK` before it when it is not zero).
     """
 
     key: str
@@ -125,7 +132,7 @@ class Column:
 
     @property
     def numeric(self) -> bool:
-        return self.kind in ("int", "num", "stat", "percent", "fraction", "overrun")
+        return self.kind in ("int", "num", "stat", "paired", "percent", "rate", "fraction", "overrun")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,12 +190,47 @@ def number_text(x: float, digits: int = MEAN_DIGITS) -> str:
     return text.rstrip("0").rstrip(".") if "." in text else text
 
 
+#: What the readable tables' numbers are (the intro of table.md and of the report's headline).
+STATISTICS_SENTENCE = (
+    f"Metrics: the mean over the seeds of the completed runs, and in brackets its {T_METHOD} "
+    "(x̄ ± t·s/√n; the sample standard deviation s is in table.csv), the number of completed runs "
+    "after it when some did not complete; one run has no interval and shows its value alone, and seeds that gave "
+    "identical runs show one value, an interval of zero width. Success rates: per cent of all seeds, with the "
+    f"{WILSON_METHOD} interval. A column “C − B” is the paired difference of controller C from the baseline B on "
+    f"identical seeds (the seeds both completed): the mean of the per-seed differences with its {T_METHOD}; "
+    f"{SIGNIFICANT_MARK} marks an interval that excludes zero (a paired t-test at the 5 % level)."
+)
+
+
 def stat_text(s: Stat) -> str:
-    """``mean ± std`` (one value when the seeds were identical or there is one run), ``(n)``
-    when fewer runs completed than the cell has.
+    """``mean [ci_low, ci_high]`` (the 95 % t-interval; the value alone for one run or when the
+    seeds gave identical runs), `` (n)`` after it when fewer runs completed than the cell has.
     """
-    text = number_text(s.mean) + (f" ± {number_text(s.std, STD_DIGITS)}" if s.std is not None and not s.identical else "")
+    shown = s.ci_low is not None and s.ci_high is not None and not s.identical and s.ci_low != s.ci_high
+    text = number_text(s.mean) + (f" [{number_text(s.ci_low)}, {number_text(s.ci_high)}]" if shown else "")
     return text + (f" ({s.n})" if s.n < s.total else "")
+
+
+def _signed(x: float) -> str:
+    return ("+" if x > 0 else "−" if x < 0 else "") + number_text(abs(x))
+
+
+def paired_text(p: Paired) -> str:
+    """``+0.0123 [0.0050, 0.0196] *``: the mean paired difference, its 95 % t-interval, and
+    :data:`SIGNIFICANT_MARK` when the interval excludes zero; ``(n = 1)`` without an interval, the
+    value alone for a zero-width one (every seed the same difference).
+    """
+    iv = p.interval
+    if iv.low is None or iv.high is None:
+        return f"{_signed(iv.estimate)} (n = 1)"
+    body = _signed(iv.estimate) if iv.zero_width else f"{_signed(iv.estimate)} [{_signed(iv.low)}, {_signed(iv.high)}]"
+    return body + (f" {SIGNIFICANT_MARK}" if p.excludes_zero else "")
+
+
+def rate_text(k: int, n: int) -> str:
+    """A success rate k/n in per cent with its Wilson interval: ``80 [38, 96]``."""
+    iv = wilson_interval(k, n)
+    return f"{100.0 * iv.estimate:.0f} [{100.0 * iv.low:.0f}, {100.0 * iv.high:.0f}]"
 
 
 def cell_text(value: Any, column: Column) -> Inline:
@@ -197,6 +239,10 @@ def cell_text(value: Any, column: Column) -> Inline:
         return "—"
     if isinstance(value, Stat):
         return stat_text(value)
+    if isinstance(value, Paired):
+        return paired_text(value)
+    if column.kind == "rate":
+        return rate_text(*value)
     if column.kind == "code":
         return Code(str(value))
     if column.kind == "percent":
@@ -280,24 +326,48 @@ def _cell_columns() -> tuple[Column, ...]:
             Column("controller", "controller", kind="code"))
 
 
+#: table.csv's interval and paired-difference columns, after ``max``.
+CI_COLUMNS = ("ci_low", "ci_high", "ci_method", "baseline", "paired_n", "paired_mean", "paired_ci_low", "paired_ci_high",
+              "paired_excludes_zero")
+
+
+def _paired_cells(p: Paired | None, baseline: str) -> tuple[Any, ...]:
+    if p is None:
+        return (None,) * 6
+    iv = p.interval
+    return (baseline, p.n, iv.estimate, iv.low, iv.high, p.excludes_zero)
+
+
 def results_table(agg: Aggregate) -> Table:
     """table.csv: every metric per scenario × vehicle × controller (long form), the success
-    rate first.
+    rate first: n, mean, std, min, max, the mean's 95 % interval (``ci_low``, ``ci_high``,
+    ``ci_method``: Student t, or Wilson for the success rate; empty bounds for one run) and the
+    paired difference from the baseline (``baseline``, ``paired_n`` seeds, ``paired_mean``, its
+    t-interval ``paired_ci_low``/``paired_ci_high`` and ``paired_excludes_zero``; empty for the
+    baseline itself and for the success rate).
     """
     cols = _cell_columns() + (Column("metric", "metric"), Column("unit", "unit"), Column("n", "n", kind="int"),
                               Column("mean", "mean", kind="num"), Column("std", "std", kind="num"),
-                              Column("min", "min", kind="num"), Column("max", "max", kind="num"))
+                              Column("min", "min", kind="num"), Column("max", "max", kind="num"),
+                              Column("ci_low", "CI low", kind="num"), Column("ci_high", "CI high", kind="num"),
+                              Column("ci_method", "CI method"), Column("baseline", "baseline", kind="code"),
+                              Column("paired_n", "paired n", kind="int"), Column("paired_mean", "paired difference", kind="num"),
+                              Column("paired_ci_low", "paired CI low", kind="num"), Column("paired_ci_high", "paired CI high", kind="num"),
+                              Column("paired_excludes_zero", "paired CI excludes 0", kind="int"))
     rows = []
     for s_name in dict.fromkeys(c.scenario.name for c in agg.cells):
         cells = [c for c in agg.cells if c.scenario.name == s_name]
         for c in cells:
+            w = c.success_interval()
             rows.append((c.label, c.vehicle, c.controller, SUCCESS_RATE, metric_unit(SUCCESS_RATE), c.runs,
-                         c.succeeded / c.runs, None, None, None))
+                         c.succeeded / c.runs, None, None, None, w.low, w.high, w.method) + _paired_cells(None, ""))
         for name in agg.metrics[s_name]:
             for c in cells:
                 st = agg.stats.get((s_name, c.controller, name))
                 if st is not None:
-                    rows.append((c.label, c.vehicle, c.controller, name, metric_unit(name), st.n, st.mean, st.std, st.min, st.max))
+                    method = T_METHOD if st.ci_low is not None else NO_INTERVAL
+                    rows.append((c.label, c.vehicle, c.controller, name, metric_unit(name), st.n, st.mean, st.std, st.min, st.max,
+                                 st.ci_low, st.ci_high, method) + _paired_cells(agg.paired.get((s_name, c.controller, name)), agg.baseline))
     return Table(cols, tuple(rows))
 
 
@@ -329,7 +399,7 @@ def _cell_notes(s: Scenario, cells, spec: CampaignSpec) -> list[Paragraph]:
                " (the scenario has no gusts and no sensor noise, so the seed changes nothing)")
         who: Paragraph = ("every controller",) if len(same) == len(cells) else _names(same)
         notes.append(("The seeds ", _seeds_text(spec), " gave identical runs for ", *who, why,
-                      ": one value per metric, no spread."))
+                      ": one value per metric, its confidence interval of zero width."))
     cuts = schedule_cuts(s)
     if cuts:
         each = ", ".join(f"{v}: {k} of {n}" for v, k, n in cuts)
@@ -338,11 +408,20 @@ def _cell_notes(s: Scenario, cells, spec: CampaignSpec) -> list[Paragraph]:
     return notes
 
 
+def _rate_column() -> Column:
+    return Column("rate", "success rate, 95 % Wilson CI", "%", kind="rate")
+
+
+def _paired_columns(agg: Aggregate, cells) -> tuple[Column, ...]:
+    return tuple(Column(f"{c.controller}-{agg.baseline}", f"{c.controller} − {agg.baseline}", kind="paired")
+                 for c in cells if c.controller != agg.baseline)
+
+
 def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], *, physics: Paragraph) -> Document:
     """table.md (and the results part of the report)."""
     success = Table(
-        _cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), Column("rate", "success rate", "%", kind="percent")),
-        tuple((c.label, c.vehicle, c.controller, (c.succeeded, c.runs), c.succeeded / c.runs) for c in agg.cells),
+        _cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), _rate_column()),
+        tuple((c.label, c.vehicle, c.controller, (c.succeeded, c.runs), (c.succeeded, c.runs)) for c in agg.cells),
     )
     cut = any(schedule_cuts(s) for s in spec.scenarios)
     sections = [Section(("Success rate",), (("A waypoint schedule is cut short: see the scenario's section.",),) if cut else (),
@@ -350,11 +429,13 @@ def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], *,
     for s in spec.scenarios:
         cells = [c for c in agg.cells if c.scenario.name == s.name]
         label, vehicle = spec.origin(s)
-        cols = (Column("metric", "metric"), Column("unit", "unit")) + tuple(Column(c.controller, c.controller, kind="stat")
-                                                                            for c in cells)
-        body = [("success rate", "%") + tuple(f"{100.0 * c.succeeded / c.runs:.0f}" for c in cells)]
+        others = [c for c in cells if c.controller != agg.baseline]
+        cols = ((Column("metric", "metric"), Column("unit", "unit")) + tuple(Column(c.controller, c.controller, kind="stat") for c in cells)
+                + _paired_columns(agg, cells))
+        body = [("success rate", "%") + tuple(rate_text(c.succeeded, c.runs) for c in cells) + (None,) * len(others)]
         for name in agg.metrics[s.name]:
-            body.append((name, metric_unit(name)) + tuple(agg.stats.get((s.name, c.controller, name)) for c in cells))
+            body.append((name, metric_unit(name)) + tuple(agg.stats.get((s.name, c.controller, name)) for c in cells)
+                        + tuple(agg.paired.get((s.name, c.controller, name)) for c in others))
         title: Paragraph = (Code(label), ", vehicle ", Code(vehicle))
         sections.append(Section(title, tuple(_cell_notes(s, cells, spec)), (Table(cols, tuple(body)),)))
     bad = [r for r in rows if not r.success]
@@ -367,10 +448,11 @@ def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], *,
     intro: list[Paragraph] = [
         ("Controllers: ", *_names(spec.labels), f". Seeds: {_seeds_text(spec)}. Scenarios: ",
          *_names(list(dict.fromkeys(spec.scenario_labels))), ". Vehicles: ",
-         *_names(list(dict.fromkeys(spec.origin(s)[1] for s in spec.scenarios))), "."),
-        ("Success: exit status ", Code("completed"), ", every waypoint whose turn began within the flight reached, "
-         "no collision. Metrics: mean ± sample standard deviation over the seeds of the completed runs (their number "
-         "in brackets when some did not complete)."),
+         *_names(list(dict.fromkeys(spec.origin(s)[1] for s in spec.scenarios))), ". Baseline of the paired differences: ",
+         Code(agg.baseline), "."),
+        ("Success: exit status ", Code("completed"), ", every waypoint whose turn began within the flight reached (a "
+         "trajectory: tracked within tolerance after the settling time), no collision.", ),
+        (STATISTICS_SENTENCE,),
         physics,
     ]
     return Document("Campaign results", tuple(intro), tuple(sections))
@@ -461,20 +543,25 @@ def timing_document(table: Table, call: Paragraph) -> Document:
 
 
 def headline_table(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row]) -> Table:
-    """One row per scenario × vehicle × controller: success, tracking error [m], clearance [m]
-    (a column only when some scenario has obstacles), compute time per tick [µs] (median, p95,
-    max) and the ticks over the control period; rows with such ticks flagged.
+    """One row per scenario × vehicle × controller: success (with its Wilson interval), tracking
+    error [m] (mean and t-interval), clearance [m] (a column only when some scenario has
+    obstacles), the tracking error's paired difference from the baseline, compute time per tick
+    [µs] (median, p95, max) and the ticks over the control period; rows with such ticks flagged.
     """
     hs = headline_stats(rows, spec, agg)
     tv = timing_values(rows, agg)
     obstacles = any(s.obstacles for s in spec.scenarios)
     metrics = (("tracking_error_m", "tracking error (RMS)"),) + ((("clearance_m", "clearance (min)"),) if obstacles else ())
     timing = (("solve_time_median_us", "compute per tick: median"), ("solve_time_p95_us", "p95"), ("solve_time_max_us", "max"))
-    cols = (_cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), Column("rate", "success rate", "%", kind="percent"))
-            + tuple(Column(k, t, "m", kind="stat") for k, t in metrics) + tuple(Column(k, t, "µs", kind="num") for k, t in timing)
+    hp = headline_paired(rows, spec)
+    cols = (_cell_columns() + (Column("succeeded", "succeeded", kind="fraction"), _rate_column())
+            + tuple(Column(k, t, "m", kind="stat") for k, t in metrics)
+            + (Column("tracking_error_m-baseline", f"tracking error − {agg.baseline}", "m", kind="paired"),)
+            + tuple(Column(k, t, "µs", kind="num") for k, t in timing)
             + (Column(OVERRUN_KEY, "ticks over the control period", kind="overrun"),))
-    body = tuple((c.label, c.vehicle, c.controller, (c.succeeded, c.runs), c.succeeded / c.runs,
-                  *(hs.get((c.scenario.name, c.controller, k)) for k, _ in metrics), *(tv[k][i] for k, _ in timing), tv[OVERRUN_KEY][i])
+    body = tuple((c.label, c.vehicle, c.controller, (c.succeeded, c.runs), (c.succeeded, c.runs),
+                  *(hs.get((c.scenario.name, c.controller, k)) for k, _ in metrics), hp.get((c.scenario.name, c.controller, "tracking_error_m")),
+                  *(tv[k][i] for k, _ in timing), tv[OVERRUN_KEY][i])
                  for i, c in enumerate(agg.cells))
     return Table(cols, body, _overrun_flags(tv[OVERRUN_KEY]))
 
@@ -508,8 +595,7 @@ def headline_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row]) -
          "reference over the flight [m], the worst vehicle's where there are several" +
          ("; clearance: the smallest distance between a vehicle's hull and an obstacle's surface [m] (— without obstacles)"
           if obstacles else "") +
-         ". Both are mean ± sample standard deviation over the seeds of the completed runs (their number in brackets when "
-         "some did not complete; one value when the seeds gave identical runs)."),
+         f". Baseline of the paired differences: {agg.baseline}. " + STATISTICS_SENTENCE,),
         ("Compute per tick [µs]: the controllers' wall time per control tick on the machine that ran the campaign; "
          "median over the runs of each run's median and p95, and the largest run maximum.",),
         overrun_sentence(spec),
