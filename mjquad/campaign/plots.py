@@ -1,11 +1,20 @@
 """Overlay plots of a campaign: per scenario, every controller's xy path on one figure and the
 distance to the reference over time (one panel per vehicle); the chosen seed bold, the others
-faint.
+faint. A campaign that sweeps a scenario parameter also gets ``error_vs_speed.png``
+(:func:`write_sweep_plot`): the tracking error against the parameter, one line per controller
+with its 95 % confidence band, a panel per scenario and vehicle.
+
+Every title is wrapped to the figure's width (:func:`wrap_title`) and laid out with
+``constrained_layout``, so no text reaches past the figure's edge (tests/test_campaign_figures.py
+checks every text artist's extent).
 """
 
 from __future__ import annotations
 
+import math
+import textwrap
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -20,7 +29,14 @@ __all__ = [
     "MAIN_ERROR_LW",
     "FAINT_ERROR_LW",
     "FAINT_ALPHA",
+    "TITLE_CHAR_WIDTH_EM",
+    "BAND_ALPHA",
+    "LOG_SCALE_RATIO",
+    "SWEEP_PANEL_IN",
+    "SWEEP_PLOT",
+    "wrap_title",
     "write_overlay_plots",
+    "write_sweep_plot",
     "plot_captions",
 ]
 
@@ -31,12 +47,33 @@ VEHICLE_STYLES = ("-", "--", ":", "-.")
 MAIN_LW, FAINT_LW = 1.5, 0.6
 MAIN_ERROR_LW, FAINT_ERROR_LW = 1.3, 0.5
 FAINT_ALPHA = 0.35
+#: The widest average glyph of the figures' sans-serif font, in em (DejaVu Sans' capitals and
+#: digits are about 0.6–0.7 em; lower case about 0.55): a title wrapped at the figure's width over
+#: this many em per character fits whatever its letters.
+TITLE_CHAR_WIDTH_EM = 0.7
+#: The opacity of a confidence band, and the ratio of the largest to the smallest error above
+#: which the sweep plot's error axis is logarithmic (errors from millimetres to metres).
+BAND_ALPHA = 0.18
+LOG_SCALE_RATIO = 20.0
+#: One panel of the sweep plot (width, height) [in].
+SWEEP_PANEL_IN = (3.5, 2.6)
+#: The sweep plot's file stem (in plots/).
+SWEEP_PLOT = "error_vs_speed"
+
+
+def wrap_title(text: str, width_in: float, font_pt: float) -> str:
+    """``text`` broken into lines (at spaces, then hyphens, a long name anywhere) that fit
+    ``width_in`` at ``font_pt`` (:data:`TITLE_CHAR_WIDTH_EM` per character).
+    """
+    chars = max(8, math.floor(width_in * 72.0 / (TITLE_CHAR_WIDTH_EM * font_pt)))
+    return "\n".join(textwrap.wrap(text, chars, break_on_hyphens=True, break_long_words=True)) or text
 
 
 def _save_fig(fig, path: Path, plt, dpi: int) -> None:
-    """Save a figure atomically (temporary name, then rename) and close it."""
+    """Save a figure atomically (temporary name, then rename) and close it (the figure is laid
+    out by its own ``constrained_layout``).
+    """
     try:
-        fig.tight_layout()
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=dpi, format="png")
     finally:
@@ -52,7 +89,8 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjquad.figures.data import COLORS, DPI, FIGSIZE_IN  # local: matplotlib only when the plots are drawn
+    from mjquad.figures import style  # local: matplotlib only when the plots are drawn
+    from mjquad.figures.data import COLORS, DPI, FIGSIZE_IN  # local: as above
     from mjquad.figures.paths import plot_paths_overlay  # local: as above
 
     root = Path(root)
@@ -73,34 +111,108 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
         paths = [(c, a["pos"], sd == seed) for c in spec.labels for sd, a in logs.get(c, [])]
         main_logs = [a for c in spec.labels for sd, a in logs.get(c, []) if sd == seed and "ref" in a]
         refs = [main_logs[0]["ref"][:, vi] for vi in range(len(names))] if main_logs else []
-        p = plot_paths_overlay(root / "plots" / f"{s.name}_xy.png", f"{s.name}: xy paths (seed {seed}{faint})",
+        p = plot_paths_overlay(root / "plots" / f"{s.name}_xy.png",
+                               wrap_title(f"{s.name}: xy paths (seed {seed}{faint})", style.COLUMN_WIDTH_IN, style.TITLE_PT),
                                      paths, refs=refs, waypoints=[np.array(v.waypoints) for v in s.vehicles],
                                      obstacles=s.obstacles)
         out[f"plot {s.name} xy"] = str(p)
         V = len(names)
-        fig, axes = plt.subplots(V, 1, figsize=(FIGSIZE_IN[0], max(FIGSIZE_IN[1], 2.2 * V)), sharex=True, squeeze=False)
-        for vi in range(V):
-            ax = axes[vi, 0]
-            for ci, c in enumerate(spec.labels):
-                col = COLORS[ci % len(COLORS)]
-                for sd, a in logs.get(c, []):
-                    if vi >= a["pos"].shape[1]:
-                        continue
-                    main = sd == seed
-                    e = np.linalg.norm(a["pos"][:, vi] - a["ref"][:, vi], axis=1)
-                    ax.plot(a["t"], e, color=col, lw=MAIN_ERROR_LW if main else FAINT_ERROR_LW, alpha=1.0 if main else FAINT_ALPHA,
-                            label=c if main else None)
-            ax.set_ylabel(f"{names[vi]} error [m]" if V > 1 else "error [m]")
-            ax.grid(alpha=0.3)
-            if vi == 0:
-                ax.set_title(f"{s.name}: distance to the reference (seed {seed}{faint})")
-                if ax.get_legend_handles_labels()[0]:
-                    ax.legend(fontsize=7, loc="best")
-        axes[-1, 0].set_xlabel("t [s]")
+        with style.figure_style():
+            fig, axes = plt.subplots(V, 1, figsize=(FIGSIZE_IN[0], max(FIGSIZE_IN[1], 2.2 * V)), sharex=True, squeeze=False,
+                                     layout="constrained")
+            _error_axes(fig, axes, s, spec, logs, seed, faint, names, COLORS)
         p = root / "plots" / f"{s.name}_error.png"
         _save_fig(fig, p, plt, DPI)
         out[f"plot {s.name} error"] = str(p)
     return out
+
+
+def _error_axes(fig, axes, s, spec: CampaignSpec, logs, seed: int, faint: str, names: list[str], colors) -> None:
+    """The distance-to-reference panels of one scenario (one per vehicle); the title over them all."""
+    from mjquad.figures import style  # local: matplotlib only when the plots are drawn
+
+    V = len(names)
+    for vi in range(V):
+        ax = axes[vi, 0]
+        for ci, c in enumerate(spec.labels):
+            col = colors[ci % len(colors)]
+            for sd, a in logs.get(c, []):
+                if vi >= a["pos"].shape[1]:
+                    continue
+                main = sd == seed
+                e = np.linalg.norm(a["pos"][:, vi] - a["ref"][:, vi], axis=1)
+                ax.plot(a["t"], e, color=col, lw=MAIN_ERROR_LW if main else FAINT_ERROR_LW, alpha=1.0 if main else FAINT_ALPHA,
+                        label=c if main else None)
+        ax.set_ylabel(f"{names[vi]} error [m]" if V > 1 else "error [m]")
+        if vi == 0 and ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(wrap_title(f"{s.name}: distance to the reference (seed {seed}{faint})", fig.get_figwidth(), style.TITLE_PT),
+                 fontsize=style.TITLE_PT)
+
+
+def write_sweep_plot(path: Path, sweeps: Sequence, results: Sequence[dict], controllers: Sequence[str]) -> Path:
+    """``error_vs_speed.png``: per sweep (:class:`~mjquad.campaign.agile.ParameterSweep`) a panel
+    (scenarios across, vehicles down), in it one line per controller: the mean tracking error
+    against the swept value with its 95 % band (none for one run), a filled marker where every
+    seed succeeded and an open one where some failed, and the scenarios' tracking tolerance
+    dashed. ``results``: per sweep, controller → its points
+    (:func:`~mjquad.campaign.agile.point_results`).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjquad.campaign.agile import AGILE_METRIC, parameter_title  # local: the agile outputs only when drawn
+    from mjquad.figures import style  # local: matplotlib only when the plots are drawn
+
+    scen = list(dict.fromkeys(sw.label for sw in sweeps))
+    veh = list(dict.fromkeys(sw.vehicle for sw in sweeps))
+    with style.figure_style():
+        fig, axes = plt.subplots(len(veh), len(scen), figsize=(SWEEP_PANEL_IN[0] * len(scen), SWEEP_PANEL_IN[1] * len(veh)),
+                                 squeeze=False, layout="constrained")
+        used = np.zeros((len(veh), len(scen)), dtype=bool)
+        for sw, res in zip(sweeps, results):
+            i, j = veh.index(sw.vehicle), scen.index(sw.label)
+            used[i, j] = True
+            ax = axes[i, j]
+            errs = []
+            for ci, c in enumerate(controllers):
+                pts = [r for r in res.get(c, []) if r.rms is not None]
+                if not pts:
+                    continue
+                x = np.array([r.value for r in pts])
+                m = np.array([r.rms.estimate for r in pts])
+                errs.extend(m[m > 0])
+                col = style.color(ci)
+                ax.plot(x, m, color=col, ls=style.linestyle(ci), marker=None, label=c)
+                ok = np.array([r.all_succeeded for r in pts])
+                ax.plot(x[ok], m[ok], ls="none", marker=style.marker(ci), color=col)
+                ax.plot(x[~ok], m[~ok], ls="none", marker=style.marker(ci), mfc="white", color=col)
+                band = [(r.value, r.rms.low, r.rms.high) for r in pts if r.rms.low is not None]
+                if band:
+                    bx, lo, hi = (np.array(v) for v in zip(*band))
+                    errs.extend(lo[lo > 0])
+                    ax.fill_between(bx, lo, hi, color=col, alpha=BAND_ALPHA, lw=0)
+            for tol in sorted({p.scenario.reach_tolerance_m for p in sw.points}):
+                ax.axhline(tol, color=style.LIMIT_COLOR, ls="--", lw=0.8, label="tolerance")
+                errs.append(tol)
+            if errs and max(errs) / min(errs) > LOG_SCALE_RATIO:
+                ax.set_yscale("log")
+            ax.set_xlabel(parameter_title(sw.key))
+            ax.set_ylabel(f"{AGILE_METRIC} [m]")
+            ax.set_title(wrap_title(f"{sw.label}, {sw.vehicle}", SWEEP_PANEL_IN[0], style.TITLE_PT))
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="best")
+        for i, j in zip(*np.nonzero(~used)):
+            axes[i, j].set_visible(False)
+        title = ("tracking error after the settling time: mean over the seeds, 95 % Student-t band; "
+                 "filled marker: every seed succeeded")
+        fig.suptitle(wrap_title(title, fig.get_figwidth(), style.TITLE_PT), fontsize=style.TITLE_PT)
+    path = Path(path)
+    _save_fig(fig, path, plt, style.PNG_DPI)
+    return path
 
 
 def plot_captions(spec: CampaignSpec, seed: int | None) -> dict[str, str]:
@@ -116,4 +228,8 @@ def plot_captions(spec: CampaignSpec, seed: int | None) -> dict[str, str]:
         per = "one panel per vehicle" if len(s.vehicles) > 1 else "one vehicle"
         out[f"{s.name}_error"] = (f"{label}: distance to the reference ‖p − r‖ [m] against time [s] ({per}), every controller "
                                   f"({ctrls}; {seeds}).")
+    out[SWEEP_PLOT] = ("The tracking error after the settling time (tracking_rms_m [m]) against the swept scenario parameter, "
+                       f"one line per controller ({ctrls}) with its 95 % Student-t band over the seeds, a panel per scenario "
+                       "and vehicle; a filled marker where every seed succeeded, an open one where some failed; dashed: "
+                       "the tracking tolerance.")
     return out

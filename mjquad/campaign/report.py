@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from mjquad.campaign.aggregate import aggregate, collect
+from mjquad.campaign.agile import agile_document, parameter_sweeps
 from mjquad.campaign.physics import physics_paragraph
 from mjquad.campaign.rundir import read_campaign
 from mjquad.campaign.spec import CampaignSpec
@@ -95,9 +96,11 @@ def _flown(spec: CampaignSpec) -> Table:
 
 
 def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results: Document, timing: Document,
-                 out: Path | None = None, max_video_mb: float = MAX_VIDEO_MB, video_seed: int | None = None) -> Path:
+                 out: Path | None = None, max_video_mb: float = MAX_VIDEO_MB, video_seed: int | None = None,
+                 agile: Document | None = None) -> Path:
     """Write ``report.html`` for a campaign directory from its documents (``video_seed``: the
-    seed its plots and videos show, default the first); returns its path.
+    seed its plots and videos show, default the first; ``agile``: the sweep of a scenario
+    parameter, :mod:`mjquad.campaign.agile`, shown after the headline); returns its path.
     """
     from mjquad.campaign.plots import plot_captions  # local: matplotlib only when the report is made
     from mjquad.campaign.video import video_captions  # local: the rendering stack only when the report is made
@@ -115,7 +118,7 @@ def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results:
              for p in (sorted((root / "plots").glob("*.png")) if (root / "plots").is_dir() else [])]
     page = _environment().get_template(TEMPLATE).render(
         name=root.resolve().name, version=__version__, flown=_flown(spec), controllers=spec.labels, seeds=spec.seeds,
-        plugins=spec.plugins, headline=headline, results=results, timing=timing, videos=videos, plots=plots)
+        plugins=spec.plugins, headline=headline, agile=agile, results=results, timing=timing, videos=videos, plots=plots)
     atomic_write_text(out, page)
     return out
 
@@ -131,5 +134,7 @@ def rebuild_report(campaign_dir: Path, out: Path | None = None, max_video_mb: fl
     results = results_document(spec, agg, rows, physics=physics_paragraph(root, spec))
     timing = timing_document(timing_table(rows, agg), ("Rebuilt from the run directories: the throughput of the call "
                                                        "that ran them is in ", Code("timing.md"), "."))
+    sweeps = parameter_sweeps(spec)
     return write_report(root, spec, headline_document(spec, agg, rows), results=results, timing=timing, out=out,
-                        max_video_mb=max_video_mb, video_seed=video_seed)
+                        max_video_mb=max_video_mb, video_seed=video_seed,
+                        agile=agile_document(sweeps, rows, agg) if sweeps else None)

@@ -29,6 +29,7 @@ from typing import Any
 from mjquad import control
 from mjquad.campaign import report as report_mod
 from mjquad.campaign.aggregate import aggregate, collect
+from mjquad.campaign.agile import agile_document, agile_table, parameter_sweeps, point_results
 from mjquad.campaign.executors import (
     WorkerCrashed,
     WorkersCouldNotStart,
@@ -36,7 +37,7 @@ from mjquad.campaign.executors import (
     make_executor,
 )
 from mjquad.campaign.physics import physics_paragraph
-from mjquad.campaign.plots import write_overlay_plots
+from mjquad.campaign.plots import SWEEP_PLOT, write_overlay_plots, write_sweep_plot
 from mjquad.campaign.rundir import (
     campaign_data,
     clear_partial,
@@ -161,6 +162,12 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex:
                        ("runs.csv", to_csv(runs_table(rows)))):
         atomic_write_text(root / name, text)
         result.outputs[name] = str(root / name)
+    sweeps = parameter_sweeps(spec)
+    agile = agile_document(sweeps, rows, agg) if sweeps else None
+    if agile is not None:
+        for name, text in (("agile.csv", to_csv(agile_table(sweeps, rows, agg))), ("agile.md", to_markdown(agile))):
+            atomic_write_text(root / name, text)
+            result.outputs[name] = str(root / name)
     tt = timing_table(rows, agg)
     timing = timing_document(tt, _call_paragraph(result, ex))
     for name, text in (("timing.csv", to_csv(tt)), ("timing.md", to_markdown(timing))):
@@ -168,13 +175,16 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex:
         result.outputs[name] = str(root / name)
     phase[0] = "plots"
     result.outputs.update(write_overlay_plots(root, spec, video_seed))
+    if sweeps:
+        p = write_sweep_plot(root / "plots" / f"{SWEEP_PLOT}.png", sweeps, [point_results(sw, rows, agg) for sw in sweeps], spec.labels)
+        result.outputs[f"plot {SWEEP_PLOT}"] = str(p)
     if video:
         phase[0] = "videos"
         result.outputs.update(make_videos(root, spec, video_seed, tile_size=video_size, fps=video_fps, workers=workers))
     if report:
         phase[0] = "report"
         result.outputs["report"] = str(report_mod.write_report(root, spec, headline_document(spec, agg, rows), results=results, timing=timing,
-                                                               video_seed=video_seed))
+                                                               video_seed=video_seed, agile=agile))
 
 
 def run_campaign(
