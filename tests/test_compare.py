@@ -106,8 +106,10 @@ def test_same_campaign_twice_gives_identical_tables(campaign_a, tmp_path):
     assert res.executed == 4
     assert files(root) == files(tmp_path / "b")
     t = (root / "table.csv").read_text().splitlines()
-    assert t[0] == "scenario,vehicle,controller,metric,unit,n,mean,std,min,max"
-    assert "hop,ardrone,pd,success_rate,1,2,1,,," in t and any(r.startswith("hop,ardrone,hover-thrust,rmse_m,m,2,") for r in t)
+    assert t[0] == ("scenario,vehicle,controller,metric,unit,n,mean,std,min,max,ci_low,ci_high,ci_method,baseline,paired_n,"
+                    "paired_mean,paired_ci_low,paired_ci_high,paired_excludes_zero")
+    # 2 of 2 seeds: the Wilson interval [n/(n + z²), 1] = [2/(2 + 1.96²), 1] = [0.3424, 1]
+    assert 'hop,ardrone,pd,success_rate,1,2,1,,,,0.3423802275,1,"95 % CI, Wilson score",,,,,,' in t and any(r.startswith("hop,ardrone,hover-thrust,rmse_m,m,2,") for r in t)
     assert "solve_time" not in (root / "table.csv").read_text()  # wall clock lives in timing.*
     assert "solve_time_median_us" in (root / "timing.csv").read_text()
 

@@ -15,7 +15,7 @@ from conftest import hop_toml
 
 from mjquad import control
 from mjquad.campaign import rebuild_report, run_dir
-from mjquad.campaign.tables import OVERRUN_MARK, number_text
+from mjquad.campaign.tables import OVERRUN_MARK, number_text, rate_text
 from mjquad.cli import main
 
 PLUGIN = str(Path(__file__).resolve().with_name("compare_plugin.py"))
@@ -119,7 +119,7 @@ def headline(page: Page) -> tuple[list[str], dict[str, tuple[str, dict[str, str]
 def test_the_headline_table_comes_first_with_units(report):
     page, metrics, _ = report
     head, rows = headline(page)
-    for h in ("success rate [%]", "tracking error (RMS) [m]", "clearance (min) [m]", "compute per tick: median [µs]",
+    for h in ("success rate, 95 % Wilson CI [%]", "tracking error (RMS) [m]", "tracking error − pd [m]", "clearance (min) [m]", "compute per tick: median [µs]",
               "p95 [µs]", "max [µs]", "ticks over the control period"):
         assert h in head, h
     assert page.details is not None and page.tables[0]["pos"] < page.details[0]
@@ -130,7 +130,7 @@ def test_the_headline_table_comes_first_with_units(report):
         assert r["tracking error (RMS) [m]"] == number_text(v["rmse_m"])
         assert r["clearance (min) [m]"] == number_text(v["min_clearance_m"])
         assert r["max [µs]"] == number_text(metrics[c]["solver"]["solve_time_max_us"])
-        assert r["success rate [%]"] == ("100" if metrics[c]["success"] else "0")
+        assert r["success rate, 95 % Wilson CI [%]"] == rate_text(int(metrics[c]["success"]), 1)  # one seed
 
 
 @pytest.mark.slow

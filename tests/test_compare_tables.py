@@ -91,9 +91,11 @@ def test_seeds_that_change_nothing_are_identical_runs_not_a_zero_spread(campaign
     table = read_csv(campaign / "table.csv")
     still = md.split("## `cut`, vehicle `ardrone`")[1].split("## ")[0]
     noisy = md.split("## `noisy`, vehicle `ardrone`")[1].split("## ")[0]
-    assert "gave identical runs" in still and "no gusts and no sensor noise" in still and " ± " not in still
-    # the noise realisation differs between the seeds, and so does the flight it perturbs
-    assert "identical runs" not in noisy and " ± " in noisy
+    # one value and no bracketed interval where the seeds change nothing (its width is zero, and said so)
+    rmse_line = next(line for line in still.splitlines() if line.startswith("| rmse_m |"))
+    assert "gave identical runs" in still and "no gusts and no sensor noise" in still and "zero width" in still and "[" not in rmse_line
+    # the noise realisation differs between the seeds, and so does the flight it perturbs: a t-interval
+    assert "identical runs" not in noisy and next(line for line in noisy.splitlines() if line.startswith("| rmse_m |")).count("[") == 1
     rmse = {r["scenario"]: r for r in table if r["metric"] == "rmse_m" and r["vehicle"] == "ardrone"}
     assert float(rmse["cut"]["std"]) == 0.0 and rmse["cut"]["min"] == rmse["cut"]["max"]
     assert float(rmse["noisy"]["std"]) > 0.0
@@ -109,8 +111,8 @@ def test_the_vehicle_is_a_column(campaign):
         assert r["run_dir"] == f"runs/{r['scenario']}-{r['vehicle']}/pd/seed{r['seed']}"
         assert (campaign / r["run_dir"] / "metrics.json").is_file()
     md = (campaign / "table.md").read_text()
-    assert "| scenario | vehicle | controller | succeeded | success rate [%] |" in md
-    assert "| `cut` | `micro-x` | `pd` | 2/2 | 100 |" in md
+    assert "| scenario | vehicle | controller | succeeded | success rate, 95 % Wilson CI [%] |" in md
+    assert "| `cut` | `micro-x` | `pd` | 2/2 | 100 [34, 100] |" in md  # Wilson at 2/2: [2/(2 + 1.96²), 1]
     page = (campaign / "report.html").read_text()
     assert "<td><code>micro-x</code></td>" in page and "Waypoint schedule cut" in page
 

@@ -151,7 +151,7 @@ def _error_axes(fig, axes, s, spec: CampaignSpec, logs, seed: int, faint: str, n
                  fontsize=style.TITLE_PT)
 
 
-def write_sweep_plot(path: Path, sweeps: Sequence, results: Sequence[dict], controllers: Sequence[str]) -> Path:
+def write_sweep_plot(path: Path, sweeps: Sequence, results: Sequence[dict], *, controllers: Sequence[str]) -> Path:
     """``error_vs_speed.png``: per sweep (:class:`~mjquad.campaign.agile.ParameterSweep`) a panel
     (scenarios across, vehicles down), in it one line per controller: the mean tracking error
     against the swept value with its 95 % band (none for one run), a filled marker where every

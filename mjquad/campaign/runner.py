@@ -176,7 +176,8 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex:
     phase[0] = "plots"
     result.outputs.update(write_overlay_plots(root, spec, video_seed))
     if sweeps:
-        p = write_sweep_plot(root / "plots" / f"{SWEEP_PLOT}.png", sweeps, [point_results(sw, rows, agg) for sw in sweeps], spec.labels)
+        p = write_sweep_plot(root / "plots" / f"{SWEEP_PLOT}.png", sweeps, [point_results(sw, rows, agg) for sw in sweeps],
+                             controllers=spec.labels)
         result.outputs[f"plot {SWEEP_PLOT}"] = str(p)
     if video:
         phase[0] = "videos"

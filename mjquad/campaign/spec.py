@@ -238,8 +238,8 @@ def vehicle_variants(s: Scenario, vehicles: Sequence[str] | None, label: str | N
     out = []
     for v in vehicles:
         spec = v if is_builtin(v) else str(resolve_path(v, "--vehicles"))
-        label = v if is_builtin(v) else Path(spec).stem
-        variant = dataclasses.replace(s, name=f"{s.name}-{label}",
+        vname = v if is_builtin(v) else Path(spec).stem
+        variant = dataclasses.replace(s, name=f"{s.name}-{vname}",
                                       vehicles=tuple(dataclasses.replace(x, vehicle=spec) for x in s.vehicles))
         out.append((variant, label))
     return out
