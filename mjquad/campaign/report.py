@@ -102,7 +102,7 @@ def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results:
     seed its plots and videos show, default the first; ``agile``: the sweep of a scenario
     parameter, :mod:`mjquad.campaign.agile`, shown after the headline); returns its path.
     """
-    from mjquad.campaign.plots import plot_captions  # local: matplotlib only when the report is made
+    from mjquad.campaign.plots import SWEEP_PLOT, plot_captions  # local: matplotlib only when the report is made
     from mjquad.campaign.video import video_captions  # local: the rendering stack only when the report is made
 
     root = Path(root)
@@ -114,8 +114,9 @@ def write_report(root: Path, spec: CampaignSpec, headline: Document, *, results:
         mb = v.stat().st_size / 1e6
         videos.append({"name": v.stem, "caption": vcap.get(v.stem, v.stem), "mb": mb, "rel": v.relative_to(root).as_posix(),
                        "data_uri": _data_uri(v, "video/mp4") if mb <= max_video_mb else ""})
-    plots = [{"name": p.stem, "caption": pcap.get(p.stem, p.stem), "data_uri": _data_uri(p, "image/png")}
-             for p in (sorted((root / "plots").glob("*.png")) if (root / "plots").is_dir() else [])]
+    files = sorted((root / "plots").glob("*.png")) if (root / "plots").is_dir() else []
+    files.sort(key=lambda p: p.stem != SWEEP_PLOT)  # the sweep's summary first, then per scenario
+    plots = [{"name": p.stem, "caption": pcap.get(p.stem, p.stem), "data_uri": _data_uri(p, "image/png")} for p in files]
     page = _environment().get_template(TEMPLATE).render(
         name=root.resolve().name, version=__version__, flown=_flown(spec), controllers=spec.labels, seeds=spec.seeds,
         plugins=spec.plugins, headline=headline, agile=agile, results=results, timing=timing, videos=videos, plots=plots)

@@ -287,7 +287,7 @@ def plot_paths_overlay(
     """
     ctrls = list(dict.fromkeys(c for c, _, _ in paths))
     with style.figure_style():
-        fig, ax = style.figure(style.PLAN_HEIGHT_IN)
+        fig, ax = style.figure(style.PLAN_HEIGHT_IN, layout="constrained")  # every label inside the figure (a campaign figure)
         draw_obstacles(ax, obstacles)
         for c, pos, main in sorted(paths, key=lambda x: not x[2]):  # faint seeds first, under
             ci = ctrls.index(c)

@@ -24,7 +24,7 @@ from mjquad.errors import ConfigError
 from mjquad.scenario.disturbances import Disturbances
 from mjquad.scenario.files import load_scenario_file
 from mjquad.scenario.schema import ANY_CONTROLLER, Formation, Obstacle, Scenario, TrajectorySpec, VehicleSpec
-from mjquad.scenario.specs import parse_spec
+from mjquad.scenario.specs import format_value, parse_spec
 
 __all__ = [
     "HOVER_ALTITUDE_M",
@@ -121,10 +121,13 @@ def parameters(name: str) -> tuple[ScenarioParameter, ...]:
     return _PARAMETERS.get(name, ())
 
 
-def value_text(x: float) -> str:
-    """A parameter value as names and specs write it: the shortest text that reads back as the
-    same float, without a trailing ``.0`` (``3``, ``2.5``, ``1e-05``).
+def value_text(x: Any) -> str:
+    """A parameter value as names and specs write it: a number as the shortest text that reads
+    back as the same float, without a trailing ``.0`` (``3``, ``2.5``, ``1e-05``); anything else
+    in spec syntax (:func:`~mjquad.scenario.specs.format_value`, for the message that refuses it).
     """
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return format_value(x)
     t = repr(float(x))
     return t[:-2] if t.endswith(".0") else t
 
