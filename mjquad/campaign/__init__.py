@@ -12,10 +12,12 @@ result in ``table.md``.
 
     DIR/campaign.json                             what was asked (scenarios as data, controllers, seeds)
     DIR/runs/<scenario>/<controller>/seed<N>/     one run directory each, as `mjquad run` writes it (no video)
-    DIR/table.csv, table.md                       every metric per scenario × vehicle × controller: mean, std, success rate
+    DIR/table.csv, table.md                       every metric per scenario × vehicle × controller: mean, 95 % CI, std, success rate
+                                                  (Wilson CI), the paired difference from the baseline
     DIR/runs.csv                                  one row per run: exit status, success, message
     DIR/timing.csv, timing.md                     wall-clock numbers (solve-time percentiles, run time, throughput)
     DIR/plots/<scenario>_xy.png, _error.png       all controllers overlaid
+    DIR/agile.csv, agile.md, plots/error_vs_speed.png   a sweep of a scenario parameter: tracking error against it
     DIR/video/<scenario>_seed<N>.mp4              the controllers side by side, tiled in one frame
     DIR/report.html                               all of it in one self-contained page
 
@@ -30,8 +32,11 @@ The modules, one job each:
 - :mod:`~mjquad.campaign.worker`: one run in a worker process; :mod:`~mjquad.campaign.executors`: the
   local process pool and Ray;
 - :mod:`~mjquad.campaign.rundir`: run bookkeeping and the resume rule (:func:`run_state`);
-- :mod:`~mjquad.campaign.aggregate`: one row per run, success, statistics over seeds;
+- :mod:`~mjquad.campaign.aggregate`: one row per run, success, statistics over seeds, paired differences;
+- :mod:`~mjquad.campaign.stats`: the confidence intervals (Student t, Wilson) and paired differences;
 - :mod:`~mjquad.campaign.tables`: the tables as data, rendered to CSV and Markdown;
+- :mod:`~mjquad.campaign.agile`: a sweep of a scenario parameter: the tracking error against it, the
+  highest value each controller flies;
 - :mod:`~mjquad.campaign.physics`: the identical-physics check; :mod:`~mjquad.campaign.plots`,
   :mod:`~mjquad.campaign.video`, :mod:`~mjquad.campaign.report` (HTML, from a jinja2 template);
 - :mod:`~mjquad.campaign.runner`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``

@@ -32,6 +32,7 @@ __all__ = [
     "TITLE_CHAR_WIDTH_EM",
     "BAND_ALPHA",
     "LOG_SCALE_RATIO",
+    "LOG_FLOOR_FRACTION",
     "SWEEP_PANEL_IN",
     "SWEEP_PLOT",
     "wrap_title",
@@ -55,6 +56,9 @@ TITLE_CHAR_WIDTH_EM = 0.7
 #: which the sweep plot's error axis is logarithmic (errors from millimetres to metres).
 BAND_ALPHA = 0.18
 LOG_SCALE_RATIO = 20.0
+#: On a logarithmic error axis, its floor as a fraction of the smallest positive value drawn: a
+#: band whose t-interval reaches below zero (few seeds, a large spread) runs down to it.
+LOG_FLOOR_FRACTION = 0.5
 #: One panel of the sweep plot (width, height) [in].
 SWEEP_PANEL_IN = (3.5, 2.6)
 #: The sweep plot's file stem (in plots/).
@@ -177,29 +181,34 @@ def write_sweep_plot(path: Path, sweeps: Sequence, results: Sequence[dict], *, c
             i, j = veh.index(sw.vehicle), scen.index(sw.label)
             used[i, j] = True
             ax = axes[i, j]
-            errs = []
+            lines = []
             for ci, c in enumerate(controllers):
                 pts = [r for r in res.get(c, []) if r.rms is not None]
-                if not pts:
-                    continue
+                if pts:
+                    lines.append((ci, c, pts))
+            tols = sorted({p.scenario.reach_tolerance_m for p in sw.points})
+            pos = [x for _, _, pts in lines for r in pts for x in (r.rms.estimate, r.rms.low) if x is not None and x > 0] + tols
+            log = bool(pos) and max(pos) / min(pos) > LOG_SCALE_RATIO
+            floor = LOG_FLOOR_FRACTION * min(pos) if pos else 0.0
+            for ci, c, pts in lines:
                 x = np.array([r.value for r in pts])
                 m = np.array([r.rms.estimate for r in pts])
-                errs.extend(m[m > 0])
                 col = style.color(ci)
-                ax.plot(x, m, color=col, ls=style.linestyle(ci), marker=None, label=c)
+                ax.plot(x, m, color=col, ls=style.linestyle(ci), label=c)
                 ok = np.array([r.all_succeeded for r in pts])
                 ax.plot(x[ok], m[ok], ls="none", marker=style.marker(ci), color=col)
                 ax.plot(x[~ok], m[~ok], ls="none", marker=style.marker(ci), mfc="white", color=col)
                 band = [(r.value, r.rms.low, r.rms.high) for r in pts if r.rms.low is not None]
                 if band:
                     bx, lo, hi = (np.array(v) for v in zip(*band))
-                    errs.extend(lo[lo > 0])
+                    if log:  # a t-interval reaching below zero: its band drawn down to the axis' floor
+                        lo = np.maximum(lo, floor)
                     ax.fill_between(bx, lo, hi, color=col, alpha=BAND_ALPHA, lw=0)
-            for tol in sorted({p.scenario.reach_tolerance_m for p in sw.points}):
+            for tol in tols:
                 ax.axhline(tol, color=style.LIMIT_COLOR, ls="--", lw=0.8, label="tolerance")
-                errs.append(tol)
-            if errs and max(errs) / min(errs) > LOG_SCALE_RATIO:
+            if log:
                 ax.set_yscale("log")
+                ax.set_ylim(bottom=floor)
             ax.set_xlabel(parameter_title(sw.key))
             ax.set_ylabel(f"{AGILE_METRIC} [m]")
             ax.set_title(wrap_title(f"{sw.label}, {sw.vehicle}", SWEEP_PANEL_IN[0], style.TITLE_PT))
@@ -231,5 +240,6 @@ def plot_captions(spec: CampaignSpec, seed: int | None) -> dict[str, str]:
     out[SWEEP_PLOT] = ("The tracking error after the settling time (tracking_rms_m [m]) against the swept scenario parameter, "
                        f"one line per controller ({ctrls}) with its 95 % Student-t band over the seeds, a panel per scenario "
                        "and vehicle; a filled marker where every seed succeeded, an open one where some failed; dashed: "
-                       "the tracking tolerance.")
+                       "the tracking tolerance. On a logarithmic axis a band whose interval reaches below zero is drawn "
+                       "down to the axis' floor.")
     return out
