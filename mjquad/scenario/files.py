@@ -39,7 +39,7 @@ __all__ = [
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
-             "timing", "thesis_figures"}
+             "timing", "thesis_figures", "parameters"}
 
 
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
@@ -203,7 +203,15 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         disturbances=disturbances_from_dict(d.get("disturbances", {})),
         timing=timing_from_dict(d.get("timing", {})),
         thesis_figures=_thesis_figures(d.get("thesis_figures", {})),
+        parameters=_parameters(d.get("parameters", {})),
     )
+
+
+def _parameters(d: Any) -> tuple[tuple[str, float], ...]:
+    """``[parameters]``: the values a parameterised built-in was made with (a record)."""
+    if not isinstance(d, Mapping):
+        raise ConfigError("parameters", f"expected a table name = number, e.g. {{ speed_mps = 3.0 }}, got {d!r}")
+    return tuple((str(k), _number(f"parameters.{k}", v)) for k, v in d.items())
 
 
 def _thesis_figures(d: Any) -> tuple[tuple[str, int], ...]:
