@@ -214,9 +214,11 @@ def _point_text(r: PointResult) -> str:
     return f"{number_text(iv.estimate)}{ci} ({r.succeeded}/{r.runs})"
 
 
-def agile_document(sweeps: Sequence[ParameterSweep], rows: Sequence[Row], agg: Aggregate) -> Document:
+def agile_document(sweeps: Sequence[ParameterSweep], rows: Sequence[Row], agg: Aggregate, *,
+                   outside: Sequence[tuple[str, str]] = ()) -> Document:
     """agile.md: per sweep, the tracking error per value and controller, then the highest
-    values flown.
+    values flown, and the points not flown because they are beyond their vehicle's envelope
+    (``outside``: (scenario name, why), :attr:`~mjquad.campaign.spec.CampaignSpec.outside_envelope`).
     """
     sections = []
     for sw in sweeps:
@@ -232,6 +234,9 @@ def agile_document(sweeps: Sequence[ParameterSweep], rows: Sequence[Row], agg: A
         "even the lowest); beside it the success rate there with its 95 % Wilson score interval (all seeds succeeded: the "
         "lower bound is n/(n + z²), how strong the claim is), and the first swept value at which some seed failed "
         "(— when none did).",),), (highest_table(sweeps, rows, agg),)))
+    if outside:
+        sections.append(Section(("Not flown: beyond the vehicle's envelope",), tuple(
+            (Code(name), ": ", why) for name, why in outside), ()))
     intro: tuple[Paragraph, ...] = ((
         f"Per run, {AGILE_METRIC} of metrics.json: the RMS distance to the reference after the settling time [m] (the "
         f"worst vehicle's). Per value: the mean over the seeds of the completed runs, in brackets its {T_METHOD} (no "

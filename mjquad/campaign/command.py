@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import warnings
 from pathlib import Path
 
 from mjquad import control
@@ -22,7 +23,8 @@ from mjquad.campaign.spec import (
 )
 from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS
 from mjquad.control.plugins import load_plugins, normalise_plugins
-from mjquad.errors import ConfigError, ExitStatus
+from mjquad.dynamics.envelope import EnvelopeError
+from mjquad.errors import ConfigError, ExitStatus, MjquadWarning, warn
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import apply_disturbance_overrides
 from mjquad.simulation.prepare import prepare
@@ -30,6 +32,7 @@ from mjquad.simulation.prepare import prepare
 __all__ = [
     "CompareOptions",
     "build_spec",
+    "drop_outside_envelope",
     "compare",
 ]
 
@@ -114,6 +117,35 @@ def build_spec(o: CompareOptions) -> CampaignSpec:
                         baseline=o.baseline or "")
 
 
+def drop_outside_envelope(spec: CampaignSpec) -> CampaignSpec:
+    """Prepare every scenario of ``spec`` (what needs the compiled vehicles: the geometry, the
+    vehicle itself, the envelope), before anything is written. A parameterised scenario (a sweep's
+    point) beyond its vehicle's envelope (:class:`~mjquad.dynamics.envelope.EnvelopeError`) is not
+    flown: one warning line each, and the spec without it records why
+    (``outside_envelope``); any other error, or every scenario outside, is the error (exit 2).
+    """
+    keep, labels, dropped, first = [], [], [], None
+    for s, label in zip(spec.scenarios, spec.scenario_labels):
+        try:
+            with warnings.catch_warnings():  # the controllers' own limits: each run records them in its notes
+                warnings.simplefilter("ignore", MjquadWarning)
+                prepare(s, spec.controllers[0].spec)
+        except EnvelopeError as e:
+            if not s.parameters:
+                raise
+            first = first or e
+            dropped.append((s.name, str(e)))
+            warn(f"{s.name}: not flown, beyond its vehicle's envelope: {e}")
+            continue
+        keep.append(s)
+        labels.append(label)
+    if not dropped:
+        return spec
+    if not keep:
+        raise first
+    return dataclasses.replace(spec, scenarios=tuple(keep), scenario_labels=tuple(labels), outside_envelope=tuple(dropped))
+
+
 def compare(o: CompareOptions) -> int:
     """``mjquad compare``. Returns the exit status: 0 when the campaign is finished (failed runs
     are results), 5 when some runs could not write their files (``io_error``: not finished, a
@@ -122,9 +154,7 @@ def compare(o: CompareOptions) -> int:
     """
     if o.address is not None and o.executor != "ray":
         raise ConfigError("--address", "only with --executor ray")
-    spec = build_spec(o)
-    for s in spec.scenarios:  # what needs the compiled vehicles (geometry, the vehicle itself): before anything is written
-        prepare(s, spec.controllers[0].spec)
+    spec = drop_outside_envelope(build_spec(o))
     try:
         res = run_campaign(spec, out_dir=o.out, executor=o.executor, workers=o.workers, address=o.address, video=o.video,
                            video_seed=o.video_seed, video_size=o.video_size, video_fps=o.video_fps, report=o.report,

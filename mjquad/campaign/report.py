@@ -138,4 +138,4 @@ def rebuild_report(campaign_dir: Path, out: Path | None = None, max_video_mb: fl
     sweeps = parameter_sweeps(spec)
     return write_report(root, spec, headline_document(spec, agg, rows), results=results, timing=timing, out=out,
                         max_video_mb=max_video_mb, video_seed=video_seed,
-                        agile=agile_document(sweeps, rows, agg) if sweeps else None)
+                        agile=agile_document(sweeps, rows, agg, outside=spec.outside_envelope) if sweeps else None)

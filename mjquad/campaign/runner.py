@@ -163,7 +163,7 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex:
         atomic_write_text(root / name, text)
         result.outputs[name] = str(root / name)
     sweeps = parameter_sweeps(spec)
-    agile = agile_document(sweeps, rows, agg) if sweeps else None
+    agile = agile_document(sweeps, rows, agg, outside=spec.outside_envelope) if sweeps else None
     if agile is not None:
         for name, text in (("agile.csv", to_csv(agile_table(sweeps, rows, agg))), ("agile.md", to_markdown(agile))):
             atomic_write_text(root / name, text)

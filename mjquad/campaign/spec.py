@@ -124,6 +124,8 @@ class CampaignSpec:
             plots, videos and report are made from the logs either way).
         baseline: the label of the controller the tables' paired differences are taken from
             (``--baseline``); default the first controller.
+        outside_envelope: (scenario name, why) of the points of a scenario sweep that are not
+            flown because they are beyond their vehicle's envelope (``mjquad compare`` drops them).
     """
 
     scenarios: tuple[Scenario, ...]
@@ -133,6 +135,8 @@ class CampaignSpec:
     scenario_labels: tuple[str, ...] = ()
     figures: str = "thesis"
     baseline: str = ""
+    #: (scenario name, why) of the sweep's points not flown: beyond their vehicle's envelope
+    outside_envelope: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scenarios", tuple(self.scenarios))

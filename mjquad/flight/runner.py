@@ -58,6 +58,7 @@ __all__ = [
     "RunResult",
     "default_out_dir",
     "simulate",
+    "controller_stats",
     "compute_metrics",
     "write_plots",
     "check_camera",

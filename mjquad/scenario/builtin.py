@@ -284,12 +284,12 @@ def circle() -> Scenario:
 #: (the scenario layer does not import the flight layer; tests/test_agile.py checks they agree).
 AGILE_SETTLING_S = 5.0
 #: The default speed [m/s]. Once the wind is on, the rotor drag acts on the air-relative velocity
-#: (mjquad.scenario.disturbances), so the vehicle's own speed adds to the wind's push: on the 2 m
-#: circle at 1 m/s, the centripetal 0.5 m/s² (2.9°) and at most (1 + 1 + 0.6 m/s)/2.8 s = 0.93
-#: m/s² of drag (5.4°) with the steady wind and a 2σ gust against the motion, 1.05 m/s² or 6.1°
-#: together: inside the 70 % of the 10° tilt limit that the MPCs leave to a trajectory's
-#: feed-forward (mjquad.control.mpc_params). At 1.5 m/s the same sum is 9.1°, past that share:
-#: 1 m/s is the fastest round speed the thesis' tilt budget covers; the speed sweep goes on from there.
+#: (mjquad.scenario.disturbances), so the vehicle's own speed is a push against its motion that
+#: grows with the speed: on the 2 m circle at 1 m/s, the centripetal 0.5 m/s² (2.9°) and at most
+#: (1 + 0.6 m/s)/2.8 s = 0.57 m/s² of drag (3.3°) with a 2σ gust against the motion, 0.76 m/s² or
+#: 4.4° together: inside the 70 % of the 10° tilt limit that the MPCs leave to a trajectory's
+#: feed-forward (mjquad.control.mpc_params). 1 m/s is the speed the thesis' tilt budget covers
+#: with room; the speed sweep goes on from there.
 AGILE_DEFAULT_SPEED_MPS = 1.0
 #: The smallest speed a spec may ask [m/s]: below 0.1 m/s a lap of the 2 m circle takes over two
 #: minutes, a hover test rather than a point of a speed sweep.
@@ -308,17 +308,23 @@ AGILE_RAMP_S = 2.0
 #: circle's radius and twice the waypoint tolerance, room for the gusts' push (below) on a
 #: controller that tracks, and well under the 2 m radius a controller that cuts the curve misses by.
 AGILE_REACH_TOLERANCE_M = 0.3
-#: Steady wind [m/s] along +x: light air (Beaufort 1). At the AR.Drone's drift time constant of
-#: 2.8 s (mjquad.scenario.disturbances) holding against it takes 1/2.8 = 0.36 m/s², 2.1° of tilt.
-AGILE_WIND_MPS = (1.0, 0.0, 0.0)
+#: Steady wind [m/s]: none. A steady wind is a constant trim (1 m/s takes 0.36 m/s², 2.1° of tilt,
+#: to hold against at the AR.Drone's 2.8 s drift time constant) that is the same at every speed;
+#: what an agile benchmark measures is what grows with the speed, and the rotor drag on the
+#: vehicle's own motion, which the gusts switch on, does: 1.8 m/s² at 5 m/s. Measured, seed 0
+#: (gusts only): pd 0.20/0.33/0.52 m at 0.5/1/2 m/s, se3 0.04/0.06/0.11 m; with 1 m/s of steady wind
+#: on top pd is at 0.43 m already at 0.5 m/s, and no controller without integral action passes
+#: anywhere, a benchmark that says nothing about speed.
+AGILE_WIND_MPS = (0.0, 0.0, 0.0)
 #: Gusts on top [m/s, s]: each component an Ornstein–Uhlenbeck process of σ = 0.3 m/s (the
 #: README's windy campaign's), 95 % of the time within ±0.6 m/s, another ±1.2° of tilt, with a
 #: 2 s correlation time (the disturbances' default): the gusts change over about one position
 #: time constant, so a controller must reject them, not only trim for the mean.
 AGILE_GUST_STD_MPS = 0.3
 AGILE_GUST_TIME_CONSTANT_S = 2.0
-#: The circle's radius [m]: at 3 m/s it asks 4.5 m/s², a tilt of 24.6°, the fastest point
-#: inside the scenario check's 30° (mjquad.scenario.validate).
+#: The circle's radius [m]: at 3 m/s it asks 4.5 m/s², a tilt of 24.6°; at 5 m/s 12.5 m/s², 52°,
+#: which heavy-x flies (41 % of its thrust) and ardrone's envelope refuses (83 % of its thrust,
+#: mjquad.dynamics.envelope): the sweep ends at each vehicle's envelope.
 AGILE_CIRCLE_RADIUS_M = 2.0
 #: Laps after the settling time: two of the circle (2 × 12.6 m = 25.1 m of path) and one of the
 #: lemniscate (27.4 m), about the same path length scored at every speed (31 s and 33 s of
@@ -344,7 +350,7 @@ _SPEED = (ScenarioParameter("speed_mps", AGILE_DEFAULT_SPEED_MPS, AGILE_MIN_SPEE
 
 
 def agile_disturbances() -> Disturbances:
-    """The agile scenarios' wind: :data:`AGILE_WIND_MPS` plus gusts of :data:`AGILE_GUST_STD_MPS`."""
+    """The agile scenarios' wind: gusts of :data:`AGILE_GUST_STD_MPS` (:data:`AGILE_WIND_MPS` steady: none)."""
     return Disturbances(wind_mps=AGILE_WIND_MPS, gust_std_mps=AGILE_GUST_STD_MPS, gust_time_constant_s=AGILE_GUST_TIME_CONSTANT_S)
 
 
