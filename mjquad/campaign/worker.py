@@ -13,12 +13,13 @@ import tempfile
 import threading
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 from mjquad.campaign.rundir import clear_partial, is_io_error, write_failure_record
 from mjquad.campaign.spec import Job
 from mjquad.control.plugins import load_plugins
-from mjquad.errors import ConfigError, ExitStatus, describe, print_warnings_as_lines
+from mjquad.errors import ConfigError, ExitStatus, MjquadWarning, describe, print_warnings_as_lines
 
 __all__ = [
     "PARENT_POLL_S",
@@ -78,9 +79,13 @@ def _run_into(job: Job, out: Path) -> JobResult:
     try:
         # the run's own figures as the campaign asks (the thesis' by default; the campaign draws
         # its own overlays of every run from the logs)
-        # the campaign owns its run directories: a run it flies again (a resume) replaces what was there
-        res = runner.run(job.scenario, controller=job.controller.spec, out_dir=out, seed=job.seed, video=False, progress=False,
-                         figures=job.figures, overwrite=True)
+        # the campaign owns its run directories: a run it flies again (a resume) replaces what was there.
+        # mjquad's warnings about a run (a controller's limits below its reference, a user vehicle's
+        # model) are in its metrics.json notes: not one stderr line per run of the campaign
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MjquadWarning)
+            res = runner.run(job.scenario, controller=job.controller.spec, out_dir=out, seed=job.seed, video=False,
+                             progress=False, figures=job.figures, overwrite=True)
         return JobResult(res.status, res.metrics.get("message", ""), time.perf_counter() - t0)
     except KeyboardInterrupt:
         raise
