@@ -195,9 +195,9 @@ def test_failed_diverged_and_crashed_runs_are_recorded_and_the_campaign_goes_on(
     assert sorted(f[1] for f in res.failed) == ["crash", "fly-away", "nan-thrust"]
     assert (run_dir(root, "hop", "crash", seed=0) / "error.txt").exists()
     table = (root / "table.csv").read_text().splitlines()
-    assert "hop,ardrone,pd,success_rate,1,1,1,,," in table
+    assert any(r.startswith("hop,ardrone,pd,success_rate,1,1,1,,,") for r in table)
     for c in ("fly-away", "nan-thrust", "crash"):
-        assert f"hop,ardrone,{c},success_rate,1,1,0,,," in table
+        assert any(r.startswith(f"hop,ardrone,{c},success_rate,1,1,0,,,") for r in table), table
     md = (root / "table.md").read_text()
     assert "| `hop` | `ardrone` | `fly-away` | 0 | diverged | t = " in md and "left the arena" in md
     assert "| `hop` | `ardrone` | `crash` | 0 | crashed | WorkerCrashed: the worker process died" in md

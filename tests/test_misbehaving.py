@@ -31,6 +31,10 @@ CASES = {
 }
 
 
+#: The cases that also draw the plots: a log of the start alone (reset failed) and one cut mid-flight.
+PLOTTED = ("bad-reset", "bad-returns-str")
+
+
 @pytest.fixture(scope="module")
 def hop(tmp_path_factory):
     p = tmp_path_factory.mktemp("hop") / "hop.toml"
@@ -41,7 +45,10 @@ def hop(tmp_path_factory):
 @pytest.mark.parametrize("ctrl", sorted(CASES))
 def test_mjquad_run_keeps_the_flight_and_says_what_the_controller_did(ctrl, hop, tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["run", str(hop), "--plugin", PLUGIN, "--controller", ctrl, "--out", str(out), "--no-video"])
+    # the plots (about a second each run) where the log is at its shortest and mid-flight; none elsewhere
+    plots = ctrl in PLOTTED
+    code = main(["run", str(hop), "--plugin", PLUGIN, "--controller", ctrl, "--out", str(out), "--no-video",
+                 *(() if plots else ("--figures", "none"))])
     cap = capsys.readouterr()
     assert code == 4, cap.err
     when, what = CASES[ctrl]
@@ -58,7 +65,7 @@ def test_mjquad_run_keeps_the_flight_and_says_what_the_controller_did(ctrl, hop,
         assert flown_s == 0.0 and len(log.t) == 1  # the state of t = 0, which shows where it stood
     else:  # what was flown until the failure is kept, ticks and physics steps
         assert 0.99 <= flown_s <= 1.03 and np.isfinite(log.pos).all()
-    assert (out / "xy_path.png").exists()  # the plots of what was flown
+    assert (out / "xy_path.png").exists() == plots  # the plots of what was flown
 
 
 def test_mjquad_compare_records_each_misbehaving_run_and_goes_on(hop, tmp_path, capsys):

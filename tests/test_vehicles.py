@@ -413,7 +413,8 @@ def test_a_campaign_flies_several_vehicles_on_identical_physics_per_vehicle(tmp_
     assert not list((out / "runs").rglob("*.png")) and list((out / "plots").glob("*.png"))
     for vehicle in ("micro-x", "heavy-x", "wrench_quad"):
         name = f"hop-{vehicle}"  # the run directories; the tables show scenario and vehicle apart
-        assert all(f"| `hop` | `{vehicle}` | `{c}` | 1/1 | 100 |" in md for c in ("pd", "mpc")), md
+        # one seed, succeeded: 100 % with its Wilson interval [1/(1 + z²), 1] = [21 %, 100 %]
+        assert all(f"| `hop` | `{vehicle}` | `{c}` | 1/1 | 100 [21, 100] |" in md for c in ("pd", "mpc")), md
         m = json.loads((out / "runs" / name / "mpc" / "seed0" / "metrics.json").read_text())
         assert m["vehicles"]["uav1"]["vehicle"]["mass_kg"] in (0.027, 1.325, 0.03)
 

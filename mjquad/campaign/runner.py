@@ -238,19 +238,23 @@ def run_campaign(
         check_executor(executor, address)
     root = Path(out_dir) if out_dir is not None else default_campaign_dir()
     data = campaign_data(root, spec, video_seed)
-    prepare_out_dir(root)
-    lock = DirectoryLock(root)  # one campaign process per directory; the kernel frees it if this one dies
+    ex = make_executor(executor, workers, address, plugins=spec.plugins) if isinstance(executor, str) else executor
     try:
-        return _run_locked(spec, root, data, executor=executor, workers=workers, address=address, video=video,
-                           video_seed=video_seed, video_size=video_size, video_fps=video_fps, report=report, progress=progress)
+        prepare_out_dir(root)
+        lock = DirectoryLock(root)  # one campaign process per directory; the kernel frees it if this one dies
+    except BaseException:
+        ex.close(cancel=True)
+        raise
+    try:
+        return _run_locked(spec, root, data, ex, workers=workers, video=video, video_seed=video_seed, video_size=video_size,
+                           video_fps=video_fps, report=report, progress=progress)
     finally:
         lock.release()
 
 
-def _run_locked(spec: CampaignSpec, root: Path, data: dict, *, executor, workers, address, video, video_seed, video_size,
+def _run_locked(spec: CampaignSpec, root: Path, data: dict, ex, *, workers, video, video_seed, video_size,
                 video_fps, report, progress) -> "CampaignResult":
-    """:func:`run_campaign` in its locked directory."""
-    ex = make_executor(executor, workers, address, plugins=spec.plugins) if isinstance(executor, str) else executor
+    """:func:`run_campaign` in its locked directory, with its executor ``ex``."""
     bar = None
     ok = False
     jobs = spec.jobs(root, ship=ex.ship)
