@@ -1,9 +1,9 @@
 """Control and sensor latency in the simulation loop (the model: :mod:`mjquad.scenario.timing`).
 
-Only a flight whose scenario has a ``[timing]`` table goes through here: :func:`step_physics_delayed`
-replaces step 5 of a tick (:func:`mjquad.simulation.tick.step_physics`) and
-:meth:`Delays.delayed_state` gives the state a controller sees. Without it nothing of this runs
-and a flight is bit for bit what it was.
+Only a flight whose scenario has a ``[timing]`` table goes through here: step 5 of a tick
+(:func:`mjquad.simulation.tick.step_physics`) routes the controls through :meth:`Delays.route`
+before each physics step, and :meth:`Delays.delayed_state` gives the state a controller sees.
+Without it nothing of this runs and a flight is bit for bit what it was.
 
 The rotors' controls go through a delay line at the physics rate: ``computed[n]`` is what the
 controllers gave for step n (the held controls of their last tick, or their inner loop's), each
@@ -14,14 +14,12 @@ rotors get the newest part that has arrived, the hover controls of the start bef
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
-from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, body_torques, euler_rates, quat_to_euler, read_state_into
-from mjquad.errors import one_line
+from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, read_state_into
 from mjquad.scenario.timing import Timing, latency_steps
 
-__all__ = ["Delays", "step_physics_delayed"]
+__all__ = ["Delays"]
 
 
 class Delays:
@@ -68,6 +66,22 @@ class Delays:
             d = [self.fixed_steps] * len(self.latest)
         self.tick_steps[k] = d
         return d
+
+    def route(self, n: int, ctrl: np.ndarray, delays: list[int]) -> np.ndarray:
+        """Step n of the delay line: record what the controllers give (``ctrl``), each vehicle's
+        part arriving ``delays`` steps later, and write into ``ctrl`` what the rotors get now;
+        returns the controllers' controls (to restore after the physics step).
+        """
+        held = ctrl.copy()
+        self.computed[n] = held
+        self.arrive[n] = n + np.asarray(delays)
+        self.applied(n, ctrl)
+        return held
+
+    def record(self, n: int, qvel: np.ndarray) -> None:
+        """After physics step n: keep the velocities a sensor latency reads back."""
+        if self.qvel_log is not None:
+            self.qvel_log[n] = qvel
 
     def applied(self, n: int, ctrl: np.ndarray) -> None:
         """Write into ``ctrl`` what each vehicle's rotors get at step n (the newest arrived part)."""
@@ -117,61 +131,3 @@ class Delays:
             out["control_delay_steps"] = self.fixed_steps
             out["control_delay_s"] = self.fixed_steps * dt
         return out
-
-
-def step_physics_delayed(sim, inner: list) -> None:
-    """Step 5 of a tick with a control latency (:func:`mjquad.simulation.tick.step_physics`, and the
-    delay line of :class:`Delays` between the controllers and the rotors).
-    """
-    (m, d, V, S, vadr, qpos_v, qvel_v, ctrl_v, xfrc_v, wind_on, wind, drag, frame_ids, thr, qpos_log, ctrl_log, sat_log,
-     contacts, active_pairs) = sim._hot_physics
-    dl: Delays = sim._delays
-    k, n = sim.k, sim.n
-    delays = dl.tick_delays(k, sim._compute_time[k])
-    step = mujoco.mj_step
-    after_step = sim.after_step
-    for j in range(S):
-        if inner:
-            ql = qpos_v.tolist()
-            vl = qvel_v.tolist()
-            for i, q0, w0, inner_fn, inertia_i, mix_i, a, _four in inner:
-                phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
-                p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
-                dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
-                try:
-                    u, aphi, atheta, apsi = inner_fn(phi, theta, psi, dphi, dtheta, dpsi)
-                except (Exception, SystemExit) as e:  # as in step_physics: the flight's log is kept
-                    sim.inner_failed(i, n, f"inner raised {type(e).__name__}: {one_line(str(e))}")
-                    return
-                tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
-                *fs, sat = mix_i(u, tpsi, ttheta, tphi)
-                ctrl_v[a] = fs
-                if j == 0:
-                    thr[k, i, : len(fs)] = fs
-                if sat:
-                    sat_log[n, i] = True
-        held = ctrl_v.copy()  # what the controllers give for this step
-        dl.computed[n] = held
-        for i in range(V):
-            dl.arrive[n, i] = n + delays[i]
-        dl.applied(n, ctrl_v)
-        ctrl_log[n] = ctrl_v
-        if wind_on:
-            wk = wind[k]
-            for i in range(V):
-                b0 = vadr[i]
-                xfrc_v[frame_ids[i], 0:3] = -drag[i] * (qvel_v[b0 : b0 + 3] - wk)
-        step(m, d)
-        ctrl_v[:] = held  # the held controls stay the controllers' (the next step starts from them)
-        qpos_log[n] = qpos_v
-        if dl.qvel_log is not None:
-            dl.qvel_log[n] = qvel_v
-        if d.ncon:
-            sim._contacts(d, sim._geom_vehicle, active_pairs, contacts)
-        elif active_pairs:
-            active_pairs.clear()
-        if after_step is not None:
-            after_step(d, n)
-        n += 1
-    sim.k, sim.n = k + 1, n
-

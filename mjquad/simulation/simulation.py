@@ -44,7 +44,7 @@ from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances, Realisation, realise
 from mjquad.scenario.limits import control_substeps
 from mjquad.scenario.timing import Timing
-from mjquad.simulation.delays import Delays, step_physics_delayed
+from mjquad.simulation.delays import Delays
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 from mjquad.simulation.status import DEFAULT_ARENA_LIMITS, ArenaLimits, RotorThrusts, Status
@@ -505,10 +505,7 @@ class Simulation:
             self._status, self._over = Status.CONTROLLER_FAILED, True
             self.message = f"t = {self.k * self.control_dt_s:.3f} s: {failed}"
             return
-        if self._delays is None:
-            step_physics(self, inner)
-        else:
-            step_physics_delayed(self, inner)
+        step_physics(self, inner)
 
     # ------------------------------------------------------------------ access
     @property

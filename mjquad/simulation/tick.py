@@ -157,6 +157,11 @@ def step_physics(sim, inner: list) -> None:
     step = mujoco.mj_step
     after_step = sim.after_step
     n0 = n
+    # a [timing] control latency: the controls go to the rotors through the delay line
+    # (mjquad.simulation.delays); None, and this loop is the plain one
+    dl = sim._delays
+    if dl is not None:
+        delays = dl.tick_delays(k, sim._compute_time[k])
     for j in range(S):
         if inner:
             ql = qpos_v.tolist()
@@ -187,12 +192,18 @@ def step_physics(sim, inner: list) -> None:
                     sat_log[n, i] = True
             ctrl_v[:] = cl
             ctrl_log[n] = ctrl_v
+        if dl is not None:  # what the rotors get now; the controllers' own controls come back after the step
+            held = dl.route(n, ctrl_v, delays)
+            ctrl_log[n] = ctrl_v
         if wind_on:  # linear drag on the air-relative velocity, at every physics step
             wk = wind[k]
             for i in range(V):
                 b0 = vadr[i]
                 xfrc_v[frame_ids[i], 0:3] = -drag[i] * (qvel_v[b0 : b0 + 3] - wk)
         step(m, d)
+        if dl is not None:
+            ctrl_v[:] = held
+            dl.record(n, qvel_v)
         qpos_log[n] = qpos_v
         if d.ncon:
             sim._contacts(d, sim._geom_vehicle, active_pairs, contacts)
@@ -201,6 +212,6 @@ def step_physics(sim, inner: list) -> None:
         if after_step is not None:
             after_step(d, n)
         n += 1
-    if not inner:
+    if not inner and dl is None:
         ctrl_log[n0:n] = ctrl_v
     sim.k, sim.n = k + 1, n
