@@ -1,8 +1,8 @@
 """Delays a real computer adds (``[timing]``): a fixed control latency shifts the applied
 commands by exactly its physics steps, ``"measured"`` applies each tick's recorded compute time,
 a sensor latency shows the controller the state of that long ago, and metrics.json says what was
-applied. Without ``[timing]`` nothing changes (the thesis' flights are checked bit for bit
-elsewhere: tests/test_sim.py and the fingerprints of the README's flights)."""
+applied. Without ``[timing]`` no flight goes through the delay line (``Log.control_delay_steps``
+is None below), so its loop is the one it was."""
 
 import dataclasses
 import math
