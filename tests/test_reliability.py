@@ -434,6 +434,7 @@ def test_wheel_installed_non_editable_flies_from_another_directory(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     for f in ("quadrotor.xml", "arena.xml", "micro_x.xml", "heavy_x.xml"):
         assert (site / "mjquad" / "assets" / f).is_file(), f
+    assert (site / "mjquad" / "campaign" / "templates" / "report.html.j2").is_file()
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     _write(elsewhere, "hop.toml", HOP)
@@ -446,7 +447,10 @@ def test_wheel_installed_non_editable_flies_from_another_directory(tmp_path):
                 ["run", "square", "--controller", "pd", "--quiet", "--out", "r2", "--video-size", "160x120", "--fps", "10",
                  "--figures", "none"],
                 ["run", "hop.toml", "--vehicle", "micro-x", "--no-video", "--quiet", "--out", "r3", "--figures", "none"],
-                ["run", "hop.toml", "--vehicle", "heavy-x", "--no-video", "--quiet", "--out", "r4", "--figures", "none"]):
+                ["run", "hop.toml", "--vehicle", "heavy-x", "--no-video", "--quiet", "--out", "r4", "--figures", "none"],
+                # a short campaign, its report from the template the package declares as data
+                ["compare", "hop.toml", "--controllers", "pd", "--seeds", "0", "--no-video", "--quiet", "--out", "c1",
+                 "--figures", "none", "--workers", "1"]):
         r = subprocess.run([str(venv / "bin" / "mjquad"), *cmd], capture_output=True, text=True, cwd=elsewhere, env=env, timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
     m1 = json.loads((elsewhere / "r1" / "metrics.json").read_text())
@@ -455,6 +459,7 @@ def test_wheel_installed_non_editable_flies_from_another_directory(tmp_path):
     m2 = json.loads((elsewhere / "r2" / "metrics.json").read_text())
     assert m2["vehicles"]["uav1"]["waypoints_reached"] == m2["vehicles"]["uav1"]["waypoints_total"]
     assert (elsewhere / "r2" / "video.mp4").stat().st_size > 0
+    assert "<html" in (elsewhere / "c1" / "report.html").read_text()
     for run, veh in (("r3", "micro-x"), ("r4", "heavy-x")):  # the built-in vehicles ship as package data
         m = json.loads((elsewhere / run / "metrics.json").read_text())
         assert m["vehicles"]["uav1"]["vehicle"]["name"] == veh and m["vehicles"]["uav1"]["waypoints_reached"] == 1
