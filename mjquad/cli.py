@@ -36,6 +36,13 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+#: Largest video width or height [px]: 4096 covers 4K UHD (3840 × 2160); an off-screen frame
+#: buffer beyond it is 64 MiB a frame and past what Mesa's llvmpipe renders (its largest
+#: renderbuffer is 8192 px on a side), so a larger size is a typo, refused before any work
+#: instead of failing at the first frame as "no OpenGL".
+MAX_VIDEO_SIDE_PX = 4096
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in text.lower().split("x"))
@@ -43,6 +50,8 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}") from None
     if w <= 0 or h <= 0 or w % 2 or h % 2:
         raise argparse.ArgumentTypeError(f"expected positive even width and height, got {text!r}")
+    if w > MAX_VIDEO_SIDE_PX or h > MAX_VIDEO_SIDE_PX:
+        raise argparse.ArgumentTypeError(f"expected a width and height of at most {MAX_VIDEO_SIDE_PX} px, got {text!r}")
     return w, h
 
 

@@ -39,6 +39,8 @@ BAD = [
     ("start_in_obstacle", GOOD + "[[obstacles]]\ncenter = [0.1, 0.0]\nradius = 0.2\n", "vehicles[0].start: the vehicle"),
     ("waypoint_in_obstacle", GOOD + "[[obstacles]]\ncenter = [0.6, 0.0]\nradius = 0.2\n", "vehicles[0].waypoints[0]: the vehicle"),
     ("bad_radius", GOOD + "[[obstacles]]\ncenter = [3.0, 0.0]\nradius = 0.0\n", "obstacles[0].radius: expected a positive number"),
+    # a radius wider than the arena is a typo, named in a short line (not 300 digits)
+    ("huge_radius", GOOD + "[[obstacles]]\ncenter = [3.0, 0.0]\nradius = 1e300\n", "obstacles[0].radius: expected at most 9 m (the arena's half-width), got 1e+300 m"),
     ("too_close", GOOD + "[[vehicles]]\nname = 'uav2'\nstart = [0.3, 0.0, 1.0]\nwaypoints = [[1.0, 1.0, 1.0]]\n", "vehicles[1].start: 'uav2' starts 0.300 m from 'uav1'"),
     ("dup_name", GOOD + "[[vehicles]]\nname = 'uav1'\nstart = [2.0, 0.0, 1.0]\nwaypoints = [[1.0, 1.0, 1.0]]\n", "vehicles[1].name: duplicate"),
     ("not_multiple", GOOD.replace("duration_s = 1.0", "duration_s = 1.0\ncontrol_dt_s = 0.015\nphysics_dt_s = 0.002"), "control_dt_s: expected a whole multiple"),
@@ -97,7 +99,9 @@ def test_unwritable_output_directory(tmp_path, capsys):
     assert code == 2 and "--out: cannot write to output directory" in err and len(err.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("args, msg", [(["--seed", "-3"], "--seed"), (["--video-size", "641x480"], "--video-size"), (["--fps", "0"], "--fps")])
+@pytest.mark.parametrize("args, msg", [(["--seed", "-3"], "--seed"), (["--video-size", "641x480"], "--video-size"), (["--fps", "0"], "--fps"),
+                                       # a huge frame is a typo named as such, not blamed on a missing OpenGL
+                                       (["--video-size", "100000x100000"], "--video-size: expected a width and height of at most 4096 px")])
 def test_bad_command_line_values(tmp_path, capsys, args, msg):
     code, err = run_cli(["run", "square", "--out", tmp_path / "o", *args], capsys)
     assert code == 2 and msg in err and len(err.strip().splitlines()) == 1

@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 import shutil
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -444,3 +445,15 @@ def test_a_shipped_run_directory_keeps_the_users_vehicle_file(tmp_path):
     prep, _ = runner.load_run(Path(job.run_dir))
     assert prep.world.vehicles[0].layout == "wrench"
     assert is_finished(Path(job.run_dir))
+
+
+@pytest.mark.parametrize("gear", ["0 0 1e300 0 0 0", "0 0 nan 0 0 0", "0 0 inf 0 0 0"])
+def test_a_gear_that_is_not_a_sensible_finite_number_is_one_line_naming_the_actuator(tmp_path, capsys, gear):
+    """An overflowing or non-finite gear would make the allocation's rank (and every torque)
+    meaningless: refused by name, with no RuntimeWarning and no LinAlgError."""
+    p = _variant(tmp_path, WRENCH, 'gear="0 0 1 0 0 0"', f'gear="{gear}"')
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        err = _run_error(tmp_path, str(p), capsys)
+    assert "actuator 'uav1/thrust': its gear times gain is" in err and "expected finite numbers of at most 1e+06" in err, err
+    assert "rank" not in err

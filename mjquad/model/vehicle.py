@@ -40,6 +40,7 @@ __all__ = [
     "GRAVITY_MPS2",
     "MIN_THRUST_TO_WEIGHT",
     "REL_TOL",
+    "MAX_ACTUATOR_GAIN",
     "AXES",
     "VehicleParams",
     "VehicleHandles",
@@ -59,6 +60,10 @@ GRAVITY_MPS2 = 9.81
 MIN_THRUST_TO_WEIGHT = 1.3
 #: Relative tolerance for "no lateral force" (thrust along body z) and for layout comparisons.
 REL_TOL = 1e-9
+#: Largest |gear × gain| of an actuator [N, or N m, per unit of control]: the strongest rotor of a
+#: drone is some hundred newtons per unit; 1e6 keeps any real vehicle (and any choice of control
+#: units) and refuses an overflow (1e300 made the allocation's rank meaningless) or a typo.
+MAX_ACTUATOR_GAIN = 1e6
 #: Row order of the allocation matrix, and a readable name for each.
 AXES = ("u", "tau_psi", "tau_theta", "tau_phi")
 _TRN_NAMES = {0: "joint", 1: "joint-in-parent", 2: "slider-crank", 3: "tendon", 5: "body"}
@@ -265,6 +270,13 @@ def read_vehicle(
             raise ConfigError(field, f"{name}: actuator {aname!r} has no ctrlrange; a rotor's thrust must be limited")
         R = d.site_xmat[tid].reshape(3, 3)
         g = model.actuator_gear[a] * model.actuator_gainprm[a, 0]
+        if not np.isfinite(g).all() or np.abs(g).max() > MAX_ACTUATOR_GAIN:
+            raise ConfigError(field, f"{name}: actuator {aname!r}: its gear times gain is "
+                                     f"{[float(f'{x:.3g}') for x in g]}; expected finite numbers of at most "
+                                     f"{MAX_ACTUATOR_GAIN:g} (N or N m per unit of control)")
+        lo, hi = (float(x) for x in model.actuator_ctrlrange[a])
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigError(field, f"{name}: actuator {aname!r}: expected a finite ctrlrange, got ({lo:g}, {hi:g})")
         F = R @ g[:3]
         T = R @ g[3:] + np.cross(d.site_xpos[tid] - com, F)
         scale = max(np.linalg.norm(F), np.linalg.norm(T), 1e-300)
@@ -272,7 +284,6 @@ def read_vehicle(
             raise ConfigError(field, f"{name}: actuator {aname!r} pushes sideways (force {F.round(6).tolist()} in body axes); "
                                      "expected thrust along body z (tilted rotors are not supported)")
         cols.append((F[2], T[2], T[1], T[0]))
-        lo, hi = (float(x) for x in model.actuator_ctrlrange[a])
         ranges.append((lo, hi))
         acts.append(a)
         if abs(F[2]) > 0:
@@ -292,10 +303,10 @@ def read_vehicle(
     umax = max_collective_thrust(A, rng)
     if hover_controls(A, rng, weight) is None:
         raise ConfigError(field, f"{name}: cannot hover: m g = {weight:.4g} N with zero torque is beyond the actuators' limits "
-                                 f"(largest thrust {umax:.4g} N)")
+                                 f"(largest thrust {umax + 0.0:.4g} N)")
     if umax < MIN_THRUST_TO_WEIGHT * weight:
         raise ConfigError(field, f"{name}: thrust-to-weight {umax / weight:.2f} is below {MIN_THRUST_TO_WEIGHT} "
-                                 f"(largest thrust {umax:.4g} N, weight {weight:.4g} N): too little thrust to manoeuvre")
+                                 f"(largest thrust {umax + 0.0:.4g} N, weight {weight:.4g} N): too little thrust to manoeuvre")
     # ---- layout (for the record, and the "+" fast path of the mixer)
     n_rot = len(rotor_pos)
     layout = "other"

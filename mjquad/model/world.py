@@ -131,7 +131,7 @@ def make_vehicle(name: str, path: Path | str = VEHICLE_XML, field: str = "vehicl
     free = [j for j in v.find_all("joint") if getattr(j, "tag", "") == "freejoint" or getattr(j, "type", None) == "free"]
     for j in free:
         if j.parent is not body:
-            raise ConfigError(field, f"{path}: free joint {j.name!r} is not on the top-level body")
+            raise ConfigError(field, f"{path}: free joint {j.name or '(unnamed)'} is not on the top-level body")
         j.remove()
         notes.append(f"free joint {j.name or '(unnamed)'} of the file replaced by the scene's (on the attachment frame)")
     for tag in _SCENE_ELEMENTS:

@@ -273,6 +273,8 @@ def validate(s: Any) -> None:
         f = f"obstacles[{i}]"
         _point(f"{f}.center", o.center, 2)
         _positive(f"{f}.radius", o.radius, "m")
+        if o.radius > ARENA_LIMIT_M:  # a cylinder wider than the arena is a typo (and its numbers would fill a screen)
+            raise ConfigError(f"{f}.radius", f"expected at most {ARENA_LIMIT_M:g} m (the arena's half-width), got {o.radius:.4g} m")
         _positive(f"{f}.height", o.height, "m")
     fm = s.formation
     if fm is not None:
@@ -335,8 +337,8 @@ def check_geometry(s: Any, vehicle_radius_m: float, vehicle_half_height_m: float
                     raise ConfigError(
                         fld,
                         f"the vehicle (radius {vehicle_radius_m} m) at {list(p)} would be inside obstacles[{k}] "
-                        f"(centre {list(o.center)}, radius {o.radius} m): axis distance {d:.3f} m, "
-                        f"expected at least {o.radius + vehicle_radius_m:.3f} m",
+                        f"(centre {list(o.center)}, radius {o.radius:.4g} m): axis distance {d:.4g} m, "
+                        f"expected at least {o.radius + vehicle_radius_m:.4g} m",
                     )
     for i, a in enumerate(s.vehicles):
         for j in range(i + 1, len(s.vehicles)):
