@@ -150,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable: several keys of one controller give every combination); a KEY without a dot, or "
                         "SCENARIO.KEY, is a scenario parameter: one variant of every (or that) built-in scenario with it per "
                         "value, e.g. speed_mps=1,2,3 for agile-circle and agile-lemniscate")
+    c.add_argument("--rebuild", action="store_true", help="rebuild a missing or damaged campaign.json in --out from this "
+                   "command; the runs there that are its own are kept, the others run again")
     c.add_argument("--baseline", metavar="CONTROLLER", help="the controller the tables' paired differences (controller - "
                    "baseline, on identical seeds) are taken from (default: the first controller listed)")
     c.add_argument("--vehicles", metavar="A,B,...", help="fly every scenario with each of these vehicles (built-in names or MJCF files); "
@@ -308,7 +310,7 @@ def _main(argv: list[str] | None) -> int:
                 out=args.out, workers=args.workers, executor=args.executor, address=args.address, plugins=tuple(args.plugin),
                 disturb=tuple(args.disturb), duration_s=args.duration, video=not args.no_video, video_seed=args.video_seed,
                 video_size=args.video_size, video_fps=args.fps, report=not args.no_report, quiet=args.quiet,
-                figures=args.figures, baseline=args.baseline))
+                figures=args.figures, baseline=args.baseline, rebuild=args.rebuild))
         if args.cmd == "view":
             from mjquad import video  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
             from mjquad.flight import runner  # local: only the subcommand that needs it pays for its import (mjquad --help, list)

@@ -66,6 +66,8 @@ class CompareOptions:
         quiet: no progress bar, no summary.
         figures: each run's own figures: ``thesis`` (the thesis', default), ``all`` or ``none``.
         baseline: the controller (label) the paired differences are taken from (None: the first).
+        rebuild: rebuild a missing or damaged campaign.json of ``out`` from these options; the
+            runs there that are this campaign's are kept, the others run again.
     """
 
     scenarios: tuple[str, ...] = ()
@@ -88,6 +90,7 @@ class CompareOptions:
     quiet: bool = False
     figures: str = "thesis"
     baseline: str | None = None
+    rebuild: bool = False
 
 
 def build_spec(o: CompareOptions) -> CampaignSpec:
@@ -158,7 +161,7 @@ def compare(o: CompareOptions) -> int:
     try:
         res = run_campaign(spec, out_dir=o.out, executor=o.executor, workers=o.workers, address=o.address, video=o.video,
                            video_seed=o.video_seed, video_size=o.video_size, video_fps=o.video_fps, report=o.report,
-                           progress=False if o.quiet else None)
+                           progress=False if o.quiet else None, rebuild=o.rebuild)
     except KeyboardInterrupt:  # run_campaign said what is kept, in one line
         return ExitStatus.INTERRUPTED.code
     if not o.quiet:

@@ -6,8 +6,11 @@ directory itself.
 ``output_error``), its plots were written, and, when it flew (``completed``, ``diverged``,
 ``controller_failed``), its ``log.npz`` (a complete zip: every member's CRC checked),
 ``scene.xml`` and ``scenario.toml`` are there. The campaign's own failure records (``error``,
-``config_error``, ``crashed``: no log) are finished. A run directory that is not finished is
-cleared before its run is run again.
+``config_error``, ``crashed``: no log) are finished. On resume a flown run is also checked against
+its job (:func:`run_state` with the job): its ``metrics.json`` has every field the tables read
+(:data:`METRICS_KEYS`, :data:`VEHICLE_METRICS_KEYS` per vehicle) and the job's seed, its
+``scenario.toml`` parses to the job's scenario, and its log's arrays have the shapes that
+scenario implies. A run directory that is not finished is named, cleared and run again.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Sequence
 
-from mjquad.campaign.spec import CampaignSpec, ControllerEntry, Job, run_dir
+from mjquad.campaign.spec import RUNS_DIR, CampaignSpec, ControllerEntry, Job, run_dir
 from mjquad.errors import ConfigError, ExitStatus, RunState, describe
 from mjquad.files import LOCK_FILE, TMP_MARK, atomic_write_bytes, atomic_write_text, prepare_out_dir, unique_dir
 from mjquad.scenario import scenario_from_dict
@@ -33,6 +36,8 @@ __all__ = [
     "CAMPAIGN_FILE",
     "LOG_MEMBERS",
     "RUN_FILES",
+    "METRICS_KEYS",
+    "VEHICLE_METRICS_KEYS",
     "DISK_ERRNOS",
     "FRAME_DIR",
     "log_problem",
@@ -92,8 +97,94 @@ def log_problem(path: Path) -> str:
     return ""
 
 
-def run_state(run_dir: Path) -> tuple[RunState, str]:
-    """The resume rule for one run directory (module docstring): ``(state, why)``. Never raises."""
+#: What a flown run's metrics.json must hold for the tables (top level, and per vehicle).
+METRICS_KEYS = ("scenario", "controller", "seed", "exit_status", "sim_time_s", "vehicles", "success")
+VEHICLE_METRICS_KEYS = ("reference_kind", "rmse_m", "max_error_m", "max_tilt_deg", "collisions", "saturation_fraction")
+
+
+def _npy_shapes(path: Path, names: Sequence[str]) -> dict[str, tuple[int, ...]]:
+    """The shapes of members of a .npz, read from their headers (nothing else is loaded)."""
+    import numpy as np
+
+    fmt = np.lib.format
+    out = {}
+    with zipfile.ZipFile(path) as z:
+        for n in names:
+            with z.open(f"{n}.npy") as f:
+                version = fmt.read_magic(f)
+                if version == (1, 0):
+                    shape = fmt.read_array_header_1_0(f)[0]
+                elif version == (2, 0):
+                    shape = fmt.read_array_header_2_0(f)[0]
+                else:  # a newer header: load the member (a log's arrays are small)
+                    with np.load(path) as zz:
+                        shape = zz[n].shape
+                out[n] = tuple(shape)
+    return out
+
+
+def _comparable(d: dict[str, Any]) -> dict[str, Any]:
+    """A scenario's dict without what a run resolves or ships (its vehicles' controllers, a
+    user vehicle's or CSV file's path, copied into the run directory): what must match.
+    """
+    d = json.loads(json.dumps(d, default=str))
+    for v in d.get("vehicles", []):
+        v.pop("controller", None)
+        if "/" in str(v.get("vehicle", "")) or str(v.get("vehicle", "")).endswith(".xml"):
+            v.pop("vehicle")
+        tr = v.get("trajectory")
+        if isinstance(tr, dict):
+            tr.pop("file", None)
+    return d
+
+
+def _matches_job(d: Path, m: dict[str, Any], job: Job) -> str:
+    """'' when the flown run in ``d`` is ``job``'s: its metrics have every field the tables read,
+    its scenario.toml is the job's scenario, its log's arrays have the shapes the scenario implies;
+    otherwise what is wrong, in a few words.
+    """
+    import tomllib
+
+    missing = [k for k in METRICS_KEYS if k not in m]
+    if missing:
+        return f"metrics.json has no {missing[0]}"
+    s = job.scenario
+    veh = m["vehicles"] if isinstance(m["vehicles"], dict) else {}
+    for v in s.vehicles:
+        vm = veh.get(v.name)
+        if not isinstance(vm, dict):
+            return f"metrics.json has no vehicle {v.name}"
+        gone = [k for k in VEHICLE_METRICS_KEYS if k not in vm]
+        if gone:
+            return f"metrics.json has no {v.name}.{gone[0]}"
+    if m["seed"] != job.seed:
+        return f"metrics.json is of seed {m['seed']!r}, not {job.seed}"
+    try:
+        flown = scenario_from_dict(tomllib.loads((d / "scenario.toml").read_text(encoding="utf-8")))
+    except Exception as e:  # TOMLDecodeError, ConfigError, OSError: never raise
+        return f"scenario.toml does not parse ({describe(e)})"
+    if _scenario_key(_comparable(flown.to_dict())) != _scenario_key(_comparable(s.to_dict())):
+        return "scenario.toml is not this campaign's scenario"
+    try:
+        sh = _npy_shapes(d / "log.npz", ("t", "pos", "ref", "qpos", "qpos_initial"))
+    except Exception as e:
+        return f"log.npz is unreadable ({describe(e)})"
+    K, V = round(s.duration_s / s.control_dt_s), len(s.vehicles)
+    k = sh["t"][0] if len(sh["t"]) == 1 else -1
+    nq = sh["qpos_initial"][0] if len(sh["qpos_initial"]) == 1 else -1
+    completed = m["exit_status"] == ExitStatus.COMPLETED.label
+    if k < 0 or k > K or (completed and k != K) or sh["pos"] != (k, V, 3) or sh["ref"] != (k, V, 3):
+        return (f"log.npz has the wrong shapes for its scenario (t {sh['t']}, pos {sh['pos']}; "
+                f"expected {K} ticks of {V} vehicle(s))")
+    if len(sh["qpos"]) != 2 or sh["qpos"][1] != nq or sh["qpos"][0] > K * s.substeps or (completed and sh["qpos"][0] != K * s.substeps):
+        return f"log.npz has the wrong shapes for its scenario (qpos {sh['qpos']}, expected {K * s.substeps} steps of {nq})"
+    return ""
+
+
+def run_state(run_dir: Path, job: Job | None = None) -> tuple[RunState, str]:
+    """The resume rule for one run directory (module docstring): ``(state, why)``. With ``job``
+    a flown run is finished only when it is that job's (:func:`_matches_job`). Never raises.
+    """
     d = Path(run_dir)
     try:
         text = (d / "metrics.json").read_text(encoding="utf-8")
@@ -122,6 +213,8 @@ def run_state(run_dir: Path) -> tuple[RunState, str]:
         if not (d / name).is_file():
             return RunState.UNREADABLE, f"{name} is missing"
     why = log_problem(d / "log.npz")
+    if not why and job is not None:
+        why = _matches_job(d, m, job)
     return (RunState.UNREADABLE, why) if why else (RunState.FINISHED, "")
 
 
@@ -216,7 +309,7 @@ def scan_runs(root: Path, jobs: Sequence[Job], warn) -> list[Job]:
     again_io = 0
     for j in jobs:
         d = Path(j.run_dir)
-        state, why = run_state(d)
+        state, why = run_state(d, j)
         if state is RunState.FINISHED:
             sweep(d)
             continue
@@ -236,20 +329,29 @@ def _scenario_key(d: dict[str, Any]) -> str:
     return json.dumps(d, sort_keys=True)
 
 
-def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dict[str, Any]:
+def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None, *, rebuild: bool = False) -> dict[str, Any]:
     """Check that ``root`` is new, empty or a campaign that this spec may resume (nothing is
-    written); returns the campaign.json to write.
+    written); returns the campaign.json to write. ``rebuild``: a campaign directory (it has
+    ``runs/``) whose campaign.json is missing or damaged is taken as this spec's; the resume
+    rule then keeps exactly the runs that are this spec's jobs (:func:`run_state`).
     """
     root = Path(root)
     old: dict[str, Any] = {}
     cfile = root / CAMPAIGN_FILE
     if root.exists() and not root.is_dir():
         raise ConfigError("--out", f"{str(root)!r} is not a directory")
+    has_runs = (root / RUNS_DIR).is_dir()
+    hint = ("; give --rebuild to rebuild it from this command (the runs that are its own are kept, the others run again), "
+            "or use another --out") if has_runs else "; use another --out"
     if cfile.exists():
         try:
             old = json.loads(cfile.read_text(encoding="utf-8"))
-        except ValueError:
-            raise ConfigError("--out", f"{str(cfile)!r} is not a campaign file (malformed JSON); use another --out") from None
+            if not isinstance(old, dict) or not isinstance(old.get("scenarios", {}), dict):
+                raise ValueError("not a campaign's")
+        except (ValueError, OSError):
+            if not (rebuild and has_runs):
+                raise ConfigError("--out", f"{str(cfile)!r} is not a campaign file (damaged){hint}") from None
+            old = {}
         for s in spec.scenarios:
             before = old.get("scenarios", {}).get(s.name)
             if before is not None and _scenario_key(before) != _scenario_key(s.to_dict()):
@@ -258,8 +360,8 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None) -> dic
                     f"{str(root)!r} holds a campaign whose scenario {s.name!r} has other settings "
                     "(disturbances, duration, ...); use another --out, or delete the directory to start over",
                 )
-    elif root.exists() and any(p.name != LOCK_FILE for p in root.iterdir()):
-        raise ConfigError("--out", f"{str(root)!r} exists and is not a campaign directory (no {CAMPAIGN_FILE}); use another --out")
+    elif root.exists() and any(p.name != LOCK_FILE for p in root.iterdir()) and not (rebuild and has_runs):
+        raise ConfigError("--out", f"{str(root)!r} exists and is not a campaign directory (no {CAMPAIGN_FILE}){hint}")
     scen = dict(old.get("scenarios", {}))
     scen.update({s.name: s.to_dict() for s in spec.scenarios})
     return {

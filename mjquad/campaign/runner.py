@@ -201,6 +201,7 @@ def run_campaign(
     video_fps: float = DEFAULT_VIDEO_FPS,
     report: bool = True,
     progress: bool | None = None,
+    rebuild: bool = False,
 ) -> CampaignResult:
     """Run (or resume) a campaign and write its results (see :mod:`mjquad.campaign`).
 
@@ -218,6 +219,8 @@ def run_campaign(
         video_fps: the videos' frame rate [1/s].
         report: write report.html.
         progress: a progress bar on stderr (default: when stderr is a terminal).
+        rebuild: a campaign directory whose campaign.json is missing or damaged is rebuilt from
+            ``spec`` (:func:`~mjquad.campaign.rundir.campaign_data`); its runs that are ``spec``'s are kept.
 
     Raises ConfigError for bad input before anything runs, and for a ``--plugin`` that fails in
     the workers (the campaign stops; finished runs are kept); ``WorkersCouldNotStart`` when no
@@ -237,7 +240,7 @@ def run_campaign(
     if isinstance(executor, str):
         check_executor(executor, address)
     root = Path(out_dir) if out_dir is not None else default_campaign_dir()
-    data = campaign_data(root, spec, video_seed)
+    data = campaign_data(root, spec, video_seed, rebuild=rebuild)
     ex = make_executor(executor, workers, address, plugins=spec.plugins) if isinstance(executor, str) else executor
     try:
         prepare_out_dir(root)
