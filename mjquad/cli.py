@@ -12,6 +12,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe, one_line_warnings
@@ -237,12 +238,23 @@ def _viewer_backend() -> None:
         os.environ["MUJOCO_GL"] = VIEWER_GL
 
 
+def _first_interrupt_only(signum, frame) -> None:
+    """SIGINT handler of ``compare``: a KeyboardInterrupt the first time, then SIGINT is ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``mjquad`` command line (``argv`` default: ``sys.argv[1:]``); returns the exit status.
     The library's warnings (:class:`~mjquad.errors.MjquadWarning`) are printed as one line each.
     """
-    with one_line_warnings():
-        return _main(argv)
+    try:
+        with one_line_warnings():
+            return _main(argv)
+    except KeyboardInterrupt:  # a Ctrl-C that came while another was being handled: no traceback
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # and none for a third, while this process exits
+        print("mjquad: interrupted", file=sys.stderr)
+        return ExitStatus.INTERRUPTED.code
 
 
 def _main(argv: list[str] | None) -> int:
@@ -303,6 +315,10 @@ def _main(argv: list[str] | None) -> int:
                 print(f"mjquad: run stopped: {res.status.label}: {res.metrics.get('message') or res.log.message}", file=sys.stderr)
             return res.status.code
         if args.cmd == "compare":
+            if threading.current_thread() is threading.main_thread():
+                # the first Ctrl-C stops the campaign; the user's further ones while it stops its workers and
+                # writes its line are dropped, so they cannot cut that short or end it in a traceback
+                signal.signal(signal.SIGINT, _first_interrupt_only)
             from mjquad.campaign import CompareOptions, compare  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 
             return compare(CompareOptions(

@@ -29,6 +29,8 @@ CASES = {
     "bad-none-at-start": ("t = 0.000 s", "compute returned None but the controller has no inner loop"),
     "bad-inner-raises": ("t = 1.0", "inner raised ZeroDivisionError: no attitude today"),
 }
+#: In a campaign's worker (which ignores SIGINT) a KeyboardInterrupt is the controller's own.
+WORKER_CASES = {"bad-keyboard-interrupt": ("t = 1.000 s", "compute raised KeyboardInterrupt (not a Ctrl-C")}
 
 
 #: The cases that also draw the plots: a log of the start alone (reset failed) and one cut mid-flight.
@@ -70,7 +72,7 @@ def test_mjquad_run_keeps_the_flight_and_says_what_the_controller_did(ctrl, hop,
 
 def test_mjquad_compare_records_each_misbehaving_run_and_goes_on(hop, tmp_path, capsys):
     out = tmp_path / "c"
-    ctrls = ["pd", "bad-sys-exit", "bad-returns-str", "bad-stats-raises", "bad-reset"]
+    ctrls = ["pd", "bad-sys-exit", "bad-returns-str", "bad-stats-raises", "bad-reset", "bad-keyboard-interrupt"]
     code = main(["compare", str(hop), "--plugin", PLUGIN, "--controllers", ",".join(ctrls), "--seeds", "0",
                  "--workers", "2", "--out", str(out), "--no-video", "--no-report", "--quiet"])
     assert code == 0, capsys.readouterr().err
@@ -78,5 +80,32 @@ def test_mjquad_compare_records_each_misbehaving_run_and_goes_on(hop, tmp_path, 
         runs = {r["controller"]: r for r in csv.DictReader(f)}
     assert runs["pd"]["exit_status"] == "completed"
     for c in ctrls[1:]:
-        assert runs[c]["exit_status"] == "controller_failed" and CASES[c][1][:20] in runs[c]["message"], runs[c]
+        why = {**CASES, **WORKER_CASES}[c][1]
+        assert runs[c]["exit_status"] == "controller_failed" and why[:20] in runs[c]["message"], runs[c]
     assert not list(out.rglob("*.tmp*"))  # nothing half-written anywhere
+
+
+def test_a_users_repeated_ctrl_c_on_compare_is_one_line_and_exit_130(hop, tmp_path):
+    """Four Ctrl-C 20 ms apart while the campaign flies: the first stops it, the others are
+    dropped, so the line saying what is kept is printed, no traceback, and the exit status is 130."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    plugin = Path(__file__).with_name("compare_plugin.py")
+    out = tmp_path / "c"
+    p = subprocess.Popen([sys.executable, "-m", "mjquad.cli", "compare", str(hop), "--plugin", str(plugin), "--controllers",
+                          "slow-pd", "--seeds", "0-9", "--workers", "2", "--out", str(out), "--no-video", "--no-report",
+                          "--figures", "none", "--quiet"], stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)})
+    deadline = time.monotonic() + 60
+    while not list((out / "runs").rglob("scene.xml")) and time.monotonic() < deadline:  # the workers fly
+        time.sleep(0.05)
+    for _ in range(4):
+        p.send_signal(signal.SIGINT)
+        time.sleep(0.02)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("mjquad: campaign interrupted: "), err

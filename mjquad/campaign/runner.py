@@ -259,6 +259,7 @@ def _run_locked(spec: CampaignSpec, root: Path, data: dict, ex, *, workers, vide
                 video_fps, report, progress) -> "CampaignResult":
     """:func:`run_campaign` in its locked directory, with its executor ``ex``."""
     bar = None
+    held = None  # the SIGINT handler _hold_sigint replaced, while an interrupt is being handled
     ok = False
     jobs = spec.jobs(root, ship=ex.ship)
     t0 = time.perf_counter()
@@ -295,6 +296,7 @@ def _run_locked(spec: CampaignSpec, root: Path, data: dict, ex, *, workers, vide
                 bar.set_postfix_str(f"{nfail} failed" if nfail else "")
         ok = True
     except KeyboardInterrupt:
+        held = _hold_sigint()  # the user asked to stop: a second Ctrl-C must not cut the cleanup short
         say(f"mjquad: campaign interrupted: {finished()} of {len(jobs)} runs finished and kept in {root}/; "
              "run the same command again to resume")
         raise
@@ -307,6 +309,7 @@ def _run_locked(spec: CampaignSpec, root: Path, data: dict, ex, *, workers, vide
         if bar is not None:
             bar.close()
         ex.close(cancel=not ok)
+        _release_sigint(held)
     result = CampaignResult(root, len(jobs), skipped, len(todo), [], time.perf_counter() - t0,
                             getattr(ex, "workers", 1), getattr(ex, "name", "custom"))
     phase = ["tables"]
@@ -314,10 +317,34 @@ def _run_locked(spec: CampaignSpec, root: Path, data: dict, ex, *, workers, vide
         write_results(root, spec, result, ex=ex, report=report, phase=phase, video=video, video_seed=video_seed, video_size=video_size,
                       video_fps=video_fps, workers=workers)
     except KeyboardInterrupt:
-        say(f"mjquad: campaign interrupted while making the {phase[0]}: {finished()} of {len(jobs)} runs finished and kept in "
-             f"{root}/; run the same command again to finish")
+        held = _hold_sigint()
+        try:
+            say(f"mjquad: campaign interrupted while making the {phase[0]}: {finished()} of {len(jobs)} runs finished and kept "
+                f"in {root}/; run the same command again to finish")
+        finally:
+            _release_sigint(held)
         raise
     return result
+
+
+def _hold_sigint():
+    """Ignore SIGINT from now on (in the main thread; elsewhere nothing): returns the handler to
+    restore with :func:`_release_sigint`, or None.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _release_sigint(held) -> None:
+    """Restore the SIGINT handler :func:`_hold_sigint` replaced (None: nothing to do)."""
+    import signal
+
+    if held is not None:
+        signal.signal(signal.SIGINT, held)
 
 
 def summary_text(res: CampaignResult, spec: CampaignSpec) -> str:

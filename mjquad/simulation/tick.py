@@ -7,6 +7,7 @@ context built at reset (:class:`ComputeContext`, :class:`PhysicsContext`) into l
 from __future__ import annotations
 
 import math
+import signal
 import time
 from typing import NamedTuple
 
@@ -18,7 +19,14 @@ from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
 from mjquad.errors import one_line
 from mjquad.simulation.status import RotorThrusts
 
-__all__ = ["ComputeContext", "PhysicsContext", "as_command", "compute", "step_physics"]
+__all__ = ["ComputeContext", "PhysicsContext", "plugin_interrupt", "as_command", "compute", "step_physics"]
+
+
+def plugin_interrupt() -> bool:
+    """Whether a KeyboardInterrupt raised here came from a controller, not from the user: this
+    process ignores SIGINT (a campaign's worker), so no Ctrl-C can have raised it.
+    """
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 
 def as_command(out) -> "Command | str":
@@ -106,6 +114,10 @@ def compute(sim, cmds: list | None) -> str:
             except (Exception, SystemExit) as e:  # a controller bug (or its sys.exit) must not lose the flight's log
                 # one line (the message is printed as one and fills a table cell)
                 return f"{names[i]}: compute raised {type(e).__name__}: {one_line(str(e))}"
+            except KeyboardInterrupt:
+                if not plugin_interrupt():
+                    raise  # the user's Ctrl-C: the flight stops as interrupted
+                return f"{names[i]}: compute raised KeyboardInterrupt (not a Ctrl-C: this process ignores SIGINT)"
             compute_time[k, i] = perf() - tc
             if out is not None and type(out) is not Command:
                 out = as_command(out)
