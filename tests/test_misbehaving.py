@@ -109,3 +109,15 @@ def test_a_users_repeated_ctrl_c_on_compare_is_one_line_and_exit_130(hop, tmp_pa
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("mjquad: campaign interrupted: "), err
+
+
+def test_the_summary_says_n_a_for_what_a_run_could_not_measure_and_never_0x_real_time():
+    from mjquad.flight.runner import vehicle_summary
+
+    m = {"scenario": "hop", "controller": "pd", "exit_status": "controller_failed", "message": "t = 0.000 s: uav1: …",
+         "sim_time_s": 0.0, "realtime_factor": 0.4,
+         "vehicles": {"uav1": {"reference_kind": "waypoints", "waypoints_reached": 0, "waypoints_total": 1, "rmse_m": None,
+                               "max_tilt_deg": None, "collisions": 0}}}
+    text = vehicle_summary(m)
+    assert "at 0.4x real time" in text and "rmse n/a m, max tilt n/a deg" in text, text
+    assert "real time" not in vehicle_summary({**m, "realtime_factor": None})

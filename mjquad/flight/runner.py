@@ -516,7 +516,7 @@ def vehicle_summary(metrics: dict[str, Any]) -> str:
     lines = [f"{metrics['scenario']} with {metrics['controller']}: {metrics['exit_status']}"
              + (f" ({metrics['message']})" if metrics.get("message") else "")
              + f", {metrics['sim_time_s']:.1f} s simulated"
-             + (f" at {metrics['realtime_factor']:.0f}x real time" if metrics.get("realtime_factor") else "")]
+             + (f" at {metrics['realtime_factor']:.3g}x real time" if metrics.get("realtime_factor") else "")]
     followers = (metrics.get("formation") or {}).get("followers", {})
     for name, v in metrics["vehicles"].items():
         if name in followers:
