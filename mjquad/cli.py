@@ -16,7 +16,7 @@ from pathlib import Path
 
 from mjquad.errors import ConfigError, ExitStatus, MjquadError, RenderUnavailable, describe, one_line_warnings
 from mjquad.figures import FIGURE_SETS
-from mjquad.files import describe_os_error, remove_leftovers
+from mjquad.files import describe_os_error, remove_dead_leftovers, remove_leftovers
 from mjquad.gl import VIEWER_GL
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import apply_disturbance_overrides
@@ -326,6 +326,7 @@ def _main(argv: list[str] | None) -> int:
             prep, log = runner.load_run(args.run_dir)
             if args.camera is not None:
                 runner.check_camera(prep.world.model, args.camera)
+            remove_dead_leftovers(args.run_dir)  # what a killed run or render left (kill -9), before writing there
             try:
                 desc = runner.write_video(prep, log, args.run_dir, gif=args.gif, size=args.video_size, fps=args.fps,
                                           full_look=args.full_look, camera=args.camera)

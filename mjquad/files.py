@@ -14,6 +14,7 @@ import contextlib
 import os
 import shutil
 import signal
+import stat
 import threading
 import time
 from pathlib import Path
@@ -30,7 +31,11 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_with",
     "remove_leftovers",
+    "remove_dead_leftovers",
     "describe_os_error",
+    "describe_size",
+    "input_file_size",
+    "read_input_bytes",
     "read_metrics",
     "prepare_out_dir",
     "RUN_MARKERS",
@@ -127,6 +132,100 @@ def remove_leftovers(directory: Path) -> None:
                     shutil.rmtree(p, ignore_errors=True)
                 else:
                     _unlink(p)
+
+
+def _pid_of(name: str) -> int | None:
+    """The process id in a temporary name (``.<stem>.tmp.<pid>...``), or None."""
+    digits = name.split(TMP_MARK, 1)[1] if TMP_MARK in name else ""
+    n = len(digits) - len(digits.lstrip("0123456789"))
+    return int(digits[:n]) if n else None
+
+
+def _running(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this machine (one of another user's counts)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True  # it exists (another user's), or the number is no pid: leave its files alone
+    return True
+
+
+def remove_dead_leftovers(directory: Path) -> None:
+    """Remove the temporary files and folders in ``directory`` (hidden names holding
+    ``.tmp.<pid>``) whose process no longer runs: what a killed process (``kill -9``) left.
+    Those of a running process (a run writing there, this one) are kept, and so is a name
+    without a pid. A pid reused by another process keeps its files until the next run's
+    :func:`claim_run_dir`, which (holding the lock) removes them all.
+    """
+    directory = Path(directory)
+    with contextlib.suppress(OSError):
+        for p in directory.iterdir():
+            pid = _pid_of(p.name) if p.name.startswith(".") else None
+            if pid is None or _running(pid):
+                continue
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                _unlink(p)
+
+
+def describe_size(n: int) -> str:
+    """A size in bytes for a message: ``512 bytes``, ``1.5 MiB``, ``8 GiB``."""
+    if n < 1024:
+        return f"{n} bytes"
+    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n >= 1 << shift:
+            return f"{n / (1 << shift):.3g} {unit}"
+    return f"{n} bytes"  # pragma: no cover
+
+
+def _file_kind(mode: int) -> str:
+    for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe (FIFO)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return what
+    return "not a regular file"
+
+
+def input_file_size(path: Path, field: str, *, what: str, max_bytes: int, limit: str) -> int:
+    """The size [bytes] of the input file ``path``, checked *before* it is opened (``os.stat``):
+    a one-line :class:`ConfigError` naming ``field`` when it is not a regular file (a directory,
+    a FIFO, ``/dev/zero``: nothing is read from it, so nothing can block or fill the memory) or
+    holds more than ``max_bytes`` (the named limit ``limit``). ``what`` says what the file was
+    expected to be. A path that cannot be stat'ed raises its OSError (the caller's message).
+    """
+    p = Path(path)
+    st = os.stat(p)
+    if not stat.S_ISREG(st.st_mode):
+        kind = _file_kind(st.st_mode)
+        raise ConfigError(field, f"{str(p)!r} is {kind}" + ("" if kind.startswith("not") else ", not a regular file")
+                                 + f"; expected {what}")
+    if st.st_size > max_bytes:
+        raise ConfigError(field, f"{str(p)!r} holds {describe_size(st.st_size)}, more than {limit} = "
+                                 f"{describe_size(max_bytes)}; expected {what} of at most that size")
+    return st.st_size
+
+
+def read_input_bytes(path: Path, field: str, *, what: str, max_bytes: int, limit: str) -> bytes:
+    """The content of the input file ``path``, checked by :func:`input_file_size` before it is
+    opened; opened without blocking (a file swapped for a FIFO after the check cannot hang it)
+    and read to at most ``max_bytes`` + 1 bytes (one that grew meanwhile is refused likewise).
+    OSErrors of the stat, the open and the read are the caller's to describe.
+    """
+    p = Path(path)
+    input_file_size(p, field, what=what, max_bytes=max_bytes, limit=limit)
+    fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as f:
+        mode = os.fstat(f.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            raise ConfigError(field, f"{str(p)!r} is {_file_kind(mode)} (replaced while it was read); expected {what}")
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise ConfigError(field, f"{str(p)!r} holds more than {limit} = {describe_size(max_bytes)} (it grew while it "
+                                 f"was read); expected {what} of at most that size")
+    return data
 
 
 def describe_os_error(e: OSError) -> str:

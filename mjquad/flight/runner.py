@@ -48,9 +48,9 @@ from mjquad.files import (
 from mjquad.flight.metrics import finite_or_none, formation_metrics, merge_solver_stats, overrun_ticks, percentiles_us, success, vehicle_metrics
 from mjquad.model.world import build_scenario_world
 from mjquad.scenario import Scenario, scenario_from_dict, to_toml
-from mjquad.scenario.files import with_vehicle_paths
-from mjquad.scenario.vehicles import copy_vehicle_files, is_builtin, resolve_path
-from mjquad.simulation.log import Log
+from mjquad.scenario.files import read_scenario_bytes, with_vehicle_paths
+from mjquad.scenario.vehicles import check_vehicle_files, copy_vehicle_files, is_builtin, resolve_path
+from mjquad.simulation.log import Log, check_log_shapes
 from mjquad.simulation.prepare import Prepared, make_controllers, make_references, prepare, resolve_controllers
 from mjquad.simulation.simulator import Simulator
 
@@ -409,6 +409,9 @@ def run(
     prep = prepare(s, controller, seed, render_size=video_size, params=params)
     if camera is not None:  # bad input: refused before anything is flown or written
         check_camera(prep.world.model, camera)
+    for i, v in enumerate(s.vehicles):  # what the run directory will copy: refused before it is claimed
+        if not is_builtin(v.vehicle):
+            check_vehicle_files(resolve_path(v.vehicle, f"vehicles[{i}].vehicle"), f"vehicles[{i}].vehicle", beside=True)
     out = Path(out_dir or default_out_dir(s, prep.controller_names))
     lock = claim_run_dir(out, overwrite=overwrite)
     try:
@@ -486,20 +489,33 @@ def _render_fallback(out: Path, reason: str, gif: bool) -> str:
 
 
 def load_run(run_dir: Path) -> tuple[Prepared, Log]:
-    """Rebuild a saved run's model and load its log (for ``mjquad render``)."""
+    """Rebuild a saved run's model and load its log (for ``mjquad render`` and ``mjquad view``).
+
+    Every problem is a one-line ConfigError: ``run_dir`` not a directory or missing its files;
+    ``scenario.toml`` not a regular file within :data:`~mjquad.scenario.limits.MAX_SCENARIO_FILE_BYTES`
+    or unreadable; ``log.npz`` unreadable or not the log of this run's model
+    (:func:`~mjquad.simulation.log.check_log_shapes`, naming the file).
+    """
     import tomllib
 
     run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        what = "does not exist" if not run_dir.exists() else "is a file, not a directory"
+        raise ConfigError("RUN_DIR", f"{str(run_dir)!r} {what}; expected a run directory (written by mjquad run)")
+    toml = run_dir / "scenario.toml"
     try:
-        data = tomllib.loads((run_dir / "scenario.toml").read_text(encoding="utf-8"))
+        data = tomllib.loads(read_scenario_bytes(toml, str(toml)).decode("utf-8"))
         log = Log.load(run_dir / "log.npz")
     except FileNotFoundError as e:
         raise ConfigError("RUN_DIR", f"{str(run_dir)!r} is not a run directory (missing {Path(e.filename).name})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(str(run_dir / "scenario.toml"), f"unreadable scenario ({e})") from None
+        raise ConfigError(str(toml), f"unreadable scenario ({e})") from None
+    except OSError as e:
+        raise ConfigError(str(Path(e.filename or toml)), f"cannot read it: {e.strerror or e}") from None
     s = with_vehicle_paths(scenario_from_dict(data), run_dir)  # user vehicles, CSV files: copies in the run directory
     ctrl_names, values = resolve_controllers(s)  # the complete values the run recorded
     world = build_scenario_world(s)
+    check_log_shapes(log, world, [v.name for v in s.vehicles], where=str(run_dir / "log.npz"))
     seed = int((read_metrics(run_dir) or {}).get("seed", 0))
     ctrls = make_controllers(ctrl_names, values)
     prep = Prepared(s, world, ctrl_names, ctrls, make_references(s, ctrls), seed, values)

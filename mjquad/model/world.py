@@ -44,7 +44,7 @@ mjcf = _import_mjcf()
 from mjquad.errors import ConfigError, describe, one_line
 from mjquad.model.vehicle import GRAVITY_MPS2, VehicleHandles, VehicleParams, read_vehicle  # noqa: F401  (re-exported)
 from mjquad.scenario import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
-from mjquad.scenario.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, is_builtin_path, resolve_path
+from mjquad.scenario.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, check_vehicle_files, is_builtin_path, resolve_path
 
 __all__ = [
     "VEHICLE_XML",
@@ -111,6 +111,8 @@ def make_vehicle(name: str, path: Path | str = VEHICLE_XML, field: str = "vehicl
     """
     path = Path(path)
     builtin = is_builtin_path(path)
+    if not builtin:  # each file it uses a regular file within the limits, before the parser opens any
+        check_vehicle_files(path, field)
     try:
         v = mjcf.from_path(str(path))
     except Exception as e:  # lxml's XMLSyntaxError, dm_control's ValueError/KeyError on a non-MJCF file

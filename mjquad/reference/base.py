@@ -14,6 +14,7 @@ import numpy as np
 __all__ = [
     "PEAK_SEARCH_STEP_S",
     "PEAK_SEARCH_POINTS_PER_SEGMENT",
+    "PEAK_SEARCH_CHUNK",
     "Reference",
     "sample",
     "WaypointSchedule",
@@ -31,6 +32,12 @@ PEAK_SEARCH_STEP_S = 0.005
 #: Points per segment on which a minimum-snap trajectory's largest acceleration is searched
 #: (its acceleration is a degree-5 polynomial per segment: at most 4 extremes inside).
 PEAK_SEARCH_POINTS_PER_SEGMENT = 200
+
+
+#: Times sampled at once in the peak search: position, velocity and acceleration of 2^20 times
+#: are 3 x 24 MiB, whatever the trajectory's length (a CSV trajectory of an hour at 1 kHz has
+#: 72 M search times: 5 GiB if sampled at once).
+PEAK_SEARCH_CHUNK = 1 << 20
 
 
 class Reference(abc.ABC):
@@ -207,8 +214,13 @@ class Trajectory(Reference):
         over the trajectory, searched at the times :meth:`_peak_times` gives (by default a grid
         of :data:`PEAK_SEARCH_STEP_S` over [0, span_s]).
         """
-        a = self.sample(self._peak_times())[2]
-        return float(np.hypot(a[:, 0], a[:, 1]).max()), float(np.abs(a[:, 2]).max())
+        times = self._peak_times()
+        a_h = a_z = 0.0
+        for i in range(0, len(times), PEAK_SEARCH_CHUNK):  # a long CSV trajectory: bounded memory
+            a = self.sample(times[i:i + PEAK_SEARCH_CHUNK])[2]
+            a_h = max(a_h, float(np.hypot(a[:, 0], a[:, 1]).max()))
+            a_z = max(a_z, float(np.abs(a[:, 2]).max()))
+        return a_h, a_z
 
     def _peak_times(self) -> np.ndarray:
         return np.arange(0.0, self.span_s + PEAK_SEARCH_STEP_S, PEAK_SEARCH_STEP_S)

@@ -24,12 +24,18 @@ schedule does not, and the controllers then do exactly what they did without fee
 
 from __future__ import annotations
 
+import array
 import math
+import os
+import stat
+from pathlib import Path
 
 import numpy as np
 
 from mjquad.errors import ConfigError
+from mjquad.files import input_file_size
 from mjquad.reference.base import PEAK_SEARCH_POINTS_PER_SEGMENT, Reference, Trajectory, WaypointSchedule, ramp_phase
+from mjquad.scenario.limits import MAX_TRAJECTORY_FILE_BYTES, MAX_TRAJECTORY_ROWS
 
 __all__ = [
     "Circle",
@@ -330,42 +336,61 @@ def read_csv_trajectory(path, field: str) -> CsvTrajectory:
     """A :class:`CsvTrajectory` from a file of rows ``t, x, y, z[, yaw]`` [s, m, m, m, rad]
     (comma-separated; lines starting with ``#`` and one header line of column names are
     skipped). Every problem is a one-line :class:`~mjquad.errors.ConfigError` naming ``field``.
+
+    The file must be a regular file of at most :data:`~mjquad.scenario.limits.MAX_TRAJECTORY_FILE_BYTES`,
+    checked before it is opened, with at most :data:`~mjquad.scenario.limits.MAX_TRAJECTORY_ROWS`
+    samples, counted as it is read: it is read line by line into one array of floats (8 bytes
+    per number), never whole into memory.
     """
-    from pathlib import Path
-
-
     p = Path(path)
+    flat = array.array("d")
+    ncol = 0
     try:
-        text = p.read_text(encoding="utf-8")
+        input_file_size(p, field, what="a CSV trajectory file", max_bytes=MAX_TRAJECTORY_FILE_BYTES,
+                        limit="MAX_TRAJECTORY_FILE_BYTES")
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # a file swapped for a FIFO cannot block
+        with open(fd, encoding="utf-8", newline=None) as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise ConfigError(field, f"{str(p)!r} is not a regular file (replaced while it was read); "
+                                         "expected a CSV trajectory file")
+            nbytes = 0
+            for ln, line in enumerate(f, 1):
+                nbytes += len(line)
+                if nbytes > MAX_TRAJECTORY_FILE_BYTES:  # it grew after the check
+                    raise ConfigError(field, f"{str(p)!r} holds more than MAX_TRAJECTORY_FILE_BYTES = "
+                                             f"{MAX_TRAJECTORY_FILE_BYTES >> 20} MiB; expected a CSV trajectory file of at most that size")
+                s = line.strip()
+                if not s or s.startswith("#"):
+                    continue
+                cells = [c.strip() for c in s.split(",")]
+                try:
+                    vals = [float(c) for c in cells]
+                except ValueError:
+                    if not ncol and all(c and not c[0].isdigit() for c in cells):
+                        continue  # a header of column names
+                    raise ConfigError(field, f"{p.name} line {ln}: expected numbers t, x, y, z[, yaw], got {s[:60]!r}") \
+                        from None
+                if len(vals) not in (4, 5):
+                    raise ConfigError(field, f"{p.name} line {ln}: expected 4 or 5 columns (t, x, y, z[, yaw]), "
+                                             f"got {len(vals)}")
+                if ncol and len(vals) != ncol:
+                    raise ConfigError(field, f"{p.name} line {ln}: expected {ncol} columns like the first row, "
+                                             f"got {len(vals)}")
+                if not all(math.isfinite(v) for v in vals):
+                    raise ConfigError(field, f"{p.name} line {ln}: expected finite numbers, got {s[:60]!r}")
+                ncol = len(vals)
+                if len(flat) >= MAX_TRAJECTORY_ROWS * ncol:
+                    raise ConfigError(field, f"{p.name} line {ln}: more than MAX_TRAJECTORY_ROWS = {MAX_TRAJECTORY_ROWS} "
+                                             "samples (an hour at 1 kHz is 3 600 000); expected fewer, e.g. resampled")
+                flat.extend(vals)
     except OSError as e:
         raise ConfigError(field, f"cannot read the trajectory file {str(p)!r}: {e.strerror or e}") from None
     except UnicodeDecodeError:
         raise ConfigError(field, f"{str(p)!r}: expected a UTF-8 CSV file") from None
-    rows: list[list[float]] = []
-    for ln, line in enumerate(text.splitlines(), 1):
-        s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        cells = [c.strip() for c in s.split(",")]
-        try:
-            vals = [float(c) for c in cells]
-        except ValueError:
-            if not rows and all(c and not c[0].isdigit() for c in cells):
-                continue  # a header of column names
-            raise ConfigError(field, f"{p.name} line {ln}: expected numbers t, x, y, z[, yaw], got {s[:60]!r}") \
-                from None
-        if len(vals) not in (4, 5):
-            raise ConfigError(field, f"{p.name} line {ln}: expected 4 or 5 columns (t, x, y, z[, yaw]), "
-                                     f"got {len(vals)}")
-        if rows and len(vals) != len(rows[0]):
-            raise ConfigError(field, f"{p.name} line {ln}: expected {len(rows[0])} columns like the first row, "
-                                     f"got {len(vals)}")
-        if not all(math.isfinite(v) for v in vals):
-            raise ConfigError(field, f"{p.name} line {ln}: expected finite numbers, got {s[:60]!r}")
-        rows.append(vals)
-    if len(rows) < 2:
-        raise ConfigError(field, f"{p.name}: expected at least 2 samples, got {len(rows)}")
-    a = np.array(rows)
+    n = len(flat) // ncol if ncol else 0
+    if n < 2:
+        raise ConfigError(field, f"{p.name}: expected at least 2 samples, got {n}")
+    a = np.frombuffer(flat, dtype=float).reshape(n, ncol)
     t = a[:, 0]
     if t[0] < 0.0:
         raise ConfigError(field, f"{p.name}: expected times >= 0 s, got {t[0]:g} s first")

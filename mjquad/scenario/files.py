@@ -11,8 +11,9 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from mjquad.errors import ConfigError
+from mjquad.files import read_input_bytes
 from mjquad.scenario.disturbances import disturbances_from_dict
-from mjquad.scenario.limits import TRAJECTORY_KEYS
+from mjquad.scenario.limits import MAX_SCENARIO_FILE_BYTES, TRAJECTORY_KEYS
 from mjquad.scenario.schema import (
     DEFAULT_CONTROL_DT_S,
     DEFAULT_PHYSICS_DT_S,
@@ -32,6 +33,7 @@ __all__ = [
     "trajectory_from_dict",
     "scenario_from_dict",
     "load_scenario_file",
+    "read_scenario_bytes",
     "with_vehicle_paths",
     "to_toml",
 ]
@@ -221,10 +223,13 @@ def _thesis_figures(d: Any) -> tuple[tuple[str, int], ...]:
 
 
 def load_scenario_file(path: str | Path) -> Scenario:
-    """Read a TOML scenario file; every problem is a one-line :class:`ConfigError`."""
+    """Read a TOML scenario file; every problem is a one-line :class:`ConfigError`. The file
+    must be a regular file of at most :data:`~mjquad.scenario.limits.MAX_SCENARIO_FILE_BYTES`,
+    checked before it is opened (:func:`mjquad.files.read_input_bytes`).
+    """
     p = Path(path)
     try:
-        text = p.read_bytes().decode("utf-8")
+        text = read_scenario_bytes(p, str(p)).decode("utf-8")
     except OSError as e:
         raise ConfigError(str(p), f"cannot read scenario file: {e.strerror or e}") from None
     except UnicodeDecodeError:
@@ -234,6 +239,14 @@ def load_scenario_file(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(str(p), f"malformed TOML: {e}") from None
     return with_vehicle_paths(scenario_from_dict(data, default_name=p.stem), p.parent)
+
+
+def read_scenario_bytes(path: Path, field: str) -> bytes:
+    """A scenario file's bytes, after :func:`mjquad.files.input_file_size` checked it (a regular
+    file of at most :data:`~mjquad.scenario.limits.MAX_SCENARIO_FILE_BYTES`) before it is opened.
+    """
+    return read_input_bytes(Path(path), field, what="a TOML scenario file", max_bytes=MAX_SCENARIO_FILE_BYTES,
+                            limit="MAX_SCENARIO_FILE_BYTES")
 
 
 def with_vehicle_paths(s: Scenario, base_dir: Path) -> Scenario:

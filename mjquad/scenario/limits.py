@@ -19,6 +19,11 @@ __all__ = [
     "MAX_PHYSICS_DT_S",
     "MAX_CONTROL_DT_S",
     "MAX_LOG_BYTES",
+    "MAX_SCENARIO_FILE_BYTES",
+    "MAX_MJCF_FILE_BYTES",
+    "MAX_VEHICLE_FILES_BYTES",
+    "MAX_TRAJECTORY_ROWS",
+    "MAX_TRAJECTORY_FILE_BYTES",
     "FORMATION_MARGIN_M",
     "MAX_NAME_LENGTH",
     "SCENARIO_NAME_RE",
@@ -96,6 +101,50 @@ MAX_CONTROL_DT_S = 0.1
 
 #: Largest log a scenario may produce [bytes] (1 GiB), estimated by :func:`log_size_bytes`.
 MAX_LOG_BYTES = 1 << 30
+
+
+# Input files. Each file a run reads is checked before it is opened (os.stat): it must be a
+# regular file (a directory, a FIFO or /dev/zero is refused, never read until the memory runs
+# out) no larger than its limit, and everything read is copied into the run directory (the
+# scenario as scenario.toml, the vehicle's files, the trajectory's CSV), once per run of a
+# campaign.
+#
+# - A scenario file: the built-in scenarios are 1-3 kB as TOML; a waypoint is one line of about
+#   20 bytes ("[-2.0, -2.0, 1.0],"), so 1 MiB is ~50 000 waypoints, far more than anything flown
+#   (the longest built-in has 5); tomllib parses 1 MiB (55 000 waypoints) in 0.6 s (measured).
+# - A vehicle's MJCF file and each file it includes: the built-in vehicles are 5-9 kB; 1 MiB of
+#   MJCF is ~25 000 elements, a thousand times a quadrotor's; dm_control's parser, which reads
+#   it into Python objects, took 4.4 s and 230 MB for 1 MiB (measured: 12 800 bodies with a
+#   geom each), before MuJoCo compiles it.
+# - Everything a vehicle uses (its MJCF files, meshes, skins, height fields, textures): 32 MiB
+#   holds a detailed mesh (a binary STL of 200 000 triangles is 10 MB) and a 2048 x 2048 texture
+#   (about 12 MiB as PNG); each run copies them (a campaign of 45 runs: 1.4 GiB of copies).
+# - A CSV trajectory: an hour at 1 kHz is 3.6 M samples; 4 M rows keeps that with 10 % to
+#   spare, and is read into 8 bytes per number (160 MB for 5 columns; the spline through them
+#   holds a few times that). A row is at most ~125 bytes as numpy's savetxt writes it by default
+#   ("%.18e", 25 characters a number, 5 columns), so 512 MiB holds that hour in that format;
+#   the file is read line by line, never whole, and copied into each run. Measured: that hour
+#   (3.6 M rows, 454 MB) is read and its spline made in 27 s with 0.8 GB more memory (before,
+#   when the file was read whole and parsed into lists, 5.4 M rows took 91 s and 3.5 GB).
+
+#: Largest scenario (TOML) file [bytes] (1 MiB).
+MAX_SCENARIO_FILE_BYTES = 1 << 20
+
+
+#: Largest vehicle MJCF file, and each file it includes [bytes] (1 MiB).
+MAX_MJCF_FILE_BYTES = 1 << 20
+
+
+#: Largest total [bytes] of a vehicle's files: its MJCF, includes, meshes, textures (32 MiB).
+MAX_VEHICLE_FILES_BYTES = 32 << 20
+
+
+#: Most samples (rows) of a CSV trajectory file (an hour at 1 kHz is 3.6 M).
+MAX_TRAJECTORY_ROWS = 4_000_000
+
+
+#: Largest CSV trajectory file [bytes] (512 MiB: 4 M rows of ~125 bytes, numpy's savetxt format).
+MAX_TRAJECTORY_FILE_BYTES = 512 << 20
 
 
 # Formation. Two vehicles' formation slots must be at least two hull radii apart plus a margin

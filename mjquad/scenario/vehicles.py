@@ -31,6 +31,8 @@ import dataclasses
 from pathlib import Path
 
 from mjquad.errors import ConfigError
+from mjquad.files import describe_size, input_file_size
+from mjquad.scenario.limits import MAX_MJCF_FILE_BYTES, MAX_VEHICLE_FILES_BYTES
 
 __all__ = [
     "ASSETS_DIR",
@@ -42,6 +44,7 @@ __all__ = [
     "resolve_path",
     "check_vehicle_spec",
     "referenced_files",
+    "check_vehicle_files",
     "copy_vehicle_files",
 ]
 
@@ -97,13 +100,21 @@ def resolve_path(spec: str, field: str = "vehicle", base_dir: Path | None = None
     p = Path(spec)
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
-    if p.suffix.lower() != ".xml" or not p.is_file():
-        raise ConfigError(
-            field,
-            f"expected a built-in vehicle ({', '.join(BUILTIN)}) or the path of an MJCF .xml file, got {spec!r}"
-            + ("" if p.suffix.lower() != ".xml" else f" (no such file {str(p)!r})"),
-        )
+    expected = f"expected a built-in vehicle ({', '.join(BUILTIN)}) or the path of an MJCF .xml file, got {spec!r}"
+    if p.suffix.lower() != ".xml":
+        raise ConfigError(field, expected)
+    try:  # a regular file of at most MAX_MJCF_FILE_BYTES, checked before anything opens it
+        _check_mjcf_file(p, field)
+    except OSError:
+        raise ConfigError(field, f"{expected} (no such file {str(p)!r})") from None
     return p.resolve()
+
+
+def _check_mjcf_file(p: Path, field: str) -> int:
+    """An MJCF file (a vehicle's, or one it includes) checked before it is read: a regular file
+    of at most :data:`~mjquad.scenario.limits.MAX_MJCF_FILE_BYTES`; its size [bytes].
+    """
+    return input_file_size(p, field, what="an MJCF vehicle file", max_bytes=MAX_MJCF_FILE_BYTES, limit="MAX_MJCF_FILE_BYTES")
 
 
 def check_vehicle_spec(spec: object, field: str) -> str:
@@ -117,10 +128,12 @@ def check_vehicle_spec(spec: object, field: str) -> str:
 _ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "hfield": "assetdir", "texture": "texturedir"}
 
 
-def referenced_files(src: Path) -> list[Path]:
+def referenced_files(src: Path, field: str = "vehicle") -> list[Path]:
     """The files a vehicle MJCF uses, relative to its directory: itself, its ``<include>`` s
     (recursively) and the ``file`` of its meshes, skins, height fields and textures (through the
-    compiler's ``assetdir``/``meshdir``/``texturedir``, as MuJoCo resolves them).
+    compiler's ``assetdir``/``meshdir``/``texturedir``, as MuJoCo resolves them). Each MJCF file
+    is checked (a regular file of at most :data:`~mjquad.scenario.limits.MAX_MJCF_FILE_BYTES`)
+    before it is parsed.
     """
     import xml.etree.ElementTree as ET
 
@@ -135,9 +148,12 @@ def referenced_files(src: Path) -> list[Path]:
             continue
         seen.add(f)
         try:
+            _check_mjcf_file(f, field)
             tree = ET.parse(f)
-        except (ET.ParseError, OSError) as e:
-            raise ConfigError("vehicle", f"{f}: not a usable MJCF file ({e})") from None
+        except OSError as e:
+            raise ConfigError(field, f"{src}: uses {str(f)!r}, which cannot be read ({e.strerror or e})") from None
+        except ET.ParseError as e:
+            raise ConfigError(field, f"{f}: not a usable MJCF file ({e})") from None
         for el in tree.iter():
             if el.tag == "include" and el.get("file"):
                 inc = (base / el.get("file")).resolve()
@@ -156,6 +172,30 @@ def referenced_files(src: Path) -> list[Path]:
     return out
 
 
+def check_vehicle_files(src: Path | str, field: str = "vehicle", *, beside: bool = False) -> list[Path]:
+    """:func:`referenced_files` of a vehicle file, each checked before anything reads it: a
+    regular file (each MJCF file at most :data:`~mjquad.scenario.limits.MAX_MJCF_FILE_BYTES`),
+    together at most :data:`~mjquad.scenario.limits.MAX_VEHICLE_FILES_BYTES`; with ``beside``,
+    each in the file's own directory (what a run directory can copy, :func:`copy_vehicle_files`).
+    Every problem is a one-line ConfigError naming ``field``.
+    """
+    src = Path(src).resolve()
+    files = referenced_files(src, field)
+    total = 0
+    for rel in files:
+        if beside and (rel.is_absolute() or ".." in rel.parts):
+            raise ConfigError(field, f"{src}: uses {str(rel)!r} outside its own directory; keep the files it uses beside it")
+        try:
+            total += input_file_size(src.parent / rel, field, what=f"a file of the vehicle {src.name}",
+                                     max_bytes=MAX_VEHICLE_FILES_BYTES, limit="MAX_VEHICLE_FILES_BYTES")
+        except OSError:
+            raise ConfigError(field, f"{src}: uses {str(rel)!r}, which does not exist") from None
+        if total > MAX_VEHICLE_FILES_BYTES:
+            raise ConfigError(field, f"{src}: the files it uses hold more than MAX_VEHICLE_FILES_BYTES = "
+                                     f"{describe_size(MAX_VEHICLE_FILES_BYTES)} (at {str(rel)!r}); expected a smaller vehicle")
+    return files
+
+
 def copy_vehicle_files(src: Path | str, dest_dir: Path) -> Path:
     """Copy a user's vehicle file and everything it uses (:func:`referenced_files`) into
     ``dest_dir`` with the same relative layout, so a run directory rebuilds exactly the vehicle
@@ -167,12 +207,7 @@ def copy_vehicle_files(src: Path | str, dest_dir: Path) -> Path:
     import tempfile
 
     src = Path(src).resolve()
-    files = referenced_files(src)
-    for rel in files:
-        if rel.is_absolute() or ".." in rel.parts:
-            raise ConfigError("vehicle", f"{src}: uses {str(rel)!r} outside its own directory; keep the files it uses beside it")
-        if not (src.parent / rel).is_file():
-            raise ConfigError("vehicle", f"{src}: uses {str(rel)!r}, which does not exist")
+    files = check_vehicle_files(src, beside=True)
     dest_dir = Path(dest_dir)
     dest_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest_dir.name}.tmp.{os.getpid()}.", dir=dest_dir.parent))

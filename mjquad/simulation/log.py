@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import stat
 import zipfile
 from pathlib import Path
 from typing import Sequence
@@ -23,6 +24,7 @@ __all__ = [
     "Log",
     "log_size_bytes",
     "check_log_size",
+    "check_log_shapes",
 ]
 
 
@@ -104,6 +106,9 @@ class Log:
         truncated, empty or otherwise unreadable one a one-line :class:`ConfigError` naming it.
         """
         path = Path(path)
+        st = path.stat()  # raises FileNotFoundError; a FIFO or /dev/zero is never opened
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(str(path), "not a regular file; expected a log written by mjquad run")
         try:
             with np.load(path, allow_pickle=False) as z:
                 status = {s.label: s for s in ExitStatus}[str(z["exit_status"])]
@@ -122,6 +127,49 @@ class Log:
         except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as e:
             size = path.stat().st_size if path.exists() else 0
             raise ConfigError(str(path), f"unreadable log ({size} bytes; truncated or corrupt: {one_line(str(e)) or type(e).__name__})") from None
+
+
+def check_log_shapes(log: Log, world: World, vehicle_names: Sequence[str], *, where: str) -> None:
+    """A one-line :class:`ConfigError` naming ``where`` (the log's file) unless every array of
+    ``log`` has the shape the compiled model of its run gives it (:class:`Log`): N rows at the
+    physics rate, ``qpos`` of ``nq`` and ``ctrl`` of ``nu`` columns, K rows at the control rate
+    with V vehicles, the vehicles those of the run. A log of another scene (or one edited) is
+    refused before it is replayed, instead of failing inside the renderer.
+    """
+    m = world.model
+    V = len(vehicle_names)
+    if tuple(log.vehicle_names) != tuple(vehicle_names):
+        raise ConfigError(where, f"the log's vehicles {list(log.vehicle_names)} are not the run's {list(vehicle_names)}")
+    N, K = len(log.t_phys) if log.t_phys.ndim else -1, len(log.t) if log.t.ndim else -1
+    M = max([4, *(len(h.ctrl_adr) for h in world.handles)])
+    expected = {
+        "t_phys": ((N,), "one time per physics step"),
+        "qpos": ((N, m.nq), f"one row per physics step (t_phys), nq = {m.nq} columns of the run's model"),
+        "ctrl": ((N, m.nu), f"one row per physics step (t_phys), nu = {m.nu} columns of the run's model"),
+        "saturated": ((N, V), f"one row per physics step (t_phys), one column per vehicle ({V})"),
+        "t": ((K,), "one time per control tick"),
+        **{k: ((K, V, 3), f"one row per control tick (t), {V} vehicle(s), 3 components")
+           for k in ("pos", "vel", "euler", "euler_rates", "ref")},
+        "command": ((K, V, 4), f"one row per control tick (t), {V} vehicle(s), 4 components"),
+        "thrust": ((K, V, M), f"one row per control tick (t), {V} vehicle(s), {M} actuators"),
+        "qpos_initial": ((m.nq,), f"nq = {m.nq} numbers of the run's model"),
+        "wind_mps": ((K, 3), "one row per control tick (t), 3 components"),
+        "sensor_noise": ((K, V, 12), f"one row per control tick (t), {V} vehicle(s), 12 components"),
+        "control_delay_steps": ((K, V), f"one row per control tick (t), one column per vehicle ({V})"),
+    }
+    if log.t_phys.ndim != 1 or log.t.ndim != 1:
+        bad = "t_phys" if log.t_phys.ndim != 1 else "t"
+        raise ConfigError(where, f"{bad} has shape {getattr(log, bad).shape}, expected one dimension (times [s])")
+    for name, (shape, what) in expected.items():
+        a = getattr(log, name)
+        if a is None:
+            continue
+        if a.shape != shape:
+            raise ConfigError(where, f"{name} has shape {a.shape}, expected {shape} ({what}); not the log of this run")
+        if not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+            raise ConfigError(where, f"{name} holds {a.dtype} values, expected numbers")
+    if log.plan is not None and (log.plan.ndim != 4 or log.plan.shape[:2] != (K, V) or log.plan.shape[3] != 3):
+        raise ConfigError(where, f"plan has shape {log.plan.shape}, expected ({K}, {V}, H, 3) (positions of each tick's plan)")
 
 
 def log_size_bytes(s, world: World, controllers: Sequence[Controller | None]) -> int:
