@@ -175,7 +175,7 @@ def describe_size(n: int) -> str:
     """A size in bytes for a message: ``512 bytes``, ``1.5 MiB``, ``8 GiB``."""
     if n < 1024:
         return f"{n} bytes"
-    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+    for unit, shift in (("TiB", 40), ("GiB", 30), ("MiB", 20), ("KiB", 10)):
         if n >= 1 << shift:
             return f"{n / (1 << shift):.3g} {unit}"
     return f"{n} bytes"  # pragma: no cover

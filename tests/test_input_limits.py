@@ -91,7 +91,7 @@ def test_a_scenario_path_that_is_not_a_regular_file_is_one_line(tmp_path, capsys
 def test_a_scenario_file_over_the_limit_is_refused_before_it_is_read(tmp_path, capsys):
     huge = sparse(tmp_path / "huge.toml", HUGE)
     line = refused(capsys, ["run", huge], tmp_path / "out")
-    assert "holds 1.02e+03 GiB, more than MAX_SCENARIO_FILE_BYTES = 1 MiB" in line, line
+    assert "holds 1 TiB, more than MAX_SCENARIO_FILE_BYTES = 1 MiB" in line, line
 
 
 def test_the_scenario_size_limit_on_both_sides(tmp_path):
