@@ -109,7 +109,7 @@ MAX_LOG_BYTES = 1 << 30
 # scenario as scenario.toml, the vehicle's files, the trajectory's CSV), once per run of a
 # campaign.
 #
-# - A scenario file: the built-in scenarios are 1-3 kB as TOML; a waypoint is one line of about
+# - A scenario file: the built-in scenarios are 0.3-0.6 kB as TOML; a waypoint is one line of about
 #   20 bytes ("[-2.0, -2.0, 1.0],"), so 1 MiB is ~50 000 waypoints, far more than anything flown
 #   (the longest built-in has 5); tomllib parses 1 MiB (55 000 waypoints) in 0.6 s (measured).
 # - A vehicle's MJCF file and each file it includes: the built-in vehicles are 5-9 kB; 1 MiB of
@@ -118,7 +118,8 @@ MAX_LOG_BYTES = 1 << 30
 #   geom each), before MuJoCo compiles it.
 # - Everything a vehicle uses (its MJCF files, meshes, skins, height fields, textures): 32 MiB
 #   holds a detailed mesh (a binary STL of 200 000 triangles is 10 MB) and a 2048 x 2048 texture
-#   (about 12 MiB as PNG); each run copies them (a campaign of 45 runs: 1.4 GiB of copies).
+#   (16 MiB as raw RGBA, less as PNG); each run copies them (a campaign of 45 runs: up to 1.4 GiB
+#   of copies).
 # - A CSV trajectory: an hour at 1 kHz is 3.6 M samples; 4 M rows keeps that with 10 % to
 #   spare, and is read into 8 bytes per number (160 MB for 5 columns; the spline through them
 #   holds a few times that). A row is at most ~125 bytes as numpy's savetxt writes it by default
