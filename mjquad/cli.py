@@ -248,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the ``mjquad`` command line (``argv`` default: ``sys.argv[1:]``); returns the exit status.
     The library's warnings (:class:`~mjquad.errors.MjquadWarning`) are printed as one line each.
     """
+    own = threading.current_thread() is threading.main_thread()
+    before = signal.getsignal(signal.SIGINT) if own else None
     try:
         with one_line_warnings():
             return _main(argv)
@@ -255,6 +257,11 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # and none for a third, while this process exits
         print("mjquad: interrupted", file=sys.stderr)
         return ExitStatus.INTERRUPTED.code
+    finally:
+        # the console script (argv None) is about to exit: a dropped Ctrl-C stays dropped; a caller
+        # from Python (tests, scripts) gets its own SIGINT handler back
+        if own and argv is not None and before is not None:
+            signal.signal(signal.SIGINT, before)
 
 
 def _main(argv: list[str] | None) -> int:
@@ -318,6 +325,7 @@ def _main(argv: list[str] | None) -> int:
             if threading.current_thread() is threading.main_thread():
                 # the first Ctrl-C stops the campaign; the user's further ones while it stops its workers and
                 # writes its line are dropped, so they cannot cut that short or end it in a traceback
+                # (main(argv) called from Python gets its own handler back at the end: see main)
                 signal.signal(signal.SIGINT, _first_interrupt_only)
             from mjquad.campaign import CompareOptions, compare  # local: only the subcommand that needs it pays for its import (mjquad --help, list)
 

@@ -186,10 +186,10 @@ def test_the_vehicle_limits_on_both_sides(tmp_path):
 def test_a_vehicle_that_uses_a_file_outside_its_folder_leaves_no_out(tmp_path, capsys):
     """It composes and compiles (MuJoCo finds ``../``), but the run directory could not copy it:
     refused before the run directory is claimed, so no empty ``--out`` is left behind."""
-    (tmp_path / "shared.xml").write_text("<mujoco/>\n")
-    spec = vehicle(tmp_path, include="../shared.xml")
+    (tmp_path / "common.xml").write_text("<mujoco/>\n")
+    spec = vehicle(tmp_path, include="../common.xml")
     line = refused(capsys, ["run", _scenario(tmp_path), "--vehicle", spec], tmp_path / "out")
-    assert line == (f"mjquad: error: vehicles[0].vehicle: {spec}: uses '../shared.xml' outside its own directory; "
+    assert line == (f"mjquad: error: vehicles[0].vehicle: {spec}: uses '../common.xml' outside its own directory; "
                     "keep the files it uses beside it")
 
 
