@@ -85,7 +85,7 @@ POSITIONAL_KERNELS = {
     "mjquad.control.se3:GeometricSE3.inner", "mjquad.control.se3:attitude_law", "mjquad.control.mpc:MPCController.inner", "mjquad.control.mpc_variants:AttitudeMPCController.inner",
     "mjquad.control.mpc:MPCController.extra_step", "mjquad.control.mpc:MPCController.solve_step",
     "mjquad.control.obstacle_mpc:ObstacleMPCController.extra_step", "mjquad.control.obstacle_mpc:ObstacleMPCController.solve_step",
-    "mjquad.control.obstacle_mpc:thesis_penalty", "mjquad.control.mpc_core:LinearMPC.solve", "mjquad.envs.quadrotor:RateLoop.inner",
+    "mjquad.control.obstacle_mpc:thesis_penalty", "mjquad.control.mpc_core:LinearMPC.solve", "mjquad.control.policy_io:RateLoop.inner",
     "mjquad.scenario.formation:virtual_point", "mjquad.video.render:FrameRenderer.render",
 }
 

@@ -8,7 +8,8 @@ A controller closes the loop for **one** vehicle. The simulation loop calls, in 
 2. ``compute(t, state, ref)`` at every control tick (t = k·control_dt_s, k = 0, 1, …) with the
    vehicle's measured :class:`~mjquad.dynamics.plant.VehicleState` and its
    :class:`~mjquad.reference.base.Reference` (which may be read ahead). It returns either a
-   :class:`Command` — held (zero-order hold) until the next tick — or ``None`` when the
+   :class:`Command` — held (zero-order hold) until the next tick —, :class:`RotorThrusts`
+   (the actuators' controls, bypassing the mixer, held likewise), or ``None`` when the
    controller has an inner loop (``inner_loop = True``).
 3. If ``inner_loop`` is True, ``inner(phi, theta, psi, dphi, dtheta, dpsi)`` at **every
    physics step** (including the one right after ``compute``), with the Euler angles [rad] and
@@ -32,7 +33,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, Sequence
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from mjquad.scenario import Obstacle
 __all__ = [
     "DangerZone",
     "Command",
+    "RotorThrusts",
     "ControllerContext",
     "Controller",
 ]
@@ -72,6 +74,15 @@ class Command(NamedTuple):
     acc_phi: float
     acc_theta: float
     acc_psi: float
+
+
+class RotorThrusts(NamedTuple):
+    """A command of a vehicle's actuator controls, bypassing the mixer: rotor thrusts [N] in the
+    allocation's column order (a wrench vehicle: thrust [N] and moments [N m]). Values outside
+    an actuator's ``ctrlrange`` are clipped to it (and the step counts as saturated).
+    """
+
+    controls: Sequence[float]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,8 +129,8 @@ class Controller(abc.ABC):
         """Bind to a vehicle and clear all internal state."""
 
     @abc.abstractmethod
-    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
-        """Control-tick update; a held Command, or None for an inner-loop controller."""
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | RotorThrusts | None:
+        """Control-tick update; a held Command (or RotorThrusts), or None for an inner-loop controller."""
 
     def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
         """Physics-rate attitude update (only if ``inner_loop``)."""

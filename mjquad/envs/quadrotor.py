@@ -15,15 +15,17 @@ import numpy as np
 from gymnasium import spaces
 
 from mjquad import control, video
+from mjquad.control import policy_io
 from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.control.policy_io import ACTIONS, MAX_RATE_RADPS, PREVIEW_S, RATE_TIME_CONSTANT_S, ActionMap, RateLoop
 from mjquad.control.threads import single_threaded_blas
-from mjquad.dynamics.plant import VehicleState, body_torques
+from mjquad.dynamics.plant import body_torques
 from mjquad.errors import ConfigError
 from mjquad.scenario import Scenario, VehicleSpec
 from mjquad.scenario import builtin as scenarios
 from mjquad.simulation.prepare import make_references, prepare
 from mjquad.simulation.simulation import Simulation
-from mjquad.simulation.status import RotorThrusts, Status
+from mjquad.simulation.status import Status
 
 __all__ = [
     "ACTIONS",
@@ -45,20 +47,15 @@ __all__ = [
     "ControllerPolicy",
 ]
 
-#: Action spaces (the constructor's ``action``).
-ACTIONS = ("rotor_thrusts", "thrust_rates", "thrust_accels")
-#: The observation's reference preview: r(t + PREVIEW_S) − r(t) [s].
-PREVIEW_S = 1.0
+# ACTIONS (the constructor's ``action``), PREVIEW_S (the observation's preview [s]) and the rate
+# loop's MAX_RATE_RADPS and RATE_TIME_CONSTANT_S are defined once, with the observation and the
+# action maps, below the environments (mjquad.control.policy_io, which the ``policy`` controller
+# shares), and re-exported here.
+
 #: Reward: exp(−|p − r| / ERROR_SCALE_M) per step [m]; a step that ends the episode by a
 #: crash (collision, left the arena, divergence) gets −CRASH_PENALTY instead [-].
 ERROR_SCALE_M = 0.5
 CRASH_PENALTY = 10.0
-#: Body-rate commands of ``thrust_rates``: |ω_d| ≤ MAX_RATE_RADPS per axis [rad/s] (half a
-#: turn per second), tracked by the rate loop τ̃ = (ω_d − ω)/RATE_TIME_CONSTANT_S [s]
-#: (torque gains I/τ_r per axis through the plant, τ = I·τ̃ + ω×Iω). 0.05 s is well inside the
-#: attitude authority of the built-in vehicles (the ardrone: π/0.05 = 63 rad/s² of ≈ 78).
-MAX_RATE_RADPS = math.pi
-RATE_TIME_CONSTANT_S = 0.05
 #: Hover-v0: the target [m], episode length [s], and the box around the target the start is
 #: drawn from, uniformly, per axis [m].
 HOVER_TARGET_M = (0.0, 0.0, 1.0)
@@ -75,56 +72,14 @@ def hover_scenario(duration_s: float = HOVER_DURATION_S) -> Scenario:
 
 
 def attitude_authority(sim: Simulation, i: int) -> np.ndarray:
-    """Largest angular accelerations (τ̃φ, τ̃θ, τ̃ψ) [rad/s²] vehicle ``i`` can command about
-    each body axis alone at hover thrust: the minimum-norm distribution of a pure torque
-    (the allocation's pseudo-inverse) from the hover controls to the nearest actuator limit,
-    over the principal inertia.
+    """Largest angular accelerations (τ̃φ, τ̃θ, τ̃ψ) [rad/s²] vehicle ``i`` of ``sim`` can command
+    about each body axis alone at hover thrust (:func:`mjquad.control.policy_io.attitude_authority`).
     """
-    mx = sim.mixers[i]
-    A = np.asarray(mx.matrix, dtype=float)  # rows (u, τψ, τθ, τφ)
-    p = sim.world.vehicles[i]
-    a = list(sim.world.handles[i].ctrl_adr)
-    lo, hi = sim.model.actuator_ctrlrange[a, 0], sim.model.actuator_ctrlrange[a, 1]
-    pinv = np.linalg.pinv(A)
-    f_h = pinv @ np.array([p.hover_thrust_n, 0.0, 0.0, 0.0])
-    out = []
-    for row, inertia in ((3, p.inertia_kgm2[0]), (2, p.inertia_kgm2[1]), (1, p.inertia_kgm2[2])):
-        d = pinv[:, row]
-        room = [((hi[j] - f_h[j]) / d[j]) if d[j] > 0 else ((lo[j] - f_h[j]) / d[j]) for j in range(len(d)) if d[j] != 0]
-        room += [((f_h[j] - lo[j]) / d[j]) if d[j] > 0 else ((f_h[j] - hi[j]) / d[j]) for j in range(len(d)) if d[j] != 0]
-        out.append(min(abs(r) for r in room) / inertia)
-    return np.array(out)
+    return policy_io.attitude_authority(sim.world.vehicles[i])
 
 
-class RateLoop(Controller):
-    """The inner body-rate loop of ``thrust_rates``, at the physics rate: holds (u [N],
-    ω_d [rad/s]) set by the environment and commands τ̃ = (ω_d − ω)/τ_r (ω = W(η)·η̇, body axes).
-
-    Args:
-        time_constant_s: τ_r [s], the first-order time constant of each rate axis.
-    """
-
-    inner_loop = True
-    uses_blas = False  # scalar arithmetic only
-
-    def __init__(self, time_constant_s: float = RATE_TIME_CONSTANT_S):
-        self.inv_tau = 1.0 / float(time_constant_s)
-
-    def reset(self, ctx: ControllerContext) -> None:
-        self.thrust_n = ctx.params.hover_thrust_n
-        self.rates = (0.0, 0.0, 0.0)
-
-    def compute(self, t: float, state: VehicleState, ref) -> None:
-        return None
-
-    def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
-        sphi, cphi, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-        p = dphi - sth * dpsi  # ω = W(η) η̇
-        q = cphi * dtheta + sphi * cth * dpsi
-        r = -sphi * dtheta + cphi * cth * dpsi
-        k = self.inv_tau
-        pd, qd, rd = self.rates
-        return Command(self.thrust_n, k * (pd - p), k * (qd - q), k * (rd - r))
+def _box(b: policy_io.SpaceBounds) -> spaces.Box:
+    return spaces.Box(b.low, b.high, b.shape, np.float64)
 
 
 class QuadrotorEnv(gymnasium.Env):
@@ -170,7 +125,9 @@ class QuadrotorEnv(gymnasium.Env):
                              (mjquad's ``Command``), τ̃_max the vehicle's authority at hover
     =================  ====  =====================================================================
 
-    u_max is the vehicle's largest collective thrust (thrust-to-weight × m g).
+    u_max is the vehicle's largest collective thrust (thrust-to-weight × m g). The observation
+    and the action maps are :mod:`mjquad.control.policy_io`'s, which the ``policy`` controller
+    flies a trained policy with.
 
     Reward: exp(−|p − r(t)| / 0.5 m) ∈ (0, 1] per step, after the step; −10 on a step that
     crashes. **Terminated**: the agent's vehicle (or any other) touched the floor, an obstacle
@@ -223,14 +180,13 @@ class QuadrotorEnv(gymnasium.Env):
         i = self.agent
         p = self.sim.world.vehicles[i]
         self.params = p
-        a = list(self.sim.world.handles[i].ctrl_adr)
-        self._lo = self.sim.model.actuator_ctrlrange[a, 0].copy()
-        self._hi = self.sim.model.actuator_ctrlrange[a, 1].copy()
-        self.max_thrust_n = p.thrust_to_weight * p.hover_thrust_n  #: u_max [N]
-        self.max_accel_radps2 = attitude_authority(self.sim, i)  #: τ̃_max per body axis [rad/s²]
-        n = len(a) if action == "rotor_thrusts" else 4
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (15,), np.float64)
+        #: the action's map to a command, shared with the ``policy`` controller
+        self.action_map = am = ActionMap(action, p)
+        self._lo, self._hi = am.lo, am.hi
+        self.max_thrust_n = am.max_thrust_n  #: u_max [N]
+        self.max_accel_radps2 = am.max_accel_radps2  #: τ̃_max per body axis [rad/s²]
+        self.action_space = _box(am.bounds())
+        self.observation_space = _box(policy_io.observation_bounds())
         self._start = tuple(s.vehicles[i].start)
         self._renderer = None
         self._render_data = None
@@ -250,23 +206,10 @@ class QuadrotorEnv(gymnasium.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != self.action_space.shape or not np.isfinite(a).all():
-            raise ValueError(f"action: expected {self.action_space.shape[0]} finite numbers in [-1, 1], got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        a = self.action_map.check(action)
         cmds: list = [None] * len(self.sim.names)
         kind = self.action_kind
-        if kind == "rotor_thrusts":
-            cmds[self.agent] = RotorThrusts(self._lo + 0.5 * (a + 1.0) * (self._hi - self._lo))
-        else:
-            u = 0.5 * (a[0] + 1.0) * self.max_thrust_n
-            if kind == "thrust_accels":
-                m = self.max_accel_radps2
-                cmds[self.agent] = Command(u, a[1] * m[0], a[2] * m[1], a[3] * m[2])
-            else:
-                rl = self.sim.controllers[self.agent]
-                rl.thrust_n = u
-                rl.rates = (a[1] * MAX_RATE_RADPS, a[2] * MAX_RATE_RADPS, a[3] * MAX_RATE_RADPS)
+        cmds[self.agent] = self.action_map.command(a, self.sim.controllers[self.agent])
         status = self.sim.step(None if kind == "thrust_rates" else cmds)
         crashed = status in (Status.LEFT_ARENA, Status.DIVERGED, Status.CONTROLLER_FAILED) or len(self.sim.contacts) > self._n_contacts
         self._n_contacts = len(self.sim.contacts)
@@ -297,10 +240,7 @@ class QuadrotorEnv(gymnasium.Env):
     # ------------------------------------------------------------------ helpers
     def _obs(self) -> np.ndarray:
         sim, i = self.sim, self.agent
-        s = sim.measured_state(i)
-        r = self._ref_now()
-        ahead = sim.references[i].position(sim.t + PREVIEW_S) - r
-        return np.concatenate([s.pos - r, s.vel, s.euler, s.omega, ahead])
+        return policy_io.observation(sim.measured_state(i), self._ref_now(), sim.references[i].position(sim.t + PREVIEW_S))
 
     def _ref_now(self) -> np.ndarray:
         """r(t) of the agent (the reference is not updated at a tick that stopped the flight)."""

@@ -1,13 +1,14 @@
 """Where a flight stands (:class:`Status`, and the run's exit status it gives), where a vehicle may
-be (:class:`ArenaLimits`), and the command that bypasses the mixer (:class:`RotorThrusts`).
+be (:class:`ArenaLimits`), and the command that bypasses the mixer (:class:`RotorThrusts`,
+defined with the controller interface in :mod:`mjquad.control.base`: a controller may return one).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
-from typing import NamedTuple, Sequence
 
+from mjquad.control.base import RotorThrusts
 from mjquad.errors import ExitStatus
 from mjquad.scenario.limits import ARENA_HALF_EXTENT_M
 
@@ -73,15 +74,6 @@ _EXIT_STATUS = {
     Status.CONTROLLER_FAILED: ExitStatus.CONTROLLER_FAILED,
     Status.INTERRUPTED: ExitStatus.INTERRUPTED,
 }
-
-
-class RotorThrusts(NamedTuple):
-    """A command of a vehicle's actuator controls, bypassing the mixer: rotor thrusts [N] in the
-    allocation's column order (a wrench vehicle: thrust [N] and moments [N m]). Values outside
-    an actuator's ``ctrlrange`` are clipped to it (and the step counts as saturated).
-    """
-
-    controls: Sequence[float]
 
 
 #: The arena's limits by default (the floor's half-extent, the floor, 10 m up).

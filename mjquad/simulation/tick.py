@@ -19,7 +19,7 @@ from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
 from mjquad.errors import one_line
 from mjquad.simulation.status import RotorThrusts
 
-__all__ = ["ComputeContext", "PhysicsContext", "plugin_interrupt", "as_command", "compute", "step_physics"]
+__all__ = ["ComputeContext", "PhysicsContext", "plugin_interrupt", "as_command", "as_controls", "compute", "step_physics"]
 
 
 def plugin_interrupt() -> bool:
@@ -43,6 +43,20 @@ def as_command(out) -> "Command | str":
     text = one_line(repr(out))
     return (f"{text[:60] + '…' if len(text) > 60 else text} ({type(out).__name__}); "
             "expected a Command (u [N], τ̃φ, τ̃θ, τ̃ψ [rad/s²]) or None")
+
+
+def as_controls(out: RotorThrusts, m: int) -> "RotorThrusts | str":
+    """A controller's :class:`RotorThrusts` as ``m`` float64 controls; else the one-line reason
+    it is not that (a ``str``).
+    """
+    try:
+        f = np.asarray(out.controls, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        f = None
+    if f is None or len(f) != m or not np.isfinite(f).all():
+        text = one_line(repr(out.controls))
+        return f"RotorThrusts({text[:60] + '…' if len(text) > 60 else text}); expected {m} finite actuator controls"
+    return RotorThrusts(f)
 
 
 class ComputeContext(NamedTuple):
@@ -119,7 +133,11 @@ def compute(sim, cmds: list | None) -> str:
                     raise  # the user's Ctrl-C: the flight stops as interrupted
                 return f"{names[i]}: compute raised KeyboardInterrupt (not a Ctrl-C: this process ignores SIGINT)"
             compute_time[k, i] = perf() - tc
-            if out is not None and type(out) is not Command:
+            if type(out) is RotorThrusts:  # the actuators' controls, checked as a step's are
+                out = as_controls(out, len(cadr[i]))
+                if type(out) is str:
+                    return f"{names[i]}: compute returned {out}"
+            elif out is not None and type(out) is not Command:
                 out = as_command(out)
                 if type(out) is str:
                     return f"{names[i]}: compute returned {out}"
@@ -132,9 +150,9 @@ def compute(sim, cmds: list | None) -> str:
                 if not c.inner_loop:
                     return f"{names[i]}: compute returned None but the controller has no inner loop"
                 continue
-            if not isfinite(out[0] + out[1] + out[2] + out[3]):
+            if type(out) is Command and not isfinite(out[0] + out[1] + out[2] + out[3]):
                 return f"{names[i]}: non-finite command {tuple(out)}"
-        elif type(out) is RotorThrusts:
+        if type(out) is RotorThrusts:
             a = cadr[i]
             f = out.controls
             fc = np.clip(f, sim._ctrl_lo[i], sim._ctrl_hi[i])
