@@ -15,6 +15,9 @@ A controller closes the loop for **one** vehicle. The simulation loop calls, in 
    physics step** (including the one right after ``compute``), with the Euler angles [rad] and
    their rates [rad/s] as plain floats; it returns (u, τ̃φ, τ̃θ, τ̃ψ). Keep it lean: it is the
    hot path of the simulation.
+Before all of these, ``prepare`` calls ``check(ctx)`` once per vehicle: a configuration that
+cannot fly that vehicle is a ConfigError there (the default accepts any).
+
 4. ``plan()`` after each ``compute``, when ``plan_steps(ctx)`` > 0: the positions the
    controller predicts for its vehicle, recorded in the log (``Log.plan``).
 5. ``stats()`` once after the flight: a JSON-serialisable dict that goes into
@@ -139,6 +142,14 @@ class Controller(abc.ABC):
     def stats(self) -> dict[str, Any]:
         """Per-flight statistics for ``metrics.json`` (``solver``)."""
         return {}
+
+    def check(self, ctx: ControllerContext) -> None:
+        """Whether this controller, as configured, can fly the vehicle and rates of ``ctx`` (its
+        ``rng`` is not the flight's): called by :func:`~mjquad.simulation.prepare.prepare` for
+        each vehicle before anything flies, so a misfit is a :class:`~mjquad.errors.ConfigError`
+        (exit 2, nothing written) rather than a failure at reset. The default accepts any.
+        """
+        return None
 
     @property
     def angle_limit_deg(self) -> float | None:

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mjquad import control
+from mjquad.control.base import ControllerContext
 from mjquad.control.model_check import MAX_ERROR, hover_model_error
 from mjquad.dynamics.envelope import check_trajectory, controller_limit_warnings, trajectory_demand
 from mjquad.errors import ConfigError, MjquadError, warn
@@ -30,6 +31,7 @@ __all__ = [
     "Prepared",
     "resolve_controllers",
     "make_controllers",
+    "check_controllers",
     "make_references",
     "trajectory_paths",
     "check_envelope",
@@ -99,6 +101,16 @@ def resolve_controllers(s: Scenario, override: str | None = None,
 def make_controllers(names: Sequence[str], values: Sequence[dict[str, Any]]) -> list:
     """One new controller per vehicle from its name and complete parameter values."""
     return [control.make(n, vals) for n, vals in zip(names, values)]
+
+
+def check_controllers(s: Scenario, world: World, controllers: Sequence) -> None:
+    """Each vehicle's controller against its vehicle and the scenario's rates
+    (:meth:`~mjquad.control.base.Controller.check`: a ConfigError, exit 2).
+    """
+    physics_dt_s = float(world.model.opt.timestep)
+    for c, p in zip(controllers, world.vehicles):
+        if c is not None:
+            c.check(ControllerContext(p, s.control_dt_s, physics_dt_s, world.obstacles))
 
 
 def make_references(s: Scenario, controllers: Sequence | None = None) -> list[Reference]:
@@ -192,6 +204,7 @@ def prepare(s: Scenario, controller: str | None = None, seed: int = 0, *, render
     names, values = resolve_controllers(s, controller, params)
     world = build_scenario_world(s, render_size=render_size)
     ctrls = make_controllers(names, values)
+    check_controllers(s, world, ctrls)
     refs = make_references(s, ctrls)
     # the largest hull of the scenario's vehicles (conservative when they differ)
     check_geometry(s, max(p.radius_m for p in world.vehicles), max(p.half_height_m for p in world.vehicles),
