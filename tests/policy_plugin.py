@@ -69,6 +69,31 @@ def _hover_gain() -> LinearPolicy:
 hover_gain = _hover_gain()
 
 
+class Recording(LinearPolicy):
+    """hover_gain, keeping every observation it was called on (``seen``)."""
+
+    def __init__(self, base: LinearPolicy):
+        super().__init__(base.K, base.b)
+        self.seen: list[np.ndarray] = []
+
+    def __call__(self, obs):
+        self.seen.append(np.array(obs))
+        return super().__call__(obs)
+
+
+#: hover_gain with a record of what it saw (the test compares it with the env's observations)
+recorded_gain = Recording(hover_gain)
+
+
+def wobble(obs):
+    """Four numbers that depend on every part of the observation, for any 4-wide action space:
+    not a controller, a probe of the maps (near the hover thrust, small rotations: a short
+    flight stays in the air).
+    """
+    x = np.tanh(obs[[2, 0, 1, 8]] + 0.1 * obs[[5, 9, 10, 11]] + 0.01 * obs[12:15].sum())
+    return np.array([0.05, 0.0, 0.0, 0.0]) + np.array([-0.2, 0.02, 0.02, 0.02]) * x
+
+
 def wrong_shape(obs):
     """Three numbers where thrust_accels takes four."""
     return np.zeros(3)
@@ -83,7 +108,7 @@ def nan_when_moving(obs):
 
 
 class Declared(LinearPolicy):
-    """A policy that declares its spaces, as an SB3 model does."""
+    """hover_gain declaring its spaces, as an SB3 model does (float32 boxes, as SB3 keeps them)."""
 
     def __init__(self, base: LinearPolicy, n_action: int):
         super().__init__(base.K, base.b)
