@@ -8,12 +8,16 @@ A controller closes the loop for **one** vehicle. The simulation loop calls, in 
 2. ``compute(t, state, ref)`` at every control tick (t = k·control_dt_s, k = 0, 1, …) with the
    vehicle's measured :class:`~mjquad.dynamics.plant.VehicleState` and its
    :class:`~mjquad.reference.base.Reference` (which may be read ahead). It returns either a
-   :class:`Command` — held (zero-order hold) until the next tick — or ``None`` when the
+   :class:`Command` — held (zero-order hold) until the next tick —, :class:`RotorThrusts`
+   (the actuators' controls, bypassing the mixer, held likewise), or ``None`` when the
    controller has an inner loop (``inner_loop = True``).
 3. If ``inner_loop`` is True, ``inner(phi, theta, psi, dphi, dtheta, dpsi)`` at **every
    physics step** (including the one right after ``compute``), with the Euler angles [rad] and
    their rates [rad/s] as plain floats; it returns (u, τ̃φ, τ̃θ, τ̃ψ). Keep it lean: it is the
    hot path of the simulation.
+Before all of these, ``prepare`` calls ``check(ctx)`` once per vehicle: a configuration that
+cannot fly that vehicle is a ConfigError there (the default accepts any).
+
 4. ``plan()`` after each ``compute``, when ``plan_steps(ctx)`` > 0: the positions the
    controller predicts for its vehicle, recorded in the log (``Log.plan``).
 5. ``stats()`` once after the flight: a JSON-serialisable dict that goes into
@@ -32,7 +36,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, Sequence
 
 import numpy as np
 
@@ -45,6 +49,7 @@ from mjquad.scenario import Obstacle
 __all__ = [
     "DangerZone",
     "Command",
+    "RotorThrusts",
     "ControllerContext",
     "Controller",
 ]
@@ -72,6 +77,15 @@ class Command(NamedTuple):
     acc_phi: float
     acc_theta: float
     acc_psi: float
+
+
+class RotorThrusts(NamedTuple):
+    """A command of a vehicle's actuator controls, bypassing the mixer: rotor thrusts [N] in the
+    allocation's column order (a wrench vehicle: thrust [N] and moments [N m]). Values outside
+    an actuator's ``ctrlrange`` are clipped to it (and the step counts as saturated).
+    """
+
+    controls: Sequence[float]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,8 +132,8 @@ class Controller(abc.ABC):
         """Bind to a vehicle and clear all internal state."""
 
     @abc.abstractmethod
-    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | None:
-        """Control-tick update; a held Command, or None for an inner-loop controller."""
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> Command | RotorThrusts | None:
+        """Control-tick update; a held Command (or RotorThrusts), or None for an inner-loop controller."""
 
     def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
         """Physics-rate attitude update (only if ``inner_loop``)."""
@@ -128,6 +142,14 @@ class Controller(abc.ABC):
     def stats(self) -> dict[str, Any]:
         """Per-flight statistics for ``metrics.json`` (``solver``)."""
         return {}
+
+    def check(self, ctx: ControllerContext) -> None:
+        """Whether this controller, as configured, can fly the vehicle and rates of ``ctx`` (its
+        ``rng`` is not the flight's): called by :func:`~mjquad.simulation.prepare.prepare` for
+        each vehicle before anything flies, so a misfit is a :class:`~mjquad.errors.ConfigError`
+        (exit 2, nothing written) rather than a failure at reset. The default accepts any.
+        """
+        return None
 
     @property
     def angle_limit_deg(self) -> float | None:
