@@ -346,7 +346,7 @@ def test_parameters_doc_is_up_to_date():
 
 def test_every_controller_is_in_the_doc():
     doc = (ROOT / "docs" / "parameters.md").read_text(encoding="utf-8")
-    for name in control.names():
+    for name in control.builtin_names():  # a test plugin loaded in this process registers more
         assert f"## `{name}`" in doc
         for p in control.parameters(name):
             assert f"| `{p.name}` |" in doc

@@ -44,7 +44,7 @@ _loaded = False
 
 __all__ = ["Command", "Controller", "ControllerContext", "DangerZone", "register", "names", "get", "make", "resolve",
            "parse_spec", "format_spec", "parse_param", "expand_sweep", "split_specs", "parameters",
-           "parameters_markdown", "Variant"]
+           "parameters_markdown", "builtin_names", "Variant"]
 
 
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
@@ -170,5 +170,13 @@ def parameters(name: str) -> tuple[_params.Param, ...]:
 
 
 def parameters_markdown() -> str:
-    """docs/parameters.md, generated from every registered controller's declaration."""
-    return _params.markdown([(n, get(n)) for n in names()])
+    """docs/parameters.md, generated from the declarations of mjquad's own controllers (the
+    built-in modules; a plugin's controllers, registered in the same process, are not mjquad's doc).
+    """
+    return _params.markdown([(n, get(n)) for n in builtin_names()])
+
+
+def builtin_names() -> list[str]:
+    """The names of the controllers mjquad itself registers (:data:`BUILTIN_MODULES`), sorted."""
+    _load()
+    return sorted(n for n, cls in _REGISTRY.items() if cls.__module__ in BUILTIN_MODULES)
