@@ -9,7 +9,8 @@ import pytest
 from mjquad import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = sorted(p for p in (ROOT / "experiments").glob("*.py") if p.name not in ("_common.py", "demo_gif.py"))
+#: The thesis' flights (train_hover.py trains and compares a learned policy: no thesis figure).
+SCRIPTS = sorted(p for p in (ROOT / "experiments").glob("*.py") if p.name not in ("_common.py", "demo_gif.py", "train_hover.py"))
 #: Figures of the thesis per flight: a one-vehicle flight's four (xy path, x(t), y(t), angles); the
 #: formation's eleven (x, y and 3-D for each of three vehicles, the angles, the formation).
 FIGURES_PER_FLIGHT = {"formation": 11}
