@@ -2,7 +2,7 @@
 
 Needs the ``rl`` extra (``pip install 'mjquad[rl]'``: stable-baselines3 and its torch).
 
-Run: .venv/bin/python experiments/train_hover.py [--steps N] [--seed S] [--out DIR] [--seeds LIST]
+Run: .venv/bin/python experiments/train_hover.py [--steps N] [--seed S] [--out DIR] [--seeds LIST] [--task hover|track]
 
 1. trains Stable-Baselines3's PPO (its default MLP policy) on ``mjquad/Hover-v0`` with the
    ``thrust_rates`` action (collective thrust and body rates, the rate loop at the physics rate),
@@ -33,6 +33,8 @@ DEFAULT_STEPS = 200_000
 START_OFFSET_M = 0.4
 #: Gust standard deviation of the comparison [m/s] (training had none).
 GUST_STD_MPS = 0.3
+#: What to train on: the environment id, and the comparison's scenario (None: the gusty hover below).
+TASKS = {"hover": ("mjquad/Hover-v0", None), "track": ("mjquad/Track-v0", "square")}
 
 
 def scenario_text(name: str) -> str:
@@ -47,6 +49,9 @@ def main() -> int:
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--seeds", default="0-4", help="the comparison's seeds (default 0-4)")
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "experiments" / "train_hover")
+    p.add_argument("--task", choices=TASKS, default="hover",
+                   help="hover: mjquad/Hover-v0, compared in gusts (default); track: mjquad/Track-v0 on the thesis' square, "
+                        "compared on the square")
     a = p.parse_args()
     try:
         from stable_baselines3 import PPO
@@ -58,17 +63,21 @@ def main() -> int:
     from mjquad.cli import main as mjquad
 
     a.out.mkdir(parents=True, exist_ok=True)
-    env = make_vec_env("mjquad/Hover-v0", n_envs=N_ENVS, seed=a.seed, env_kwargs={"action": "thrust_rates"})
+    env_id, compared_on = TASKS[a.task]
+    env = make_vec_env(env_id, n_envs=N_ENVS, seed=a.seed, env_kwargs={"action": "thrust_rates"})
     model = PPO("MlpPolicy", env, seed=a.seed, verbose=0)
     t0 = time.perf_counter()
     model.learn(total_timesteps=a.steps)
     train_s = time.perf_counter() - t0
-    model_path = a.out / "hover_ppo.zip"
+    model_path = a.out / f"{a.task}_ppo.zip"
     model.save(model_path)
     env.close()
     print(f"train_hover: {a.steps} steps of PPO in {train_s:.0f} s; the policy is {model_path}")
-    scen = a.out / "hover_gusts.toml"
-    scen.write_text(scenario_text("hover-gusts"))
+    if compared_on is None:
+        scen = a.out / "hover_gusts.toml"
+        scen.write_text(scenario_text("hover-gusts"))
+    else:
+        scen = compared_on
     policy = f"policy[policy={model_path},action=thrust_rates]"
     shutil.rmtree(a.out / "compare", ignore_errors=True)  # a new policy: its comparison starts over
     code = mjquad(["compare", str(scen), "--controllers", f"pd,mpc,{policy}", "--seeds", a.seeds, "--out",
