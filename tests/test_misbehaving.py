@@ -86,8 +86,10 @@ def test_mjquad_compare_records_each_misbehaving_run_and_goes_on(hop, tmp_path, 
 
 
 def test_a_users_repeated_ctrl_c_on_compare_is_one_line_and_exit_130(hop, tmp_path):
-    """Four Ctrl-C 20 ms apart while the campaign flies: the first stops it, the others are
-    dropped, so the line saying what is kept is printed, no traceback, and the exit status is 130."""
+    """Four Ctrl-C 20 ms apart while the campaign flies, to the whole process group as a terminal
+    sends them (the workers and multiprocessing's resource tracker get them too): the first stops
+    it, the others are dropped, so the line saying what is kept is printed, no process prints a
+    traceback, and the exit status is 130."""
     import os
     import signal
     import subprocess
@@ -98,13 +100,13 @@ def test_a_users_repeated_ctrl_c_on_compare_is_one_line_and_exit_130(hop, tmp_pa
     out = tmp_path / "c"
     p = subprocess.Popen([sys.executable, "-m", "mjquad.cli", "compare", str(hop), "--plugin", str(plugin), "--controllers",
                           "slow-pd", "--seeds", "0-9", "--workers", "2", "--out", str(out), "--no-video", "--no-report",
-                          "--figures", "none", "--quiet"], stderr=subprocess.PIPE, text=True,
+                          "--figures", "none", "--quiet"], stderr=subprocess.PIPE, text=True, start_new_session=True,
                          env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)})
     deadline = time.monotonic() + 60
     while not list((out / "runs").rglob("scene.xml")) and time.monotonic() < deadline:  # the workers fly
         time.sleep(0.05)
     for _ in range(4):
-        p.send_signal(signal.SIGINT)
+        os.killpg(p.pid, signal.SIGINT)
         time.sleep(0.02)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
