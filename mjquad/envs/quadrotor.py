@@ -101,17 +101,9 @@ class QuadrotorEnv(gymnasium.Env):
         render_size: (width, height) [px] of a rendered frame.
 
     Observation (``Box(-inf, inf, (15,), float64)``), from the agent's *measured* state (the
-    scenario's sensor noise, if any):
-
-    =======  ==================================  =======
-    index    quantity                            unit
-    =======  ==================================  =======
-    0–2      position error p − r(t), world      m
-    3–5      velocity v, world                   m/s
-    6–8      Euler angles (φ, θ, ψ), Z-Y-X       rad
-    9–11     body rates ω = (p, q, r)            rad/s
-    12–14    reference preview r(t + 1 s) − r(t)  m
-    =======  ==================================  =======
+    scenario's sensor noise, if any): position error, velocity, Euler angles, body rates and the
+    reference's preview, defined once in :mod:`mjquad.control.policy_io` (its table), which the
+    ``policy`` controller shares.
 
     Action (``Box(-1, 1, (n,), float64)``), held over the step's physics steps:
 
