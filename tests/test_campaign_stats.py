@@ -13,6 +13,7 @@ from scipy import stats as st
 
 from mjquad.campaign import CampaignSpec
 from mjquad.campaign.aggregate import Row, aggregate
+from mjquad.campaign.document import paired_text, rate_text
 from mjquad.campaign.stats import (
     NO_INTERVAL,
     T_METHOD,
@@ -20,7 +21,6 @@ from mjquad.campaign.stats import (
     paired_difference,
     wilson_interval,
 )
-from mjquad.campaign.tables import paired_text, rate_text
 from mjquad.errors import ConfigError, RunState
 
 #: The two-sided 95 % quantiles used by the hand-worked cases, to the digits printed in tables of

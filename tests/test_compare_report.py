@@ -15,7 +15,7 @@ from conftest import hop_toml
 
 from mjquad import control
 from mjquad.campaign import rebuild_report, run_dir
-from mjquad.campaign.tables import OVERRUN_MARK, number_text, rate_text
+from mjquad.campaign.document import OVERRUN_MARK, number_text, rate_text
 from mjquad.cli import main
 
 PLUGIN = str(Path(__file__).resolve().with_name("compare_plugin.py"))

@@ -34,7 +34,9 @@ The modules, one job each:
 - :mod:`~mjquad.campaign.rundir`: run bookkeeping and the resume rule (:func:`run_state`);
 - :mod:`~mjquad.campaign.aggregate`: one row per run, success, statistics over seeds, paired differences;
 - :mod:`~mjquad.campaign.stats`: the confidence intervals (Student t, Wilson) and paired differences;
-- :mod:`~mjquad.campaign.tables`: the tables as data, rendered to CSV and Markdown;
+- :mod:`~mjquad.campaign.document`: tables and documents as data, rendered to CSV and Markdown;
+- :mod:`~mjquad.campaign.tables`, :mod:`~mjquad.campaign.timing_tables`, :mod:`~mjquad.campaign.headline`:
+  the results, wall-clock and headline tables built from the runs;
 - :mod:`~mjquad.campaign.agile`: a sweep of a scenario parameter: the tracking error against it, the
   highest value each controller flies;
 - :mod:`~mjquad.campaign.physics`: the identical-physics check; :mod:`~mjquad.campaign.plots`,

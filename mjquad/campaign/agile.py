@@ -31,9 +31,9 @@ import dataclasses
 from typing import Sequence
 
 from mjquad.campaign.aggregate import Aggregate, Row, metric_unit
+from mjquad.campaign.document import Code, Column, Document, Paragraph, Section, Table, number_text, rate_text
 from mjquad.campaign.spec import CampaignSpec
 from mjquad.campaign.stats import NO_INTERVAL, T_METHOD, Interval, mean_interval, wilson_interval
-from mjquad.campaign.tables import Code, Column, Document, Paragraph, Section, Table, number_text, rate_text
 from mjquad.scenario import Scenario
 from mjquad.scenario.builtin import scenario_spec, split_scenario_spec
 

@@ -10,9 +10,9 @@ from typing import Sequence
 
 import numpy as np
 
+from mjquad.campaign.document import Code, Paragraph, Strong, inline_md
 from mjquad.campaign.rundir import run_state
 from mjquad.campaign.spec import CampaignSpec, run_dir
-from mjquad.campaign.tables import Code, Paragraph, Strong, inline_md
 from mjquad.errors import ExitStatus, RunState, describe, warn
 from mjquad.files import read_metrics
 

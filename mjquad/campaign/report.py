@@ -1,16 +1,16 @@
 """The campaign report: one self-contained static HTML page (``report.html``), rendered from
 the jinja2 template ``templates/report.html.j2``.
 
-It leads with what a reader wants (:func:`~mjquad.campaign.tables.headline_document`): one
+It leads with what a reader wants (:func:`~mjquad.campaign.headline.headline_document`): one
 table with a row per scenario × vehicle × controller — success rate, tracking error [m],
 clearance [m] where there are obstacles, compute time per tick [µs] (median, p95, max) — the
 rows in which some tick's compute took longer than the control period marked (the ``overrun``
-style and :data:`~mjquad.campaign.tables.OVERRUN_MARK`), a sentence saying what the mark means,
+style and :data:`~mjquad.campaign.document.OVERRUN_MARK`), a sentence saying what the mark means,
 and those runs listed. Then what was flown, the overlay plots and the side-by-side videos, each
 with a caption saying what it shows; then, collapsed (``<details>``), every other metric and
 counter (the results and timing documents that ``table.md`` and ``timing.md`` are written from:
-the same :class:`~mjquad.campaign.tables.Document` objects). Every number goes through
-:func:`~mjquad.campaign.tables.cell_text`.
+the same :class:`~mjquad.campaign.document.Document` objects). Every number goes through
+:func:`~mjquad.campaign.document.cell_text`.
 
 Images and videos are embedded as base64 ``data:`` URIs and the style sheet is inline, so the
 file reads offline, alone, in any browser: no script, no external asset, no network access. A
@@ -26,21 +26,13 @@ from typing import Any
 
 from mjquad.campaign.aggregate import aggregate, collect
 from mjquad.campaign.agile import agile_document, parameter_sweeps
+from mjquad.campaign.document import Code, Column, Document, Strong, Table, cell_text
+from mjquad.campaign.headline import headline_document
 from mjquad.campaign.physics import physics_paragraph
 from mjquad.campaign.rundir import read_campaign
 from mjquad.campaign.spec import CampaignSpec
-from mjquad.campaign.tables import (
-    Code,
-    Column,
-    Document,
-    Strong,
-    Table,
-    cell_text,
-    headline_document,
-    results_document,
-    timing_document,
-    timing_table,
-)
+from mjquad.campaign.tables import results_document
+from mjquad.campaign.timing_tables import timing_document, timing_table
 from mjquad.files import atomic_write_text
 from mjquad.scenario.disturbances import Disturbances
 from mjquad.version import __version__

@@ -30,12 +30,14 @@ from mjquad import control
 from mjquad.campaign import report as report_mod
 from mjquad.campaign.aggregate import aggregate, collect
 from mjquad.campaign.agile import agile_document, agile_table, parameter_sweeps, point_results
+from mjquad.campaign.document import Paragraph, Strong, to_csv, to_markdown
 from mjquad.campaign.executors import (
     WorkerCrashed,
     WorkersCouldNotStart,
     check_executor,
     make_executor,
 )
+from mjquad.campaign.headline import headline_document
 from mjquad.campaign.physics import physics_paragraph
 from mjquad.campaign.plots import SWEEP_PLOT, write_overlay_plots, write_sweep_plot
 from mjquad.campaign.rundir import (
@@ -51,18 +53,8 @@ from mjquad.campaign.rundir import (
     write_shipped,
 )
 from mjquad.campaign.spec import CampaignSpec, Job
-from mjquad.campaign.tables import (
-    Paragraph,
-    Strong,
-    headline_document,
-    results_document,
-    results_table,
-    runs_table,
-    timing_document,
-    timing_table,
-    to_csv,
-    to_markdown,
-)
+from mjquad.campaign.tables import results_document, results_table, runs_table
+from mjquad.campaign.timing_tables import timing_document, timing_table
 from mjquad.campaign.video import DEFAULT_TILE_SIZE, DEFAULT_VIDEO_FPS, make_videos
 from mjquad.campaign.worker import (
     JobResult,
