@@ -22,6 +22,16 @@ __all__ = [
 ]
 
 
+def _finish_plan_view(fig, ax, title: str, out: Path, formats) -> Path:
+    """A plan view's axes (x, y [m], equal scale), title and legend; the figure saved."""
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    _legend(ax, loc="best")
+    return style.save(fig, out, formats)
+
+
 # --------------------------------------------------------------------------- thesis figures
 
 
@@ -257,12 +267,7 @@ def plot_plans(
                     zorder=5,
                     label=f"plan at t = {log.t[k]:.1f} s" if i == 0 and j in (0, len(pick) - 1) else None,
                 )
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(title)
-        _legend(ax, loc="best")
-        return style.save(fig, out, formats)
+        return _finish_plan_view(fig, ax, title, out, formats)
 
 
 # --------------------------------------------------------------------------- campaign overlays
@@ -315,9 +320,4 @@ def plot_paths_overlay(
         for v, w in enumerate(waypoints):
             if len(w):
                 ax.plot(w[:, 0], w[:, 1], "x", color="k", ms=5, zorder=11, label="waypoints" if v == 0 else None)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(title)
-        _legend(ax, loc="best")
-        return style.save(fig, out, formats)
+        return _finish_plan_view(fig, ax, title, out, formats)
