@@ -119,19 +119,25 @@ def _unlink(p: Path) -> None:
         os.unlink(p)
 
 
+def _remove_temporaries(directory: Path, which: Callable[[str], bool]) -> None:
+    """Remove the temporary files and folders in ``directory`` (hidden names holding
+    :data:`TMP_MARK`) whose name ``which`` selects; what cannot be removed stays.
+    """
+    with contextlib.suppress(OSError):
+        for p in Path(directory).iterdir():
+            if p.name.startswith(".") and TMP_MARK in p.name and which(p.name):
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    _unlink(p)
+
+
 def remove_leftovers(directory: Path) -> None:
     """Remove what an interrupted write of *this* process left in ``directory``: its
     temporary files and folders (any hidden name holding ``.tmp.<pid>``).
     """
-    directory = Path(directory)
     mark = f"{TMP_MARK}{os.getpid()}"
-    with contextlib.suppress(OSError):
-        for p in directory.iterdir():
-            if p.name.startswith(".") and mark in p.name:
-                if p.is_dir():
-                    shutil.rmtree(p, ignore_errors=True)
-                else:
-                    _unlink(p)
+    _remove_temporaries(directory, lambda name: mark in name)
 
 
 def _pid_of(name: str) -> int | None:
@@ -159,16 +165,11 @@ def remove_dead_leftovers(directory: Path) -> None:
     without a pid. A pid reused by another process keeps its files until the next run's
     :func:`claim_run_dir`, which (holding the lock) removes them all.
     """
-    directory = Path(directory)
-    with contextlib.suppress(OSError):
-        for p in directory.iterdir():
-            pid = _pid_of(p.name) if p.name.startswith(".") else None
-            if pid is None or _running(pid):
-                continue
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                _unlink(p)
+    def dead(name: str) -> bool:
+        pid = _pid_of(name)
+        return pid is not None and not _running(pid)
+
+    _remove_temporaries(directory, dead)
 
 
 def describe_size(n: int) -> str:
@@ -300,13 +301,6 @@ class DirectoryLock:
             self._f = None
 
 
-def _dead_leftovers(directory: Path) -> list[Path]:
-    """Temporary files and folders (hidden names holding ``.tmp.``) in ``directory``: with its
-    lock held, they were left by a process that was killed.
-    """
-    return [p for p in directory.iterdir() if p.name.startswith(".") and TMP_MARK in p.name]
-
-
 def claim_run_dir(out: Path, *, overwrite: bool = False, field: str = "--out") -> DirectoryLock:
     """Make ``out`` the directory of one new run, locked (:class:`DirectoryLock`; release it
     when the run is written). A new or empty directory is used; one that holds another run
@@ -330,8 +324,7 @@ def claim_run_dir(out: Path, *, overwrite: bool = False, field: str = "--out") -
     prepare_out_dir(out, field)
     lock = DirectoryLock(out, field)
     try:
-        for p in _dead_leftovers(out):
-            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else _unlink(p)
+        _remove_temporaries(out, lambda name: True)  # with the lock held, every one is a killed process's
         if overwrite:
             for p in out.iterdir():
                 if p.name != LOCK_FILE:

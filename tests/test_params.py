@@ -24,7 +24,7 @@ from mjquad.control.obstacle_mpc import ObstacleMPCController
 from mjquad.control.pd import SaturatedPD
 from mjquad.errors import ConfigError
 from mjquad.flight import runner
-from mjquad.scenario import load_scenario_file, scenario_from_dict, to_toml
+from mjquad.scenario import load_scenario_file, scenario_from_dict, specs, to_toml
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import resolve_controllers
 
@@ -102,7 +102,7 @@ def test_spec_key_twice():
 @pytest.mark.parametrize("v", [1.5, 1e-05, 2, True, False, None, "shifted", "two words", "none", "1.5", [0.1, 0.2],
                                1e300])
 def test_format_value_round_trips(v):
-    got = P.parse_value(P.format_value(v))
+    got = specs.parse_value(specs.format_value(v))
     assert (got == v and type(got) is type(v)) or (v is None and got == "none")
 
 

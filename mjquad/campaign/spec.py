@@ -19,7 +19,7 @@ from mjquad.errors import ConfigError
 from mjquad.figures import FIGURE_SETS
 from mjquad.scenario import Scenario
 from mjquad.scenario import builtin as _builtin
-from mjquad.scenario.specs import KEY_RE, NAME_RE, _split_top, format_value, parse_value
+from mjquad.scenario.specs import KEY_RE, NAME_RE, sweep_values
 from mjquad.scenario.vehicles import is_builtin, resolve_path
 
 __all__ = [
@@ -273,12 +273,7 @@ def split_sweeps(sweeps: Sequence[str], scenarios: Sequence[str]) -> tuple[list[
         if not eq or not KEY_RE.match(k) or (dot and not NAME_RE.match(target)):
             raise ConfigError("--sweep", f"expected KEY=V1,V2,... (a scenario parameter, e.g. speed_mps=1,2,3), SCENARIO.KEY=... "
                                          f"or CONTROLLER.KEY=..., got {text!r}")
-        items = _split_top(val)
-        if not val.strip() or any(not x.strip() for x in items):
-            raise ConfigError(where, f"expected comma-separated values, got {val!r}")
-        vals = [parse_value(x) for x in items]
-        if len({format_value(v) for v in vals}) != len(vals):
-            raise ConfigError(where, f"a value is listed twice in {val!r}")
+        vals = sweep_values(val, where)
         t = target or None
         if any(s == t and kk == k for s, kk, _ in out):
             raise ConfigError(where, "swept twice; give all its values in one --sweep")

@@ -36,7 +36,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from mjquad.errors import ConfigError
-from mjquad.scenario.specs import KEY_RE, NAME_RE, NONE_WORD, _split_top, format_spec, format_value, parse_spec, parse_value
+from mjquad.scenario.specs import KEY_RE, NAME_RE, NONE_WORD, format_spec, format_value, parse_spec, sweep_values
 
 __all__ = [
     "KNOB",
@@ -388,13 +388,7 @@ def parse_sweep(text: str, where: str = "--sweep") -> tuple[str, str, list[Any]]
     target, dot, k = key.strip().rpartition(".")
     if not eq or not dot or not NAME_RE.match(target) or not KEY_RE.match(k):
         raise ConfigError(where, f"expected CONTROLLER.KEY=V1,V2,..., e.g. mpc.horizon_s=0.5,1,2, got {text!r}")
-    items = [x for x in _split_top(val)]
-    if not items or any(not x.strip() for x in items):
-        raise ConfigError(f"{where} {target}.{k}", f"expected comma-separated values, got {val!r}")
-    vals = [parse_value(x) for x in items]
-    if len({format_value(v) for v in vals}) != len(vals):
-        raise ConfigError(f"{where} {target}.{k}", f"a value is listed twice in {val!r}")
-    return target, k, vals
+    return target, k, sweep_values(val, f"{where} {target}.{k}")
 
 
 def label_value(v: Any) -> str:

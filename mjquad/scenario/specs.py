@@ -23,6 +23,7 @@ __all__ = [
     "format_spec",
     "parse_param",
     "split_specs",
+    "sweep_values",
 ]
 
 #: A controller name: letters, digits, '_', '-' (a registered name or an entry point's).
@@ -149,3 +150,17 @@ def split_specs(text: str, where: str = "--controllers") -> list[str]:
     for x in items:
         parse_spec(x, where)
     return items
+
+
+def sweep_values(text: str, where: str) -> list[Any]:
+    """The values of a sweep (``--sweep KEY=V1,V2,...``'s right side), as :func:`parse_value`
+    reads them (commas inside brackets belong to a list value); a ConfigError naming ``where``
+    when one is empty or a value is listed twice.
+    """
+    items = _split_top(text)
+    if not text.strip() or any(not x.strip() for x in items):
+        raise ConfigError(where, f"expected comma-separated values, got {text!r}")
+    vals = [parse_value(x) for x in items]
+    if len({format_value(v) for v in vals}) != len(vals):
+        raise ConfigError(where, f"a value is listed twice in {text!r}")
+    return vals

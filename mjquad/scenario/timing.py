@@ -110,4 +110,4 @@ def timing_from_dict(d: Mapping[str, Any]) -> Timing:
     c = d.get("control_latency_s", 0.0)
     if isinstance(c, str) and c != MEASURED:
         raise ConfigError("timing.control_latency_s", f"expected a latency in seconds or \"{MEASURED}\", got {c!r}")
-    return Timing(control_latency_s=c if isinstance(c, str) else c, sensor_latency_s=d.get("sensor_latency_s", 0.0))
+    return Timing(control_latency_s=c, sensor_latency_s=d.get("sensor_latency_s", 0.0))

@@ -56,7 +56,7 @@ class Delays:
         self.qvel_log = np.zeros((N, len(self.qvel0))) if self.sensor_steps else None
         self._row = np.empty(STATE_ROW_SIZE)
 
-    def tick_delays(self, k: int, compute_time_s: np.ndarray) -> list[int]:
+    def tick_delays(self, k: int, compute_time_s: np.ndarray) -> np.ndarray:
         """The delay [physics steps] of each vehicle's commands of tick k: the fixed one, or
         ⌈c/Δt⌉ of its controller's measured compute time c [s] (0 for a command given to ``step``).
         """
@@ -65,16 +65,16 @@ class Delays:
         else:
             d = [self.fixed_steps] * len(self.latest)
         self.tick_steps[k] = d
-        return d
+        return self.tick_steps[k]
 
-    def route(self, n: int, ctrl: np.ndarray, delays: list[int]) -> np.ndarray:
+    def route(self, n: int, ctrl: np.ndarray, delays: np.ndarray) -> np.ndarray:
         """Step n of the delay line: record what the controllers give (``ctrl``), each vehicle's
         part arriving ``delays`` steps later, and write into ``ctrl`` what the rotors get now;
         returns the controllers' controls (to restore after the physics step).
         """
         held = ctrl.copy()
         self.computed[n] = held
-        self.arrive[n] = n + np.asarray(delays)
+        self.arrive[n] = n + delays
         self.applied(n, ctrl)
         return held
 

@@ -48,7 +48,7 @@ from mjquad.simulation.delays import Delays
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 from mjquad.simulation.status import DEFAULT_ARENA_LIMITS, ArenaLimits, RotorThrusts, Status
-from mjquad.simulation.tick import ComputeContext, PhysicsContext, compute, step_physics
+from mjquad.simulation.tick import ComputeContext, PhysicsContext, as_controls, compute, step_physics
 
 __all__ = [
     "Simulation",
@@ -432,10 +432,10 @@ class Simulation:
                     raise ValueError(f"commands[{i}]: {self.names[i]} has no controller; a command is required")
                 out.append(None)
             elif isinstance(e, RotorThrusts):
-                f = np.asarray(e.controls, dtype=float).reshape(-1)
-                if len(f) != len(self._cadr[i]) or not np.isfinite(f).all():
-                    raise ValueError(f"commands[{i}]: expected {len(self._cadr[i])} finite actuator controls, got {list(f)}")
-                out.append(RotorThrusts(f))
+                f = as_controls(e, len(self._cadr[i]))  # the check a controller's RotorThrusts gets
+                if type(f) is str:
+                    raise ValueError(f"commands[{i}]: {f}")
+                out.append(f)
             else:
                 try:
                     u = [float(x) for x in e]

@@ -133,12 +133,8 @@ def compute(sim, cmds: list | None) -> str:
                     raise  # the user's Ctrl-C: the flight stops as interrupted
                 return f"{names[i]}: compute raised KeyboardInterrupt (not a Ctrl-C: this process ignores SIGINT)"
             compute_time[k, i] = perf() - tc
-            if type(out) is RotorThrusts:  # the actuators' controls, checked as a step's are
-                out = as_controls(out, len(cadr[i]))
-                if type(out) is str:
-                    return f"{names[i]}: compute returned {out}"
-            elif out is not None and type(out) is not Command:
-                out = as_command(out)
+            if out is not None and type(out) is not Command:  # the actuators' controls, or 4 numbers
+                out = as_controls(out, len(cadr[i])) if type(out) is RotorThrusts else as_command(out)
                 if type(out) is str:
                     return f"{names[i]}: compute returned {out}"
             if plan_log is not None and i in plan_idx:
