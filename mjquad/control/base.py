@@ -48,6 +48,7 @@ from mjquad.scenario import Obstacle
 
 __all__ = [
     "DangerZone",
+    "Scene",
     "Command",
     "RotorThrusts",
     "ControllerContext",
@@ -88,6 +89,23 @@ class RotorThrusts(NamedTuple):
     controls: Sequence[float]
 
 
+class Scene(NamedTuple):
+    """The composed MuJoCo scene as the simulation runs it, for a controller that plans on the
+    simulator itself (``mppi[backend=mujoco]``).
+
+    Attributes:
+        world: the compiled scene (:class:`mjquad.model.world.World`: its mjcf root, model,
+            vehicles, handles, obstacles).
+        data: the simulation's live ``MjData``: the state of every vehicle at the tick. Read it,
+            never write it.
+        index: this vehicle's index in ``world.handles``.
+    """
+
+    world: Any
+    data: Any
+    index: int
+
+
 @dataclasses.dataclass(frozen=True)
 class ControllerContext:
     """What a controller learns about its vehicle and the run at ``reset``.
@@ -98,6 +116,8 @@ class ControllerContext:
         physics_dt_s: physics step [s].
         obstacles: the scenario's obstacles (the same objects MuJoCo collides with).
         rng: seeded random generator (the run's seed).
+        scene: the composed scene and the simulation's live data (:class:`Scene`), or None
+            (a context made outside a simulation).
     """
 
     params: VehicleParams
@@ -105,6 +125,7 @@ class ControllerContext:
     physics_dt_s: float
     obstacles: tuple[Obstacle, ...] = ()
     rng: np.random.Generator = dataclasses.field(default_factory=lambda: np.random.default_rng(0))
+    scene: Scene | None = dataclasses.field(default=None, compare=False)
 
 
 class Controller(abc.ABC):

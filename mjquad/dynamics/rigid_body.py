@@ -475,6 +475,34 @@ class RigidBodyModel:
             out[k + 1] = self._rk4(out[k], w[k], dt_s)
         return out.transpose(0, 2, 1)
 
+    def rollout_closed_loop(self, x0: np.ndarray, law, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """A batch rolled out under a feedback law evaluated at each step's start and held for the
+        step (a controller running at 1/``dt_s``), in the state-major layout the model integrates in.
+
+        Args:
+            x0: the initial state (13,), shared by the N rollouts.
+            law: ``law(k, s)`` → the inputs (n_u, N) of step k at the states s (13, N); they are
+                clipped to the limits.
+            n_steps: K.
+            dt_s: the step [s] (RK4, argued up to :data:`MAX_STEP_S`).
+
+        Returns:
+            (states (K + 1, 13, N), the clipped inputs applied (K, n_u, N)); N is the number of
+            columns the law returns at k = 0.
+        """
+        s = np.asarray(x0, dtype=float).reshape(STATE_SIZE, 1)
+        f = np.clip(law(0, np.repeat(s, 1, axis=1)), self.input_low[:, None], self.input_high[:, None])
+        n = f.shape[1]
+        out = np.empty((n_steps + 1, STATE_SIZE, n))
+        inputs = np.empty((n_steps, self.input_size, n))
+        out[0] = s
+        for k in range(n_steps):
+            if k:
+                f = np.clip(law(k, out[k]), self.input_low[:, None], self.input_high[:, None])
+            inputs[k] = f
+            out[k + 1] = self._rk4(out[k], self._body_wrench @ f, dt_s)
+        return out, inputs
+
     # ------------------------------------------------------------------------ Jacobians
 
     def _rhs_jacobians(self, s: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

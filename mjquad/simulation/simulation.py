@@ -31,7 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from mjquad.control.base import Command, Controller, ControllerContext
+from mjquad.control.base import Command, Controller, ControllerContext, Scene
 from mjquad.control.threads import single_threaded_blas
 from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
@@ -229,10 +229,11 @@ class Simulation:
         # flight would wait for a core (a stall of one scheduler slice, ≈ 4 ms, seen on 2 cores)
         failed = ""
         with single_threaded_blas():
-            for name, c, p in zip(self.names, self.controllers, world.vehicles):
+            for i, (name, c, p) in enumerate(zip(self.names, self.controllers, world.vehicles)):
                 if c is not None and not failed:
                     try:
-                        c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng))
+                        c.reset(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles, rng,
+                                                  scene=Scene(world, d, i)))
                     except (Exception, SystemExit) as e:  # the flight is recorded as failed at t = 0, not lost
                         failed = f"{name}: reset raised {type(e).__name__}: {one_line(str(e))}"
         plan_h = [int(c.plan_steps(ControllerContext(p, self.control_dt_s, self.physics_dt_s, world.obstacles))) if c is not None else 0

@@ -1,0 +1,539 @@
+"""``mppi`` and ``predictive-sampling``: sampling-based MPC on the full nonlinear model
+(docs/controllers.md#sampling-based-mpc-mppi-predictive-sampling).
+
+Each control tick draws N control sequences around the previous plan (shifted in time), rolls
+each out over the horizon on a model of the vehicle, scores it, and updates the plan: MPPI
+(Williams et al. 2017) takes the exponentially weighted mean, predictive sampling (Howell et al.
+2022, MJPC's default planner) the best sample. The spline, the noise and the two updates are in
+:mod:`mjquad.control.sampling`; this module is the quadrotor: what is sampled, how it is rolled
+out, what it costs.
+
+**What is sampled: collective thrust and body rates, with a rate loop inside the rollout.**
+Sampling the m rotor thrusts directly asks the noise to find attitude manoeuvres: a rotor pair's
+difference is an angular *acceleration*, so white noise on it is a random walk of the rate and a
+random walk of a random walk of the attitude, and almost every sample tumbles within the horizon
+(at 77.6 rad/s² of the AR.Drone's roll authority, a 10 % noise on one rotor over 0.1 s tilts it
+by 4°, and it has 50 such steps a second). The usual quadrotor MPPI (Williams et al., Pravitra et
+al. 2020) samples the collective thrust u [N] and the body rates ω_c [rad/s] instead, and closes
+a rate loop inside the rollout:
+
+    τ̃ = K_ω (ω_c − ω),    τ = I τ̃ + ω × I ω,    f = clip(A⁺ (u, τ), ctrlrange)
+
+with A the vehicle's allocation (its body rows) and A⁺ its pseudo-inverse (the inverse for four
+rotors), evaluated at each control step's start and held for the step, exactly as the vehicle
+then flies it: ``compute`` returns the rotor thrusts f of the plan's first step at the measured
+state (:class:`~mjquad.control.base.RotorThrusts`). The inputs reach the actuators through this
+parameterisation only, so every rotor thrust the planner considers, and every one it commands, is
+within that actuator's ``ctrlrange``; u and ω_c are clipped to their own bounds as they are
+sampled. A sampled rate sequence now maps to the attitude by one integration, the thrust to the
+vertical acceleration directly.
+
+The loop's gain is K_ω = 1/``rate_time_constant_s`` (0.05 s: 2.5 control periods at 50 Hz, so
+the loop sampled at the control rate has K_ω h = 0.4, close to its continuous response, and 20
+times faster than the position motion it serves). The rate bounds follow from the vehicle: a
+rate step from rest of ω_max asks K_ω ω_max of angular acceleration, set to
+``rate_authority_fraction`` of the vehicle's authority at hover
+(:func:`mjquad.dynamics.envelope.angular_authority`) on each axis: 2.7 rad/s roll/pitch and
+0.27 rad/s yaw on the AR.Drone, whose yaw authority is ten times weaker. The thrust range is
+from :data:`MIN_THRUST_FRACTION` of hover to the rotors' sum.
+
+**Two rollout back-ends** (``backend``):
+
+- ``numpy``: the shared nonlinear model (:class:`mjquad.dynamics.rigid_body.RigidBodyModel`),
+  vectorised over the N samples, RK4 at the control period. Obstacles are the scenario's
+  cylinders, taken analytically; the other vehicles are where the simulation has them at the
+  tick, moving on at their velocity then.
+- ``mujoco``: the composed scene itself, a copy of the simulation's MuJoCo model with a
+  ``distance`` sensor (``mj_geomDistance``) from this vehicle's collision hull to every obstacle
+  and to every other vehicle's hull, stepped by ``mujoco.rollout`` on a persistent thread pool
+  from the simulation's full physics state at the tick (rotor lag, the other vehicles and their
+  held controls included), one control period per call, the rate loop evaluated between calls.
+  The clearance is then MuJoCo's own (the smallest over each period's physics steps); the
+  floor and the arena's bounds are taken from the rolled-out position as on the numpy back-end.
+  This is MJPC's way: the planner samples the simulator. It costs N·K·(physics steps per
+  period) MuJoCo steps a tick.
+
+**Cost** of a rollout, a sum over its K steps of the rate ℓ times h, plus a terminal term:
+
+    ℓ = w_p H(‖p − r‖) + w_v ‖v − ṙ‖² + w_s max(0, ‖v‖ − v_c)² + w_ψ 2(1 − cos(ψ − ψ_r))
+        + w_u ((u − u_hover)/u_hover)² + w_ω ‖ω_c‖² + w_Δ ‖Δ(u/u_hover, ω_c)/h‖²
+        + Σ_obstacles, vehicles, floor, ceiling, walls  [w_c (max(0, m − d)/m)² + w_x·[d < 0]]
+
+H is the pseudo-Huber loss of scale 1 m (quadratic near the reference, linear beyond it, so a
+far goal pulls with a bounded force and the speed term w_s bounds how fast it is approached:
+``cruise_speed_mps``). d is a signed distance from the vehicle's hull: to an obstacle's surface
+(a vertical cylinder: the horizontal gap less the hull's reach r + h_v sin(tilt), or the vertical
+gap above its top, the larger, as :func:`mjquad.flight.metrics.clearance` counts it); to another
+vehicle's hull (centre distance less both radii); to the floor and ceiling and the arena's walls
+(:data:`mjquad.scenario.limits.ARENA_LIMIT_M`). The barrier is smooth (C¹) and zero beyond the
+margin m = ``clearance_margin_m``; a contact costs w_x per second on top, ten times the worst
+tracking cost, so that no tracking gain buys a collision. The terminal term is
+``terminal_weight`` seconds of the tracking terms at the last step. Weights are per second: a
+horizon's cost does not change with the control period.
+
+**The plan** (``Log.plan``): MPPI's weighted mean of the rollouts' positions (predictive
+sampling: the best rollout's), one row per control step. :meth:`MPPIController.rollouts` gives
+the last tick's best rollout and a few samples for the plan figure.
+
+**Seeded.** The noise is drawn from the context's generator (the run's seed), so the same
+scenario, controller and seed give bit-identical logs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from mjquad.control import register
+from mjquad.control.base import Controller, ControllerContext, RotorThrusts
+from mjquad.control.params import check_knobs, knob
+from mjquad.control.sampling import SPLINE_KINDS, UPDATES, SplinePlanner, adaptive_temperature, effective_sample_size
+from mjquad.dynamics.envelope import angular_authority
+from mjquad.dynamics.plant import VehicleState
+from mjquad.dynamics.rigid_body import RigidBodyModel, state_from_mujoco
+from mjquad.errors import ConfigError
+from mjquad.reference.base import Reference
+from mjquad.scenario.limits import ARENA_LIMIT_M
+
+__all__ = [
+    "BACKENDS",
+    "MIN_THRUST_FRACTION",
+    "HUBER_SCALE_M",
+    "ROLLOUTS_SHOWN",
+    "MPPIParams",
+    "RateLoop",
+    "Rollouts",
+    "NumpyRollout",
+    "MujocoRollout",
+    "MPPIController",
+    "PredictiveSamplingController",
+]
+
+#: The rollout back-ends (module docstring).
+BACKENDS = ("numpy", "mujoco")
+#: The smallest collective thrust sampled, as a fraction of hover [-]: 0.3 g of downward
+#: acceleration at most, so a sample never asks the rotors to idle (a vehicle that drops is
+#: slow to catch).
+MIN_THRUST_FRACTION = 0.3
+#: The pseudo-Huber scale of the position cost [m]: quadratic within about 1 m of the
+#: reference, linear beyond (module docstring).
+HUBER_SCALE_M = 1.0
+#: Rollouts kept for the plan figure besides the best one.
+ROLLOUTS_SHOWN = 8
+#: Above this height [m] is the ceiling of the arena (the simulation's z limit is 5 m: 1 m of room).
+CEILING_M = 4.0
+#: The floor's margin counts from the hull's bottom: the centre is at least this [m] above the
+#: floor plus the hull's half-height before the barrier starts.
+_FLOOR_M = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class MPPIParams:
+    """The user-facing parameters of ``mppi`` and ``predictive-sampling`` (module docstring)."""
+
+    samples: int = knob(256, "-", "[2, 100000]", doc="N, control sequences sampled per tick (one of them the previous plan)")
+    horizon_s: float = knob(1.0, "s", "[0.1, 5]", doc="T, the horizon the sequences span")
+    knot_dt_s: float = knob(0.1, "s", "(0, 1]", doc="Δ, the spline's knot spacing (a whole number of control periods)")
+    spline: str = knob("cubic", "-", None, doc="interpolation of the knots: zero (zero-order hold) or cubic (Catmull–Rom)")
+    update: str = knob("mppi", "-", None, doc="mppi (weighted mean) or best (predictive sampling)")
+    temperature: float = knob(0.3, "-", "(0, inf)", doc="λ over the costs' spread (median − min): the adaptive MPPI temperature")
+    backend: str = knob("numpy", "-", None, doc="rollouts on the shared nonlinear model (numpy) or the MuJoCo scene (mujoco)")
+    noise_thrust_n: float | None = knob(None, "N", "(0, inf)", doc="σ of the collective thrust's knots (none: 15 % of hover)")
+    noise_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the roll and pitch rates' knots (none: half their bound)")
+    noise_yaw_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the yaw rate's knots (none: half its bound)")
+    rate_time_constant_s: float = knob(0.05, "s", "(0, 1]", doc="1/K_ω, the time constant of the rate loop inside the rollout")
+    rate_authority_fraction: float = knob(0.7, "-", "(0, 1]", doc="fraction of the angular authority a rate step from rest asks (the rate bounds)")
+    cruise_speed_mps: float = knob(1.0, "m/s", "(0, inf)", doc="v_c, above which speed is penalised")
+    clearance_margin_m: float = knob(0.3, "m", "(0, inf)", doc="m, the hull-to-surface gap where the clearance barrier starts")
+    position_weight: float = knob(2.0, "1/(m s)", "[0, inf)", doc="w_p of the position error's pseudo-Huber loss")
+    velocity_weight: float = knob(0.2, "s/m²", "[0, inf)", doc="w_v of the squared velocity error")
+    speed_weight: float = knob(20.0, "s/m²", "[0, inf)", doc="w_s of the squared speed above v_c")
+    yaw_weight: float = knob(1.0, "1/s", "[0, inf)", doc="w_ψ of the yaw error 2(1 − cos e_ψ)")
+    thrust_weight: float = knob(0.5, "1/s", "[0, inf)", doc="w_u of the thrust's squared relative change from hover")
+    rate_weight: float = knob(0.05, "s/rad²", "[0, inf)", doc="w_ω of the squared rate command")
+    smoothness_weight: float = knob(1e-4, "s", "[0, inf)", doc="w_Δ of the squared rate of change of the commands")
+    clearance_weight: float = knob(100.0, "1/s", "[0, inf)", doc="w_c of the clearance barrier at full penetration of the margin")
+    collision_weight: float = knob(1000.0, "1/s", "[0, inf)", doc="w_x per second of contact (with an obstacle, another hull, the floor or a wall)")
+    terminal_weight: float = knob(0.5, "s", "[0, inf)", doc="the terminal cost: this many seconds of the tracking terms at the horizon's end")
+
+    def __post_init__(self) -> None:
+        check_knobs(self, "mppi")
+        for key, allowed in (("spline", SPLINE_KINDS), ("update", UPDATES), ("backend", BACKENDS)):
+            if getattr(self, key) not in allowed:
+                raise ConfigError(f"mppi.{key}", f"expected one of {', '.join(allowed)}, got {getattr(self, key)!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RateLoop:
+    """The rate loop inside the rollout and the input bounds, derived from the vehicle.
+
+    Attributes:
+        gain_per_s: K_ω [1/s].
+        rate_max_radps: (3,) bounds of ω_c on body x, y, z [rad/s].
+        thrust_min_n, thrust_max_n: the collective thrust's bounds [N].
+        hover_n: the hover thrust m g [N].
+        inertia_kgm2: I (3, 3).
+        mixer: A⁺ (n_u, 4), body wrench (u, τx, τy, τz) → actuator controls.
+        low, high: (n_u,) the actuators' ctrlrange.
+    """
+
+    gain_per_s: float
+    rate_max_radps: np.ndarray
+    thrust_min_n: float
+    thrust_max_n: float
+    hover_n: float
+    inertia_kgm2: np.ndarray
+    mixer: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+    @classmethod
+    def of(cls, p: MPPIParams, model: RigidBodyModel, vp) -> "RateLoop":
+        a = angular_authority(vp)
+        k = 1.0 / p.rate_time_constant_s
+        rate_max = np.array([a["roll"], a["pitch"], a["yaw"]]) * p.rate_authority_fraction / k
+        body = model.input_matrix[[0, 3, 2, 1]]  # (u, τx, τy, τz) per actuator
+        hover = model.mass_kg * model.gravity_mps2
+        return cls(k, rate_max, MIN_THRUST_FRACTION * hover, float(body[0] @ model.input_high), hover,
+                   np.asarray(model.inertia_kgm2, dtype=float), np.linalg.pinv(body), model.input_low, model.input_high)
+
+    def controls(self, s: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Actuator controls (n_u, N) at states s (13, N) for commands c (4, N) = (u, ω_c), clipped
+        to the ctrlrange (module docstring).
+        """
+        om = s[10:13]
+        acc = self.gain_per_s * (c[1:4] - om)
+        h = self.inertia_kgm2 @ om
+        tau = self.inertia_kgm2 @ acc + np.stack([om[1] * h[2] - om[2] * h[1], om[2] * h[0] - om[0] * h[2], om[0] * h[1] - om[1] * h[0]])
+        w = np.concatenate([c[0:1], tau], axis=0)
+        return np.clip(self.mixer @ w, self.low[:, None], self.high[:, None])
+
+
+class Rollouts(NamedTuple):
+    """What a back-end returns for N sampled command sequences.
+
+    Attributes:
+        states: (K + 1, 13, N) p, v, q, ω (the COM; w-first quaternion) at each step.
+        clearance_m: (K, N) the smallest signed distance from the hull to any obstacle or other
+            vehicle over each step [m] (+inf with none).
+    """
+
+    states: np.ndarray
+    clearance_m: np.ndarray
+
+
+def _hull_reach(q: np.ndarray, radius_m: float, half_height_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(horizontal reach, vertical reach) of the hull from its centre [m] at quaternions q (4, ...)."""
+    cos_t = np.clip(1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2), -1.0, 1.0)
+    sin_t = np.sqrt(1.0 - cos_t * cos_t)
+    return radius_m + half_height_m * sin_t, half_height_m * np.abs(cos_t) + radius_m * sin_t
+
+
+class NumpyRollout:
+    """The ``numpy`` back-end: the shared nonlinear model, batched (module docstring)."""
+
+    def __init__(self, model: RigidBodyModel, loop: RateLoop, ctx: ControllerContext, dt_s: float):
+        self.model, self.loop, self.dt_s = model, loop, dt_s
+        self.radius_m, self.half_height_m = ctx.params.radius_m, ctx.params.half_height_m
+        self.obstacles = tuple(ctx.obstacles)
+        self.scene = ctx.scene
+
+    def others(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """(position, velocity, hull radius) of every other vehicle at the tick (from the scene)."""
+        sc = self.scene
+        if sc is None:
+            return []
+        out = []
+        for i, (h, p) in enumerate(zip(sc.world.handles, sc.world.vehicles)):
+            if i != sc.index:
+                out.append((np.array(sc.data.qpos[h.qpos_adr:h.qpos_adr + 3]), np.array(sc.data.qvel[h.qvel_adr:h.qvel_adr + 3]),
+                            float(p.radius_m)))
+        return out
+
+    def rollout(self, x0: np.ndarray, commands: np.ndarray) -> Rollouts:
+        """Roll out commands (N, K, 4) from the state x0 (13,)."""
+        cmd = np.ascontiguousarray(commands.transpose(1, 2, 0))  # (K, 4, N)
+        states, _ = self.model.rollout_closed_loop(x0, lambda k, s: self.loop.controls(s, cmd[k]), cmd.shape[0], self.dt_s)
+        return Rollouts(states, self.clearance(states))
+
+    def clearance(self, states: np.ndarray) -> np.ndarray:
+        """(K, N) signed hull distance to the obstacles and the other vehicles [m]."""
+        p, q = states[1:, 0:3], states[1:, 6:10].transpose(1, 0, 2)
+        out = np.full(p.shape[0:1] + p.shape[2:], np.inf)
+        if not self.obstacles and self.scene is None:
+            return out
+        reach_h, reach_v = _hull_reach(q, self.radius_m, self.half_height_m)
+        lo, hi = p.min(axis=(0, 2)), p.max(axis=(0, 2))
+        for o in self.obstacles:
+            far = o.radius + self.radius_m + self.half_height_m
+            if (o.center[0] < lo[0] - far or o.center[0] > hi[0] + far or o.center[1] < lo[1] - far or o.center[1] > hi[1] + far):
+                continue  # no rollout comes near it: its distance is above any margin that matters here
+            horiz = np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1]) - o.radius - reach_h
+            vert = p[:, 2] - reach_v - o.height
+            np.minimum(out, np.maximum(horiz, vert), out=out)
+        t = self.dt_s * np.arange(1, p.shape[0] + 1)
+        for c, v, r in self.others():
+            d = np.linalg.norm(p - (c[None, :] + t[:, None] * v[None, :])[:, :, None], axis=1) - r - reach_h
+            np.minimum(out, d, out=out)
+        return out
+
+
+class MujocoRollout:
+    """The ``mujoco`` back-end: ``mujoco.rollout`` on a copy of the composed scene with distance
+    sensors (module docstring).
+    """
+
+    def __init__(self, loop: RateLoop, ctx: ControllerContext, dt_s: float, cutoff_m: float):
+        import mujoco
+        import mujoco.rollout as mjr  # function-local: the numpy back-end needs neither
+
+        if ctx.scene is None:
+            raise ConfigError("mppi.backend", "mujoco needs the simulation's scene in the controller's context; none was given")
+        self._mujoco, self._mjr = mujoco, mjr
+        sc = ctx.scene
+        world, me = sc.world, sc.world.handles[sc.index]
+        spec = mujoco.MjSpec.from_string(world.root.to_xml_string(), assets=world.root.get_assets())
+        hull = mujoco.mj_id2name(world.model, mujoco.mjtObj.mjOBJ_GEOM, me.collision_geom_id)
+        partners = [mujoco.mj_id2name(world.model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in world.obstacle_geom_ids]
+        partners += [mujoco.mj_id2name(world.model, mujoco.mjtObj.mjOBJ_GEOM, h.collision_geom_id)
+                     for i, h in enumerate(world.handles) if i != sc.index]
+        for name in partners:
+            spec.add_sensor(type=mujoco.mjtSensor.mjSENS_GEOMDIST, objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=hull,
+                            reftype=mujoco.mjtObj.mjOBJ_GEOM, refname=name, cutoff=cutoff_m)
+        m = spec.compile()
+        m.body_mass[:] = world.model.body_mass  # the scene's own masses (a scaled vehicle's included)
+        m.body_inertia[:] = world.model.body_inertia
+        m.opt.timestep = world.model.opt.timestep
+        self.model = m
+        self.n_sensors = len(partners)
+        self.substeps = int(round(dt_s / m.opt.timestep))
+        self.live, self.scene_model = sc.data, world.model
+        self.ctrl_adr = np.array(me.ctrl_adr)
+        self.qpos_adr, self.qvel_adr = me.qpos_adr, me.qvel_adr
+        self.com_m = np.array(ctx.params.com_m, dtype=float)
+        self.loop, self.dt_s = loop, dt_s
+        self._spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._data: list = []
+        self._runner = None
+
+    def _ensure(self):
+        """The persistent pool, one thread and one MjData per core (made on first use)."""
+        if self._runner is None:
+            n = _cpu_count()
+            self._data = [self._mujoco.MjData(self.model) for _ in range(n)]
+            self._runner = self._mjr.Rollout(nthread=n)
+        return self._runner
+
+    def rollout(self, x0: np.ndarray, commands: np.ndarray) -> Rollouts:
+        """Roll out commands (N, K, 4) from the simulation's full physics state at the tick; the
+        rate loop reads each sample's own rolled-out rates (its first step: the measured x0).
+        """
+        mj = self._mujoco
+        n, K = commands.shape[0], commands.shape[1]
+        s0 = np.empty(mj.mj_stateSize(self.scene_model, self._spec))
+        mj.mj_getState(self.scene_model, self.live, s0, self._spec)
+        state = np.repeat(s0[None], n, axis=0)
+        ctrl = np.repeat(np.array(self.live.ctrl)[None, None], n, axis=0)  # (N, 1, nu): held over the period
+        runner = self._ensure()
+        states = np.empty((K + 1, 13, n))
+        states[0] = np.asarray(x0, dtype=float)[:, None]
+        clear = np.full((K, n), np.inf)
+        qa, va = 1 + self.qpos_adr, 1 + self.model.nq + self.qvel_adr  # the state's layout: time, qpos, qvel, …
+        for k in range(K):
+            ctrl[:, 0, self.ctrl_adr] = self.loop.controls(states[k], commands[:, k, :].T).T
+            out, sens = runner.rollout(self.model, self._data, state, ctrl, nstep=self.substeps)
+            state = out[:, -1, :]
+            states[k + 1] = state_from_mujoco(state[:, qa:qa + 7], state[:, va:va + 6], self.com_m).T
+            if self.n_sensors:
+                clear[k] = sens.min(axis=(1, 2))
+        return Rollouts(states, clear)
+
+    def close(self) -> None:
+        """Stop the thread pool."""
+        if self._runner is not None:
+            self._runner.close()
+            self._runner = None
+
+
+def _cpu_count() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+@register("mppi")
+class MPPIController(Controller):
+    """Sampling-based MPC (module docstring).
+
+    Args:
+        params: :class:`MPPIParams` (None: the defaults).
+
+    I/O: ``compute`` takes the measured state and the reference and returns the actuators'
+    controls (:class:`~mjquad.control.base.RotorThrusts`) of the plan's first step.
+    """
+
+    Params = MPPIParams
+    #: The update this controller uses when its parameters do not say (``mppi``).
+    DEFAULT_UPDATE = "mppi"
+
+    def __init__(self, params: MPPIParams | None = None):
+        self.params = params or MPPIParams()
+
+    @property
+    def rule(self) -> str:
+        return self.params.update
+
+    def _steps(self, ctx: ControllerContext) -> int:
+        return max(1, int(round(self.params.horizon_s / ctx.control_dt_s)))
+
+    def check(self, ctx: ControllerContext) -> None:
+        ratio = self.params.knot_dt_s / ctx.control_dt_s
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ConfigError(f"{self.name}.knot_dt_s", f"expected a whole number of control periods ({ctx.control_dt_s:g} s), "
+                                                        f"got {self.params.knot_dt_s:g} s")
+        if ctx.params.allocation is None:
+            raise ConfigError(self.name, f"vehicle {ctx.params.name} has no allocation to sample its inputs through")
+
+    def plan_steps(self, ctx: ControllerContext) -> int:
+        return self._steps(ctx)
+
+    def reset(self, ctx: ControllerContext) -> None:
+        self.check(ctx)
+        p = self.params
+        self.dt_s = ctx.control_dt_s
+        self.K = self._steps(ctx)
+        self.model = RigidBodyModel.from_vehicle(ctx.params)
+        self.loop = lp = RateLoop.of(p, self.model, ctx.params)
+        sigma = np.array([p.noise_thrust_n or 0.15 * lp.hover_n,
+                          p.noise_rate_radps or 0.5 * lp.rate_max_radps[0],
+                          p.noise_rate_radps or 0.5 * lp.rate_max_radps[1],
+                          p.noise_yaw_rate_radps or 0.5 * lp.rate_max_radps[2]])
+        low = np.concatenate([[lp.thrust_min_n], -lp.rate_max_radps])
+        high = np.concatenate([[lp.thrust_max_n], lp.rate_max_radps])
+        self.planner = SplinePlanner(4, self.K, self.dt_s, p.knot_dt_s, p.spline, sigma, low, high,
+                                     np.array([lp.hover_n, 0.0, 0.0, 0.0]), ctx.rng)
+        if p.backend == "mujoco":
+            self.backend = MujocoRollout(lp, ctx, self.dt_s, cutoff_m=p.clearance_margin_m + 1.0)
+        else:
+            self.backend = NumpyRollout(self.model, lp, ctx, self.dt_s)
+        self.radius_m, self.half_height_m = ctx.params.radius_m, ctx.params.half_height_m
+        self._tick = None
+        self._plan = None
+        self._best = self._shown = None
+        self._u_last = np.array([lp.hover_n, 0.0, 0.0, 0.0])
+        self.ticks = 0
+        self.collision_free_ticks = 0
+        self.ess_sum = 0.0
+        self.min_planned_clearance_m = math.inf
+
+    # -------------------------------------------------------------------------- the tick
+
+    def compute(self, t: float, state: VehicleState, ref: Reference) -> RotorThrusts:
+        tick = int(round(t / self.dt_s))
+        if self._tick is not None and tick > self._tick:
+            self.planner.advance(tick - self._tick)
+        self._tick = tick
+        x0 = np.concatenate([state.pos, state.vel, state.quat, state.omega])
+        knots, seqs = self.planner.sample(self.params.samples)
+        seqs = np.clip(seqs, self.planner.low, self.planner.high)
+        roll = self.backend.rollout(x0, seqs)
+        costs = self.cost(roll, seqs, t, ref)
+        lam = adaptive_temperature(costs, self.params.temperature)
+        w = self.planner.update(knots, costs, rule=self.rule, temperature=lam)
+        pos = roll.states[1:, 0:3]  # (K, 3, N)
+        self._plan = np.einsum("kin,n->ki", pos, w)
+        best = int(np.argmin(costs))
+        self._best = pos[:, :, best].copy()
+        self._shown = pos[:, :, 1:1 + ROLLOUTS_SHOWN].transpose(2, 0, 1).copy()
+        first = np.clip(self.planner.sequence()[0], self.planner.low, self.planner.high)
+        self._u_last = first
+        f = self.loop.controls(x0[:, None], first[:, None])[:, 0]
+        self.ticks += 1
+        self.ess_sum += effective_sample_size(w)
+        c = float(roll.clearance_m[:, best].min())
+        self.min_planned_clearance_m = min(self.min_planned_clearance_m, c)
+        self.collision_free_ticks += bool(np.all(roll.clearance_m[:, best] > 0.0))
+        return RotorThrusts(tuple(f.tolist()))
+
+    def cost(self, roll: Rollouts, seqs: np.ndarray, t: float, ref: Reference) -> np.ndarray:
+        """The cost (N,) of each rollout (module docstring)."""
+        p, h = self.params, self.dt_s
+        S = roll.states[1:]  # (K, 13, N)
+        times = t + h * np.arange(1, self.K + 1)
+        r_pos, r_vel, _ = ref.sample(times)
+        r_yaw = np.array([ref.yaw(float(x)) for x in times])
+        pos, vel, q = S[:, 0:3], S[:, 3:6], S[:, 6:10].transpose(1, 0, 2)  # q: (4, K, N)
+        e = np.linalg.norm(pos - r_pos[:, :, None], axis=1)
+        track = p.position_weight * HUBER_SCALE_M ** 2 * (np.sqrt(1.0 + (e / HUBER_SCALE_M) ** 2) - 1.0) * 2.0
+        track += p.velocity_weight * np.sum((vel - r_vel[:, :, None]) ** 2, axis=1)
+        yaw = np.arctan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
+        track += p.yaw_weight * 2.0 * (1.0 - np.cos(yaw - r_yaw[:, None]))
+        speed = np.linalg.norm(vel, axis=1)
+        ell = track + p.speed_weight * np.maximum(speed - p.cruise_speed_mps, 0.0) ** 2
+        u = seqs.transpose(1, 2, 0)  # (K, 4, N)
+        hover = self.loop.hover_n
+        ell += p.thrust_weight * ((u[:, 0] - hover) / hover) ** 2 + p.rate_weight * np.sum(u[:, 1:4] ** 2, axis=1)
+        scaled = np.concatenate([u[:, 0:1] / hover, u[:, 1:4]], axis=1)
+        prev = np.concatenate([[self._u_last[0] / hover], self._u_last[1:4]])[None, :, None]
+        du = np.diff(np.concatenate([np.broadcast_to(prev, (1, 4, u.shape[2])), scaled], axis=0), axis=0) / h
+        ell += p.smoothness_weight * np.sum(du ** 2, axis=1)
+        # the clearance barrier: obstacles and other vehicles, the floor, the ceiling, the walls
+        reach_h, reach_v = _hull_reach(q, self.radius_m, self.half_height_m)
+        gaps = [roll.clearance_m, pos[:, 2] - reach_v - _FLOOR_M, CEILING_M - (pos[:, 2] + reach_v),
+                ARENA_LIMIT_M - (np.maximum(np.abs(pos[:, 0]), np.abs(pos[:, 1])) + reach_h)]
+        m = p.clearance_margin_m
+        for d in gaps:
+            ell += p.clearance_weight * (np.maximum(m - d, 0.0) / m) ** 2 + p.collision_weight * (d < 0.0)
+        total = h * ell.sum(axis=0) + p.terminal_weight * track[-1]
+        return np.where(np.isfinite(total), total, np.inf)
+
+    # -------------------------------------------------------------------------- reporting
+
+    def plan(self) -> np.ndarray | None:
+        return self._plan
+
+    def planned_positions(self) -> tuple[float, float, np.ndarray] | None:
+        if self._plan is None:
+            return None
+        return self._tick * self.dt_s, self.dt_s, self._plan
+
+    def rollouts(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The last tick's best rollout (K, 3) and :data:`ROLLOUTS_SHOWN` sampled ones (n, K, 3) [m]."""
+        if self._best is None:
+            return None
+        return self._best, self._shown
+
+    def stats(self) -> dict[str, Any]:
+        ticks = getattr(self, "ticks", 0)
+        return {
+            "samples": self.params.samples,
+            "update": self.rule,
+            "backend": self.params.backend,
+            "control_ticks": ticks,
+            "mean_effective_samples": self.ess_sum / ticks if ticks else None,
+            "best_rollout_collision_free_ticks": getattr(self, "collision_free_ticks", 0),
+            "min_planned_clearance_m": (self.min_planned_clearance_m if ticks and math.isfinite(self.min_planned_clearance_m)
+                                        else None),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictiveSamplingParams(MPPIParams):
+    """``predictive-sampling``: ``mppi``'s parameters with the best-sample update."""
+
+    update: str = knob("best", "-", None, doc="mppi (weighted mean) or best (predictive sampling)")
+
+
+@register("predictive-sampling")
+class PredictiveSamplingController(MPPIController):
+    """Predictive sampling (Howell et al. 2022): the best of N noisy splines, no weighting; the
+    rest is ``mppi``'s (module docstring).
+    """
+
+    Params = PredictiveSamplingParams
+
+    def __init__(self, params: MPPIParams | None = None):
+        super().__init__(params or PredictiveSamplingParams())
