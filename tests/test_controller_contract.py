@@ -6,7 +6,8 @@ controller, so a new one (a built-in or a plugin's) is held to them without a te
 - ``reset`` clears all state: after a flight, a reset and the same inputs give bit-identical
   outputs, and so does a fresh instance;
 - ``compute`` (and ``inner`` for inner-loop controllers) returns a finite Command within what
-  the vehicle's rotors can produce, on a few states around the reference;
+  the vehicle's rotors can produce, on a few states around the reference (or rotor thrusts, each
+  within its actuator's range);
 - ``stats()`` is JSON-serialisable;
 - parameters round-trip: resolved values → dataclasses → the same values; resolved values →
   spec string → the same values; creating from the resolved values is creating from defaults;
@@ -25,7 +26,7 @@ import pytest
 
 from mjquad import control
 from mjquad.control import params as P
-from mjquad.control.base import Command, ControllerContext
+from mjquad.control.base import Command, ControllerContext, RotorThrusts
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.base import WaypointSchedule
@@ -47,7 +48,9 @@ OBSTACLE = Obstacle(center=(1.2, 0.3), radius=0.15)
 @pytest.fixture(scope="module")
 def vehicle():
     """The shipped vehicle as read back from the compiled MJCF (mass, inertia, allocation)."""
-    return prepare(scenarios.load_scenario("square"), "pd").world.vehicles[0]
+    vp = prepare(scenarios.load_scenario("square"), "pd").world.vehicles[0]
+    VEHICLE[:] = [vp]
+    return vp
 
 
 def context(vp) -> ControllerContext:
@@ -90,9 +93,25 @@ def flight(c, vp) -> list[tuple[float, ...]]:
         else:
             cmds = [cmd]
         for cm in cmds:
+            if isinstance(cm, RotorThrusts):  # the actuators' controls: within their ranges, as the wrench they make
+                cm = _as_command(cm, VEHICLE[0])
             assert isinstance(cm, Command), type(cm)
             out.append(tuple(float(x) for x in cm))
     return out
+
+
+#: The vehicle the contract's flights are flown with (set by the ``vehicle`` fixture).
+VEHICLE: list = []
+
+
+def _as_command(rt: RotorThrusts, vp) -> Command:
+    """The Command (u, τ̃) that rotor thrusts within their ranges make (τ̃ = τ/I about each body axis)."""
+    f = np.array(rt.controls, dtype=float)
+    lo, hi = np.array(vp.ctrl_range, dtype=float).T
+    assert f.shape == lo.shape and (f >= lo).all() and (f <= hi).all(), f
+    u, tpsi, ttheta, tphi = np.array(vp.allocation, dtype=float) @ f
+    ixx, iyy, izz = vp.inertia_kgm2
+    return Command(float(u), float(tphi / ixx), float(ttheta / iyy), float(tpsi / izz))
 
 
 def limits(vp) -> tuple[tuple[float, float], np.ndarray]:

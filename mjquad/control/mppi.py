@@ -8,25 +8,27 @@ each out over the horizon on a model of the vehicle, scores it, and updates the 
 :mod:`mjquad.control.sampling`; this module is the quadrotor: what is sampled, how it is rolled
 out, what it costs.
 
-**What is sampled: collective thrust and body rates, with a rate loop inside the rollout.**
+**What is sampled: the thrust and the body rates, with a rate loop inside the rollout.**
 Sampling the m rotor thrusts directly asks the noise to find attitude manoeuvres: a rotor pair's
 difference is an angular *acceleration*, so white noise on it is a random walk of the rate and a
 random walk of a random walk of the attitude, and almost every sample tumbles within the horizon
 (at 77.6 rad/s² of the AR.Drone's roll authority, a 10 % noise on one rotor over 0.1 s tilts it
 by 4°, and it has 50 such steps a second). The usual quadrotor MPPI (Williams et al., Pravitra et
-al. 2020) samples the collective thrust u [N] and the body rates ω_c [rad/s] instead, and closes
+al. 2020) samples the thrust u_z [N] and the body rates ω_c [rad/s] instead, and closes
 a rate loop inside the rollout:
 
-    τ̃ = K_ω (ω_c − ω),    τ = I τ̃ + ω × I ω,    f = clip(A⁺ (u, τ), ctrlrange)
+    τ̃ = K_ω (ω_c − ω),    τ = I τ̃ + ω × I ω,    f = clip(A⁺ (u_z / cos θ, τ), ctrlrange)
 
 with A the vehicle's allocation (its body rows) and A⁺ its pseudo-inverse (the inverse for four
-rotors), evaluated at each control step's start and held for the step, exactly as the vehicle
+rotors), θ the tilt (cos θ at least :data:`MIN_COS_TILT`), evaluated at each control step's start and held for the step, exactly as the vehicle
 then flies it: ``compute`` returns the rotor thrusts f of the plan's first step at the measured
 state (:class:`~mjquad.control.base.RotorThrusts`). The inputs reach the actuators through this
 parameterisation only, so every rotor thrust the planner considers, and every one it commands, is
 within that actuator's ``ctrlrange``; u and ω_c are clipped to their own bounds as they are
-sampled. A sampled rate sequence now maps to the attitude by one integration, the thrust to the
-vertical acceleration directly.
+sampled. A sampled rate sequence now maps to the attitude by one integration, and the sampled thrust u_z
+is the thrust's *vertical* component, to the vertical acceleration directly, whatever the tilt.
+The rate noise tilts every sample at random; sampled as the collective thrust, each tilt would
+also cost the sample lift (cos θ < 1), coupling the two inputs' noise.
 
 The loop's gain is K_ω = 1/``rate_time_constant_s`` (0.05 s: 2.5 control periods at 50 Hz, so
 the loop sampled at the control rate has K_ω h = 0.4, close to its continuous response, and 20
@@ -55,13 +57,19 @@ from :data:`MIN_THRUST_FRACTION` of hover to the rotors' sum.
 
 **Cost** of a rollout, a sum over its K steps of the rate ℓ times h, plus a terminal term:
 
-    ℓ = w_p H(‖p − r‖) + w_v ‖v − ṙ‖² + w_s max(0, ‖v‖ − v_c)² + w_ψ 2(1 − cos(ψ − ψ_r))
+    ℓ = w_p H(‖p − r‖_xy) + w_z (z − r_z)² + w_v ‖v − ṙ‖² + w_s max(0, ‖v‖ − v_c)² + w_ψ 2(1 − cos(ψ − ψ_r))
         + w_u ((u − u_hover)/u_hover)² + w_ω ‖ω_c‖² + w_Δ ‖Δ(u/u_hover, ω_c)/h‖²
         + Σ_obstacles, vehicles, floor, ceiling, walls  [w_c (max(0, m − d)/m)² + w_x·[d < 0]]
 
-H is the pseudo-Huber loss of scale 1 m (quadratic near the reference, linear beyond it, so a
-far goal pulls with a bounded force and the speed term w_s bounds how fast it is approached:
-``cruise_speed_mps``). d is a signed distance from the vehicle's hull: to an obstacle's surface
+‖p − r‖_xy is the geodesic distance around the obstacles for a waypoint schedule
+(:mod:`mjquad.control.navigation`, ``navigation``; the straight one for a trajectory, whose
+reference moves on, and without obstacles): scored by the straight distance, every rollout
+that goes round a wall of trees costs more than one that waits in front of it. H is the
+pseudo-Huber loss of scale 1 m, 2(√(1 + e²) − 1) (quadratic near the reference, linear
+beyond it, so a far goal pulls with a bounded force and the speed term w_s bounds how fast it is
+approached: ``cruise_speed_mps``). The altitude has a quadratic term of its own: inside the
+horizontal distance's norm a height error would be almost free while the goal is far (its
+gradient scales with e_z/‖e‖), and the vehicle would sag. d is a signed distance from the vehicle's hull: to an obstacle's surface
 (a vertical cylinder: the horizontal gap less the hull's reach r + h_v sin(tilt), or the vertical
 gap above its top, the larger, as :func:`mjquad.flight.metrics.clearance` counts it); to another
 vehicle's hull (centre distance less both radii); to the floor and ceiling and the arena's walls
@@ -89,6 +97,7 @@ import numpy as np
 
 from mjquad.control import register
 from mjquad.control.base import Controller, ControllerContext, RotorThrusts
+from mjquad.control.navigation import NavigationField
 from mjquad.control.params import check_knobs, knob
 from mjquad.control.sampling import SPLINE_KINDS, UPDATES, SplinePlanner, adaptive_temperature, effective_sample_size
 from mjquad.dynamics.envelope import angular_authority
@@ -102,6 +111,8 @@ __all__ = [
     "BACKENDS",
     "MIN_THRUST_FRACTION",
     "HUBER_SCALE_M",
+    "NOISE_THRUST_FRACTION",
+    "NOISE_RATE_FRACTION",
     "ROLLOUTS_SHOWN",
     "MPPIParams",
     "RateLoop",
@@ -109,18 +120,37 @@ __all__ = [
     "NumpyRollout",
     "MujocoRollout",
     "MPPIController",
+    "PredictiveSamplingParams",
     "PredictiveSamplingController",
+    "MIN_COS_TILT",
+    "CUTOFF_PAD_M",
+    "CEILING_M",
 ]
 
 #: The rollout back-ends (module docstring).
 BACKENDS = ("numpy", "mujoco")
-#: The smallest collective thrust sampled, as a fraction of hover [-]: 0.3 g of downward
+#: The smallest thrust u_z sampled, as a fraction of hover [-]: 0.3 g of downward
 #: acceleration at most, so a sample never asks the rotors to idle (a vehicle that drops is
 #: slow to catch).
 MIN_THRUST_FRACTION = 0.3
+#: The default noise σ of the thrust's knots, as a fraction of hover [-], and of the rates', as a
+#: fraction of their bounds [-]. MPPI's new plan is a weighted mean of the samples, so each tick
+#: it moves by about σ/√ESS at random (ESS the weights' effective sample size, about 80 of 256 at
+#: the default temperature): hovering in open space with σ = 15 % of hover and half the rate bound
+#: the height wandered by 0.07 m (std over 5 s, seed 0), with 5 % and 20 % by 0.026 m, and the
+#: forest's gaps are still found (the noise over a 1 s horizon moves a rollout's end by about a
+#: metre sideways).
+NOISE_THRUST_FRACTION = 0.05
+NOISE_RATE_FRACTION = 0.2
 #: The pseudo-Huber scale of the position cost [m]: quadratic within about 1 m of the
 #: reference, linear beyond (module docstring).
 HUBER_SCALE_M = 1.0
+#: The smallest cos(tilt) the thrust is compensated for [-] (60°): beyond, the vertical component
+#: asked is not held (the rotors' sum bounds it anyway).
+MIN_COS_TILT = 0.5
+#: The clearance is computed up to the margin plus this [m] (beyond, the barrier is zero and
+#: the distance is reported as the cutoff: MuJoCo's distance sensor's ``cutoff``).
+CUTOFF_PAD_M = 0.5
 #: Rollouts kept for the plan figure besides the best one.
 ROLLOUTS_SHOWN = 8
 #: Above this height [m] is the ceiling of the arena (the simulation's z limit is 5 m: 1 m of room).
@@ -141,14 +171,16 @@ class MPPIParams:
     update: str = knob("mppi", "-", None, doc="mppi (weighted mean) or best (predictive sampling)")
     temperature: float = knob(0.3, "-", "(0, inf)", doc="λ over the costs' spread (median − min): the adaptive MPPI temperature")
     backend: str = knob("numpy", "-", None, doc="rollouts on the shared nonlinear model (numpy) or the MuJoCo scene (mujoco)")
-    noise_thrust_n: float | None = knob(None, "N", "(0, inf)", doc="σ of the collective thrust's knots (none: 15 % of hover)")
-    noise_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the roll and pitch rates' knots (none: half their bound)")
-    noise_yaw_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the yaw rate's knots (none: half its bound)")
+    noise_thrust_n: float | None = knob(None, "N", "(0, inf)", doc="σ of the thrust u_z's knots (none: 5 % of hover)")
+    noise_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the roll and pitch rates' knots (none: 20 % of their bound)")
+    noise_yaw_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the yaw rate's knots (none: 20 % of its bound)")
     rate_time_constant_s: float = knob(0.05, "s", "(0, 1]", doc="1/K_ω, the time constant of the rate loop inside the rollout")
     rate_authority_fraction: float = knob(0.7, "-", "(0, 1]", doc="fraction of the angular authority a rate step from rest asks (the rate bounds)")
+    navigation: bool = knob(True, "-", None, doc="score a waypoint by the geodesic distance around the obstacles (false: the straight one)")
     cruise_speed_mps: float = knob(1.0, "m/s", "(0, inf)", doc="v_c, above which speed is penalised")
     clearance_margin_m: float = knob(0.3, "m", "(0, inf)", doc="m, the hull-to-surface gap where the clearance barrier starts")
-    position_weight: float = knob(2.0, "1/(m s)", "[0, inf)", doc="w_p of the position error's pseudo-Huber loss")
+    position_weight: float = knob(10.0, "1/(m s)", "[0, inf)", doc="w_p of the position error's pseudo-Huber loss")
+    altitude_weight: float = knob(30.0, "1/(m² s)", "[0, inf)", doc="w_z of the squared altitude error")
     velocity_weight: float = knob(0.2, "s/m²", "[0, inf)", doc="w_v of the squared velocity error")
     speed_weight: float = knob(20.0, "s/m²", "[0, inf)", doc="w_s of the squared speed above v_c")
     yaw_weight: float = knob(1.0, "1/s", "[0, inf)", doc="w_ψ of the yaw error 2(1 − cos e_ψ)")
@@ -173,7 +205,7 @@ class RateLoop:
     Attributes:
         gain_per_s: K_ω [1/s].
         rate_max_radps: (3,) bounds of ω_c on body x, y, z [rad/s].
-        thrust_min_n, thrust_max_n: the collective thrust's bounds [N].
+        thrust_min_n, thrust_max_n: the bounds of the thrust's vertical component u_z [N].
         hover_n: the hover thrust m g [N].
         inertia_kgm2: I (3, 3).
         mixer: A⁺ (n_u, 4), body wrench (u, τx, τy, τz) → actuator controls.
@@ -201,14 +233,15 @@ class RateLoop:
                    np.asarray(model.inertia_kgm2, dtype=float), np.linalg.pinv(body), model.input_low, model.input_high)
 
     def controls(self, s: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Actuator controls (n_u, N) at states s (13, N) for commands c (4, N) = (u, ω_c), clipped
+        """Actuator controls (n_u, N) at states s (13, N) for commands c (4, N) = (u_z, ω_c), clipped
         to the ctrlrange (module docstring).
         """
         om = s[10:13]
         acc = self.gain_per_s * (c[1:4] - om)
         h = self.inertia_kgm2 @ om
         tau = self.inertia_kgm2 @ acc + np.stack([om[1] * h[2] - om[2] * h[1], om[2] * h[0] - om[0] * h[2], om[0] * h[1] - om[1] * h[0]])
-        w = np.concatenate([c[0:1], tau], axis=0)
+        cos_tilt = np.maximum(1.0 - 2.0 * (s[7] * s[7] + s[8] * s[8]), MIN_COS_TILT)
+        w = np.concatenate([(c[0] / cos_tilt)[None], tau], axis=0)
         return np.clip(self.mixer @ w, self.low[:, None], self.high[:, None])
 
 
@@ -235,8 +268,8 @@ def _hull_reach(q: np.ndarray, radius_m: float, half_height_m: float) -> tuple[n
 class NumpyRollout:
     """The ``numpy`` back-end: the shared nonlinear model, batched (module docstring)."""
 
-    def __init__(self, model: RigidBodyModel, loop: RateLoop, ctx: ControllerContext, dt_s: float):
-        self.model, self.loop, self.dt_s = model, loop, dt_s
+    def __init__(self, model: RigidBodyModel, loop: RateLoop, ctx: ControllerContext, dt_s: float, cutoff_m: float):
+        self.model, self.loop, self.dt_s, self.cutoff_m = model, loop, dt_s, cutoff_m
         self.radius_m, self.half_height_m = ctx.params.radius_m, ctx.params.half_height_m
         self.obstacles = tuple(ctx.obstacles)
         self.scene = ctx.scene
@@ -256,29 +289,33 @@ class NumpyRollout:
     def rollout(self, x0: np.ndarray, commands: np.ndarray) -> Rollouts:
         """Roll out commands (N, K, 4) from the state x0 (13,)."""
         cmd = np.ascontiguousarray(commands.transpose(1, 2, 0))  # (K, 4, N)
-        states, _ = self.model.rollout_closed_loop(x0, lambda k, s: self.loop.controls(s, cmd[k]), cmd.shape[0], self.dt_s)
+        states, _ = self.model.rollout_closed_loop(x0, lambda k, s: self.loop.controls(s, cmd[k]), n_steps=cmd.shape[0],
+                                                    dt_s=self.dt_s)
         return Rollouts(states, self.clearance(states))
 
     def clearance(self, states: np.ndarray) -> np.ndarray:
-        """(K, N) signed hull distance to the obstacles and the other vehicles [m]."""
+        """(K, N) signed hull distance to the obstacles and the other vehicles [m], at most the
+        cutoff (as MuJoCo's distance sensor reports it; +inf with neither).
+        """
         p, q = states[1:, 0:3], states[1:, 6:10].transpose(1, 0, 2)
         out = np.full(p.shape[0:1] + p.shape[2:], np.inf)
-        if not self.obstacles and self.scene is None:
+        others = self.others()
+        if not self.obstacles and not others:
             return out
         reach_h, reach_v = _hull_reach(q, self.radius_m, self.half_height_m)
         lo, hi = p.min(axis=(0, 2)), p.max(axis=(0, 2))
         for o in self.obstacles:
-            far = o.radius + self.radius_m + self.half_height_m
+            far = o.radius + self.radius_m + self.half_height_m + self.cutoff_m
             if (o.center[0] < lo[0] - far or o.center[0] > hi[0] + far or o.center[1] < lo[1] - far or o.center[1] > hi[1] + far):
-                continue  # no rollout comes near it: its distance is above any margin that matters here
+                continue  # every rollout is beyond the cutoff from it
             horiz = np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1]) - o.radius - reach_h
             vert = p[:, 2] - reach_v - o.height
             np.minimum(out, np.maximum(horiz, vert), out=out)
         t = self.dt_s * np.arange(1, p.shape[0] + 1)
-        for c, v, r in self.others():
+        for c, v, r in others:
             d = np.linalg.norm(p - (c[None, :] + t[:, None] * v[None, :])[:, :, None], axis=1) - r - reach_h
             np.minimum(out, d, out=out)
-        return out
+        return np.minimum(out, self.cutoff_m)
 
 
 class MujocoRollout:
@@ -407,19 +444,22 @@ class MPPIController(Controller):
         self.K = self._steps(ctx)
         self.model = RigidBodyModel.from_vehicle(ctx.params)
         self.loop = lp = RateLoop.of(p, self.model, ctx.params)
-        sigma = np.array([p.noise_thrust_n or 0.15 * lp.hover_n,
-                          p.noise_rate_radps or 0.5 * lp.rate_max_radps[0],
-                          p.noise_rate_radps or 0.5 * lp.rate_max_radps[1],
-                          p.noise_yaw_rate_radps or 0.5 * lp.rate_max_radps[2]])
+        sigma = np.array([p.noise_thrust_n or NOISE_THRUST_FRACTION * lp.hover_n,
+                          p.noise_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[0],
+                          p.noise_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[1],
+                          p.noise_yaw_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[2]])
         low = np.concatenate([[lp.thrust_min_n], -lp.rate_max_radps])
         high = np.concatenate([[lp.thrust_max_n], lp.rate_max_radps])
         self.planner = SplinePlanner(4, self.K, self.dt_s, p.knot_dt_s, p.spline, sigma, low, high,
                                      np.array([lp.hover_n, 0.0, 0.0, 0.0]), ctx.rng)
+        cutoff = p.clearance_margin_m + CUTOFF_PAD_M
         if p.backend == "mujoco":
-            self.backend = MujocoRollout(lp, ctx, self.dt_s, cutoff_m=p.clearance_margin_m + 1.0)
+            self.backend = MujocoRollout(lp, ctx, self.dt_s, cutoff_m=cutoff)
         else:
-            self.backend = NumpyRollout(self.model, lp, ctx, self.dt_s)
+            self.backend = NumpyRollout(self.model, lp, ctx, self.dt_s, cutoff_m=cutoff)
         self.radius_m, self.half_height_m = ctx.params.radius_m, ctx.params.half_height_m
+        grow = self.radius_m + self.half_height_m + p.clearance_margin_m
+        self.nav = NavigationField(ctx.obstacles, grow) if (p.navigation and ctx.obstacles) else None
         self._tick = None
         self._plan = None
         self._best = self._shown = None
@@ -438,9 +478,8 @@ class MPPIController(Controller):
         self._tick = tick
         x0 = np.concatenate([state.pos, state.vel, state.quat, state.omega])
         knots, seqs = self.planner.sample(self.params.samples)
-        seqs = np.clip(seqs, self.planner.low, self.planner.high)
         roll = self.backend.rollout(x0, seqs)
-        costs = self.cost(roll, seqs, t, ref)
+        costs = self.cost(roll, seqs, t=t, ref=ref)
         lam = adaptive_temperature(costs, self.params.temperature)
         w = self.planner.update(knots, costs, rule=self.rule, temperature=lam)
         pos = roll.states[1:, 0:3]  # (K, 3, N)
@@ -458,7 +497,7 @@ class MPPIController(Controller):
         self.collision_free_ticks += bool(np.all(roll.clearance_m[:, best] > 0.0))
         return RotorThrusts(tuple(f.tolist()))
 
-    def cost(self, roll: Rollouts, seqs: np.ndarray, t: float, ref: Reference) -> np.ndarray:
+    def cost(self, roll: Rollouts, seqs: np.ndarray, *, t: float, ref: Reference) -> np.ndarray:
         """The cost (N,) of each rollout (module docstring)."""
         p, h = self.params, self.dt_s
         S = roll.states[1:]  # (K, 13, N)
@@ -466,8 +505,10 @@ class MPPIController(Controller):
         r_pos, r_vel, _ = ref.sample(times)
         r_yaw = np.array([ref.yaw(float(x)) for x in times])
         pos, vel, q = S[:, 0:3], S[:, 3:6], S[:, 6:10].transpose(1, 0, 2)  # q: (4, K, N)
-        e = np.linalg.norm(pos - r_pos[:, :, None], axis=1)
-        track = p.position_weight * HUBER_SCALE_M ** 2 * (np.sqrt(1.0 + (e / HUBER_SCALE_M) ** 2) - 1.0) * 2.0
+        err = pos - r_pos[:, :, None]
+        e = self._horizontal_distance(pos, r_pos, ref)
+        track = p.position_weight * 2.0 * HUBER_SCALE_M ** 2 * (np.sqrt(1.0 + (e / HUBER_SCALE_M) ** 2) - 1.0)
+        track += p.altitude_weight * err[:, 2] ** 2
         track += p.velocity_weight * np.sum((vel - r_vel[:, :, None]) ** 2, axis=1)
         yaw = np.arctan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] ** 2 + q[3] ** 2))
         track += p.yaw_weight * 2.0 * (1.0 - np.cos(yaw - r_yaw[:, None]))
@@ -489,6 +530,20 @@ class MPPIController(Controller):
             ell += p.clearance_weight * (np.maximum(m - d, 0.0) / m) ** 2 + p.collision_weight * (d < 0.0)
         total = h * ell.sum(axis=0) + p.terminal_weight * track[-1]
         return np.where(np.isfinite(total), total, np.inf)
+
+    def _horizontal_distance(self, pos: np.ndarray, r_pos: np.ndarray, ref: Reference) -> np.ndarray:
+        """(K, N) the horizontal distance [m] of positions (K, 3, N) to the reference (K, 3): the
+        geodesic one around the obstacles for a waypoint schedule when ``navigation`` is on, else
+        the straight one.
+        """
+        if self.nav is None or ref.feed_forward:
+            return np.hypot(pos[:, 0] - r_pos[:, 0, None], pos[:, 1] - r_pos[:, 1, None])
+        out = np.empty(pos.shape[0:1] + pos.shape[2:])
+        targets, which = np.unique(r_pos[:, 0:2], axis=0, return_inverse=True)
+        for i, target in enumerate(targets):
+            rows = which.ravel() == i
+            out[rows] = self.nav.distance(target, pos[rows, 0], pos[rows, 1])
+        return out
 
     # -------------------------------------------------------------------------- reporting
 

@@ -70,7 +70,7 @@ UPDATES = ("mppi", "best")
 _WHOLE_TOL = 1e-9
 
 
-def interpolation_matrix(phase_s: float, n_steps: int, dt_s: float, knot_dt_s: float, n_knots: int, kind: str) -> np.ndarray:
+def interpolation_matrix(phase_s: float, n_steps: int, dt_s: float, *, knot_dt_s: float, n_knots: int, kind: str) -> np.ndarray:
     """M (n_steps, n_knots): the inputs at times phase + k·h (k = 0 … n_steps − 1, relative to the
     first knot) as M @ knots, for knots every ``knot_dt_s`` [s] (the last one held beyond its time).
     """
@@ -149,7 +149,7 @@ class SplinePlanner:
         self.rng = rng
         self.knots = np.tile(self.nominal, (self.n_knots, 1))
         self.phase_steps = 0
-        self._M = [interpolation_matrix(p * dt_s, n_steps, dt_s, self.knot_dt_s, self.n_knots, kind)
+        self._M = [interpolation_matrix(p * dt_s, n_steps, dt_s, knot_dt_s=self.knot_dt_s, n_knots=self.n_knots, kind=kind)
                    for p in range(self.steps_per_knot)]
 
     @property
@@ -167,17 +167,17 @@ class SplinePlanner:
 
     def sequence(self, knots: np.ndarray | None = None) -> np.ndarray:
         """The inputs (K, n_u) of ``knots`` (J, n_u) (default: the nominal), or (N, K, n_u) of (N, J, n_u)."""
-        kn = self.knots if knots is None else knots
-        return np.einsum("kj,...ju->...ku", self.matrix, kn)
+        return self.matrix @ (self.knots if knots is None else knots)
 
     def sample(self, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
         """(knots (N, J, n_u), sequences (N, K, n_u)) of N samples: the nominal first (no noise),
-        then N − 1 perturbed by the noise and clipped to the bounds.
+        then N − 1 perturbed by the noise, the knots and the sequences clipped to the bounds (a
+        cubic between two knots at a bound may overshoot it).
         """
         eps = self.rng.standard_normal((n_samples, self.n_knots, self.n_inputs)) * self.noise_std
         eps[0] = 0.0
         knots = np.clip(self.knots[None] + eps, self.low, self.high)
-        return knots, self.sequence(knots)
+        return knots, np.clip(self.sequence(knots), self.low, self.high)
 
     def update(self, knots: np.ndarray, costs: np.ndarray, *, rule: str, temperature: float) -> np.ndarray:
         """Set the nominal knots from the samples ``knots`` (N, J, n_u) and their ``costs`` (N,) by

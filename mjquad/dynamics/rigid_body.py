@@ -475,7 +475,7 @@ class RigidBodyModel:
             out[k + 1] = self._rk4(out[k], w[k], dt_s)
         return out.transpose(0, 2, 1)
 
-    def rollout_closed_loop(self, x0: np.ndarray, law, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def rollout_closed_loop(self, x0: np.ndarray, law, *, n_steps: int, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         """A batch rolled out under a feedback law evaluated at each step's start and held for the
         step (a controller running at 1/``dt_s``), in the state-major layout the model integrates in.
 

@@ -64,6 +64,9 @@ __all__ = [
     "agile_duration_s",
     "agile_circle",
     "agile_lemniscate",
+    "FOREST_DURATION_S",
+    "FOREST_LAYOUTS",
+    "forest",
 ]
 
 #: Hover altitude of all the thesis' flights [m] (thesis §8).
@@ -393,4 +396,38 @@ def agile_lemniscate(speed_mps: float = AGILE_DEFAULT_SPEED_MPS) -> Scenario:
         reach_tolerance_m=AGILE_REACH_TOLERANCE_M,
         disturbances=agile_disturbances(),
         parameters=(("speed_mps", float(speed_mps)),),
+    )
+
+
+# =========================================================================== the cluttered benchmark
+# A forest of cylinders drawn from a layout seed, with a corridor checked when drawn
+# (mjquad.scenario.forest); docs/benchmark.md#the-forest runs it over ten layouts.
+
+#: The flight's length [s]: the 9 m from the start to the goal at the sampling planners' 1 m/s
+#: cruise speed, twice over for the detours and the start, plus the 7 s of settling a slower
+#: controller (the thesis' MPC at its 6° tilt limit) needs.
+FOREST_DURATION_S = 25.0
+#: The largest layout seed a spec may ask [-] (any integer from 0 draws a field; a bound keeps a
+#: typo out of a sweep).
+FOREST_LAYOUTS = 999
+
+
+@register("forest", (ScenarioParameter("layout", 0.0, 0.0, float(FOREST_LAYOUTS),
+                                       "the layout seed the trees are drawn from (an integer)"),))
+def forest(layout: float = 0.0) -> Scenario:
+    """16 trees of 0.1–0.3 m radius in the 6 m field about (0, 0), drawn from ``layout`` with a
+    corridor three hull diameters wide (mjquad.scenario.forest); from (-4.5, 0) to the goal
+    (4.5, 0) at 1 m altitude, 25 s.
+    """
+    from mjquad.scenario.forest import FOREST_GOAL_M, FOREST_START_M, forest_layout
+
+    if float(layout) != int(layout):
+        raise ConfigError("scenario forest.layout", f"expected an integer from 0 to {FOREST_LAYOUTS}, got {layout!r}")
+    f = forest_layout(int(layout))
+    return Scenario(
+        name="forest",
+        duration_s=FOREST_DURATION_S,
+        vehicles=(VehicleSpec("uav1", FOREST_START_M, (FOREST_GOAL_M,), FOREST_DURATION_S),),
+        obstacles=f.trees,
+        parameters=(("layout", float(layout)),),
     )
