@@ -18,6 +18,7 @@ result in ``table.md``.
     DIR/timing.csv, timing.md                     wall-clock numbers (solve-time percentiles, run time, throughput)
     DIR/plots/<scenario>_xy.png, _error.png       all controllers overlaid
     DIR/agile.csv, agile.md, plots/error_vs_speed.png   a sweep of a scenario parameter: tracking error against it
+    DIR/cluttered.csv, cluttered.md                     variants by a layout seed: each controller pooled over them
     DIR/video/<scenario>_seed<N>.mp4              the controllers side by side, tiled in one frame
     DIR/report.html                               all of it in one self-contained page
 
@@ -38,7 +39,8 @@ The modules, one job each:
 - :mod:`~mjquad.campaign.tables`, :mod:`~mjquad.campaign.timing_tables`, :mod:`~mjquad.campaign.headline`:
   the results, wall-clock and headline tables built from the runs;
 - :mod:`~mjquad.campaign.agile`: a sweep of a scenario parameter: the tracking error against it, the
-  highest value each controller flies;
+  highest value each controller flies; :mod:`~mjquad.campaign.cluttered`: variants by a layout seed
+  (the forest), each controller's success, time to goal, clearance and compute pooled over them;
 - :mod:`~mjquad.campaign.physics`: the identical-physics check; :mod:`~mjquad.campaign.plots`,
   :mod:`~mjquad.campaign.video`, :mod:`~mjquad.campaign.report` (HTML, from a jinja2 template);
 - :mod:`~mjquad.campaign.runner`: :func:`run_campaign`; :mod:`~mjquad.campaign.command`: ``mjquad compare``

@@ -35,6 +35,7 @@ from mjquad.campaign.document import Code, Column, Document, Paragraph, Section,
 from mjquad.campaign.spec import CampaignSpec
 from mjquad.campaign.stats import NO_INTERVAL, T_METHOD, Interval, mean_interval, wilson_interval
 from mjquad.scenario import Scenario
+from mjquad.scenario.builtin import parameters as scenario_parameters
 from mjquad.scenario.builtin import scenario_spec, split_scenario_spec
 
 __all__ = [
@@ -89,9 +90,10 @@ def parameter_sweeps(spec: CampaignSpec) -> list[ParameterSweep]:
     out = []
     for (base, vehicle), members in groups.items():
         keys = list(members[0][1])
+        ordered = {p.name for p in scenario_parameters(base) if p.ordered}
         for key in keys:
-            if len({p[key] for _, p in members}) < 2:
-                continue
+            if key not in ordered or len({p[key] for _, p in members}) < 2:
+                continue  # an unordered parameter (a layout seed) is pooled instead: mjquad.campaign.cluttered
             by_rest: dict[tuple, list[tuple[Scenario, dict[str, float]]]] = {}
             for s, p in members:
                 by_rest.setdefault(tuple((k, p[k]) for k in keys if k != key), []).append((s, p))

@@ -30,6 +30,7 @@ from mjquad import control
 from mjquad.campaign import report as report_mod
 from mjquad.campaign.aggregate import aggregate, collect
 from mjquad.campaign.agile import agile_document, agile_table, parameter_sweeps, point_results
+from mjquad.campaign.cluttered import cluttered_document, cluttered_table, pools
 from mjquad.campaign.document import Paragraph, Strong, to_csv, to_markdown
 from mjquad.campaign.executors import (
     WorkerCrashed,
@@ -158,6 +159,12 @@ def write_results(root: Path, spec: CampaignSpec, result: CampaignResult, *, ex:
     agile = agile_document(sweeps, rows, agg, outside=spec.outside_envelope) if sweeps else None
     if agile is not None:
         for name, text in (("agile.csv", to_csv(agile_table(sweeps, rows, agg))), ("agile.md", to_markdown(agile))):
+            atomic_write_text(root / name, text)
+            result.outputs[name] = str(root / name)
+    pooled = pools(spec)
+    if pooled:
+        for name, text in (("cluttered.csv", to_csv(cluttered_table(pooled, rows, agg))),
+                           ("cluttered.md", to_markdown(cluttered_document(pooled, rows, agg)))):
             atomic_write_text(root / name, text)
             result.outputs[name] = str(root / name)
     tt = timing_table(rows, agg)

@@ -7,6 +7,8 @@ Per vehicle (``metrics.json`` → ``vehicles.<name>``):
 - ``final_error_m``: distance to the last waypoint at the end of the run [m];
 - ``waypoints_reached`` / ``waypoints_total``: a waypoint is reached when the vehicle came within
   ``reach_tolerance_m`` of it while it was the active one (checked at every physics step);
+- ``goal_time_s``: for waypoints, the first time [s] the vehicle was within ``reach_tolerance_m``
+  of its last waypoint while that was the active one (None if never: the time to the goal);
 - ``max_tilt_deg``: largest angle between body z and world z [deg] over the physics steps;
 - ``min_clearance_m``: smallest distance from the collision hull to an obstacle's surface [m]
   over the physics steps (null without obstacles), see :func:`clearance`;
@@ -115,7 +117,10 @@ def vehicle_metrics(
         out["final_error_m"] = float(np.linalg.norm(pos_phys[-1] - last)) if len(pos_phys) else None
         idx = sched.indices(log.t_phys - log.physics_dt_s)  # reference active during step n
         d = np.linalg.norm(pos_phys - sched.waypoints[idx], axis=1)
-        reached = sorted({int(i) for i in idx[d <= scenario.reach_tolerance_m]})
+        within = d <= scenario.reach_tolerance_m
+        reached = sorted({int(i) for i in idx[within]})
+        at_goal = np.flatnonzero(within & (idx == len(spec.waypoints) - 1))
+        out["goal_time_s"] = float(log.t_phys[at_goal[0]]) if at_goal.size else None
         out["waypoints_reached"] = len(reached)
         out["waypoints_total"] = len(spec.waypoints)
     else:

@@ -85,6 +85,8 @@ class ScenarioParameter:
         default: the value when the spec does not give one.
         low, high: the values allowed, both included.
         doc: what it sets (one line).
+        ordered: whether its values are a quantity to plot results against (a speed), or only
+            labels of variants to pool (a layout seed: ``forest[layout=3]``).
     """
 
     name: str
@@ -92,6 +94,7 @@ class ScenarioParameter:
     low: float
     high: float
     doc: str
+    ordered: bool = True
 
 
 _REGISTRY: dict[str, Callable[..., Scenario]] = {}
@@ -413,7 +416,7 @@ FOREST_LAYOUTS = 999
 
 
 @register("forest", (ScenarioParameter("layout", 0.0, 0.0, float(FOREST_LAYOUTS),
-                                       "the layout seed the trees are drawn from (an integer)"),))
+                                       "the layout seed the trees are drawn from (an integer)", ordered=False),))
 def forest(layout: float = 0.0) -> Scenario:
     """16 trees of 0.1–0.3 m radius in the 6 m field about (0, 0), drawn from ``layout`` with a
     corridor three hull diameters wide (mjquad.scenario.forest); from (-4.5, 0) to the goal
