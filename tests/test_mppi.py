@@ -164,6 +164,25 @@ def test_the_two_backends_give_the_same_rollouts():
     assert np.abs(b.clearance_m[fin] - a.clearance_m[fin]).max() <= vp.half_height_m + bound
 
 
+def test_the_closed_loop_rollout_is_the_model_step():
+    """RigidBodyModel.rollout_closed_loop (its held-wrench RK4 for a diagonal inertia) is the
+    model's own step, repeated: the same arithmetic in another order, equal to rounding (50 steps
+    of states of order 1: far below 1e-12)."""
+    from mjquad.dynamics.rigid_body import RigidBodyModel
+
+    vp = build_scenario_world(load_scenario("obstacle")).vehicles[0]
+    m = RigidBodyModel.from_vehicle(vp)
+    rng = np.random.default_rng(2)
+    x0 = m.hover_state((0.0, 0.0, 1.0))
+    x0[10:13] = (0.5, -0.3, 0.2)
+    f = rng.uniform(0.5, 1.5, (50, 4, 8))
+    states, _ = m.rollout_closed_loop(x0, lambda k, s: f[k], n_steps=50, dt_s=0.02)
+    x = np.repeat(x0[None], 8, axis=0)
+    for k in range(50):
+        x = m.step(x, f[k].T, 0.02)
+        np.testing.assert_allclose(states[k + 1].T, x, rtol=0, atol=1e-12)
+
+
 # ---------------------------------------------------------------------------- flights
 
 

@@ -496,12 +496,57 @@ class RigidBodyModel:
         out = np.empty((n_steps + 1, STATE_SIZE, n))
         inputs = np.empty((n_steps, self.input_size, n))
         out[0] = s
+        fast = self._diagonal and not self.drag_nspm
         for k in range(n_steps):
             if k:
                 f = np.clip(law(k, out[k]), self.input_low[:, None], self.input_high[:, None])
             inputs[k] = f
-            out[k + 1] = self._rk4(out[k], self._body_wrench @ f, dt_s)
+            if fast:
+                self._rk4_held(out[k], self._body_wrench @ f, dt_s, out[k + 1])
+            else:
+                out[k + 1] = self._rk4(out[k], self._body_wrench @ f, dt_s)
         return out, inputs
+
+    def _rk4_held(self, s: np.ndarray, w: np.ndarray, dt_s: float, out: np.ndarray) -> None:
+        """:meth:`_rk4` into ``out`` for a diagonal inertia without drag, with what depends only on
+        the wrench (held over the step) computed once, not at each of the four stages: the same
+        arithmetic in fewer numpy calls (a batched rollout of a few hundred samples costs its
+        calls more than its arithmetic). Agrees with :meth:`_rk4` to rounding.
+        """
+        m, g = self.mass_kg, self.gravity_mps2
+        a2 = w[0] * (2.0 / m)  # 2u/m
+        az = w[0] * (1.0 / m) - g
+        I = self._inertia_diag
+        tau = w[1:4] * self._inertia_inv_diag[:, None]  # I⁻¹τ
+        gyro = ((I[_ROLL2] - I[_ROLL1]) * self._inertia_inv_diag)[:, None]  # (ω × Iω)_i / I_i = gyro_i ω_j ω_k
+        h2, h6 = 0.5 * dt_s, dt_s / 6.0
+        acc = np.empty_like(s)
+        x = s
+        k = np.empty_like(s)
+        for stage, c in enumerate((h2, h2, dt_s, 0.0)):
+            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+            k[0:3] = x[3:6]
+            np.multiply(qx * qz + qw * qy, a2, out=k[3])
+            np.multiply(qy * qz - qw * qx, a2, out=k[4])
+            k[5] = az - a2 * (qx * qx + qy * qy)
+            hw = 0.5 * x[10:13]
+            qv = x[7:10]
+            k[6] = -(hw * qv).sum(axis=0)
+            k[7:10] = qw * hw + (qv[_ROLL1] * hw[_ROLL2] - qv[_ROLL2] * hw[_ROLL1])
+            om = x[10:13]
+            k[10:13] = tau - gyro * (om[_ROLL1] * om[_ROLL2])
+            if stage == 0:
+                acc[:] = k
+            elif stage < 3:
+                acc += 2.0 * k
+            else:
+                acc += k
+            if c:
+                x = s + c * k
+        acc *= h6
+        acc += s
+        acc[6:10] /= np.sqrt((acc[6:10] * acc[6:10]).sum(axis=0))
+        out[:] = acc
 
     # ------------------------------------------------------------------------ Jacobians
 
