@@ -23,7 +23,7 @@ from mjquad.simulation.prepare import prepare
 NUMPY_FLIGHT_S, MUJOCO_FLIGHT_S = 4.0, 1.0
 NUMPY_SAMPLES = (64, 256, 512, 1024)
 MUJOCO_SAMPLES = (8, 16, 32)
-HORIZON_S = 1.0
+HORIZON_S = 0.5  # the default
 CONTROL_DT_S = 0.02
 
 
@@ -38,7 +38,7 @@ def run() -> str:
     rows = []
     for backend, samples, dur in ([("numpy", n, NUMPY_FLIGHT_S) for n in NUMPY_SAMPLES]
                                   + [("mujoco", n, MUJOCO_FLIGHT_S) for n in MUJOCO_SAMPLES]):
-        t = _ticks(f"mppi[backend={backend},samples={samples}]", dur)
+        t = _ticks(f"mppi[backend={backend},samples={samples},horizon_s={HORIZON_S:g}]", dur)
         med = float(np.median(t))
         rows.append((backend, samples, 1e3 * med, 1e3 * float(np.percentile(t, 95)), float(np.mean(t > CONTROL_DT_S)),
                      samples * steps / med))

@@ -138,10 +138,12 @@ MIN_THRUST_FRACTION = 0.3
 #: it moves by about σ/√ESS at random (ESS the weights' effective sample size, about 80 of 256 at
 #: the default temperature): hovering in open space with σ = 15 % of hover and half the rate bound
 #: the height wandered by 0.07 m (std over 5 s, seed 0), with 5 % and 20 % by 0.026 m, and the
-#: forest's gaps are still found (the noise over a 1 s horizon moves a rollout's end by about a
-#: metre sideways).
+#: forest's gaps are still found (the geodesic cost, not the noise, chooses the gap).
 NOISE_THRUST_FRACTION = 0.05
 NOISE_RATE_FRACTION = 0.2
+#: The default horizon (``horizon_s``, 0.5 s) is argued in docs/controllers.md: with the geodesic
+#: tracking cost the horizon needs to see only the next trees, not the gap far ahead; over the
+#: forest's ten layouts 0.5 s and 1 s both reached every goal without contact, and 0.5 s costs half.
 #: The pseudo-Huber scale of the position cost [m]: quadratic within about 1 m of the
 #: reference, linear beyond (module docstring).
 HUBER_SCALE_M = 1.0
@@ -165,7 +167,7 @@ class MPPIParams:
     """The user-facing parameters of ``mppi`` and ``predictive-sampling`` (module docstring)."""
 
     samples: int = knob(256, "-", "[2, 100000]", doc="N, control sequences sampled per tick (one of them the previous plan)")
-    horizon_s: float = knob(1.0, "s", "[0.1, 5]", doc="T, the horizon the sequences span")
+    horizon_s: float = knob(0.5, "s", "[0.1, 5]", doc="T, the horizon the sequences span")
     knot_dt_s: float = knob(0.1, "s", "(0, 1]", doc="Δ, the spline's knot spacing (a whole number of control periods)")
     spline: str = knob("cubic", "-", None, doc="interpolation of the knots: zero (zero-order hold) or cubic (Catmull–Rom)")
     update: str = knob("mppi", "-", None, doc="mppi (weighted mean) or best (predictive sampling)")

@@ -24,8 +24,8 @@ sequences in one matrix product:
   σ explores the position about twice as much as the zero-order hold.
 
 ``cubic`` is the default: the rates it commands are continuous, which the rate loop follows
-without the jerks of the staircase, and its smoothness lets knots be few (Δ = 0.1 s over 1 s:
-11 knots of 4 inputs, 44 numbers to sample instead of 200 per-step inputs).
+without the jerks of the staircase, and its smoothness lets knots be few (Δ = 0.1 s over a 0.5 s
+horizon: 7 knots of 4 inputs, 28 numbers to sample instead of 100 per-step inputs).
 
 **Noise.** Each sample i perturbs the nominal knots by ε_i ~ N(0, diag σ²) per knot and input
 (σ in the inputs' own units), drawn from the generator the planner is given (the run's seed, so a
