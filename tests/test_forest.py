@@ -73,3 +73,26 @@ def test_layouts_are_parameters():
         load_scenario("forest[layout=1.5]")
     with pytest.raises(ConfigError, match="forest.layout"):
         load_scenario("forest[layout=-1]")
+
+
+def test_a_layout_sweep_is_pooled(tmp_path):
+    """``compare forest --sweep layout=0,1`` with pd over 0.5 s (far from the goal, 9 m away):
+    cluttered.csv pools the two layouts (2 runs, none at the goal), its success interval is
+    Wilson's for 0/2 (upper bound z²/(n + z²) = 0.658 at 95 %), and no agile outputs are made (a
+    layout is not a quantity to plot against)."""
+    import csv
+
+    from mjquad.cli import main
+
+    out = tmp_path / "c"
+    code = main(["compare", "forest", "--controllers", "pd", "--sweep", "layout=0,1", "--seeds", "0", "--duration", "0.5",
+                 "--workers", "1", "--out", str(out), "--no-video", "--no-report", "--quiet", "--figures", "none"])
+    assert code == 0
+    rows = list(csv.DictReader((out / "cluttered.csv").open()))
+    assert len(rows) == 1 and rows[0]["controller"] == "pd"
+    assert int(rows[0]["runs"]) == 2 and int(rows[0]["succeeded"]) == 0
+    z = 1.959963984540054
+    assert float(rows[0]["success_ci_low"]) == 0.0
+    assert float(rows[0]["success_ci_high"]) == pytest.approx(z * z / (2 + z * z), rel=1e-9)
+    assert float(rows[0]["min_clearance_m"]) > 0.0  # 0.5 s from the start, 1.5 m outside the field
+    assert (out / "cluttered.md").exists() and not (out / "agile.md").exists()
