@@ -22,7 +22,7 @@ from mjquad.simulation.prepare import prepare
 #: its first second (each of their ticks costs up to a second).
 NUMPY_FLIGHT_S, MUJOCO_FLIGHT_S = 4.0, 1.0
 NUMPY_SAMPLES = (64, 256, 512, 1024)
-MUJOCO_SAMPLES = (8, 16, 32)
+MUJOCO_SAMPLES = (4, 8, 16, 32)
 HORIZON_S = 0.5  # the default
 CONTROL_DT_S = 0.02
 
