@@ -74,14 +74,14 @@ gradient scales with e_z/‖e‖), and the vehicle would sag. d is a signed dist
 gap above its top, the larger, as :func:`mjquad.flight.metrics.clearance` counts it); to another
 vehicle's hull (centre distance less both radii); to the floor and ceiling and the arena's walls
 (:data:`mjquad.scenario.limits.ARENA_LIMIT_M`). The barrier is smooth (C¹) and zero beyond the
-margin m = ``clearance_margin_m``; a contact costs w_x per second on top, ten times the worst
-tracking cost, so that no tracking gain buys a collision. The terminal term is
+margin m = ``clearance_margin_m``; a contact costs w_x per second on top, six times the largest
+tracking cost (161/s at 9 m from the goal), so that no tracking gain buys a collision. The terminal term is
 ``terminal_weight`` seconds of the tracking terms at the last step. Weights are per second: a
 horizon's cost does not change with the control period.
 
 **The plan** (``Log.plan``): MPPI's weighted mean of the rollouts' positions (predictive
 sampling: the best rollout's), one row per control step. :meth:`MPPIController.rollouts` gives
-the last tick's best rollout and a few samples for the plan figure.
+the last tick's best rollout and a few samples.
 
 **Seeded.** The noise is drawn from the context's generator (the run's seed), so the same
 scenario, controller and seed give bit-identical logs.
@@ -141,9 +141,6 @@ MIN_THRUST_FRACTION = 0.3
 #: forest's gaps are still found (the geodesic cost, not the noise, chooses the gap).
 NOISE_THRUST_FRACTION = 0.05
 NOISE_RATE_FRACTION = 0.2
-#: The default horizon (``horizon_s``, 0.5 s) is argued in docs/controllers.md: with the geodesic
-#: tracking cost the horizon needs to see only the next trees, not the gap far ahead; over the
-#: forest's ten layouts 0.5 s and 1 s both reached every goal without contact, and 0.5 s costs half.
 #: The pseudo-Huber scale of the position cost [m]: quadratic within about 1 m of the
 #: reference, linear beyond (module docstring).
 HUBER_SCALE_M = 1.0
@@ -153,18 +150,20 @@ MIN_COS_TILT = 0.5
 #: The clearance is computed up to the margin plus this [m] (beyond, the barrier is zero and
 #: the distance is reported as the cutoff: MuJoCo's distance sensor's ``cutoff``).
 CUTOFF_PAD_M = 0.5
-#: Rollouts kept for the plan figure besides the best one.
+#: Sampled rollouts kept besides the best one (:meth:`MPPIController.rollouts`).
 ROLLOUTS_SHOWN = 8
 #: Above this height [m] is the ceiling of the arena (the simulation's z limit is 5 m: 1 m of room).
 CEILING_M = 4.0
-#: The floor's margin counts from the hull's bottom: the centre is at least this [m] above the
-#: floor plus the hull's half-height before the barrier starts.
-_FLOOR_M = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
 class MPPIParams:
-    """The user-facing parameters of ``mppi`` and ``predictive-sampling`` (module docstring)."""
+    """The user-facing parameters of ``mppi`` and ``predictive-sampling`` (module docstring).
+
+    The default horizon, 0.5 s: with the geodesic tracking cost the horizon has to see only the
+    next trees, not the gap far ahead; over the forest's ten layouts 0.5 s and 1 s both reached
+    every goal without contact, 0.5 s at half the compute (docs/benchmark.md#the-forest).
+    """
 
     samples: int = knob(256, "-", "[2, 100000]", doc="N, control sequences sampled per tick (one of them the previous plan)")
     horizon_s: float = knob(0.5, "s", "[0.1, 5]", doc="T, the horizon the sequences span")
@@ -415,8 +414,6 @@ class MPPIController(Controller):
     """
 
     Params = MPPIParams
-    #: The update this controller uses when its parameters do not say (``mppi``).
-    DEFAULT_UPDATE = "mppi"
 
     def __init__(self, params: MPPIParams | None = None):
         self.params = params or MPPIParams()
@@ -525,7 +522,7 @@ class MPPIController(Controller):
         ell += p.smoothness_weight * np.sum(du ** 2, axis=1)
         # the clearance barrier: obstacles and other vehicles, the floor, the ceiling, the walls
         reach_h, reach_v = _hull_reach(q, self.radius_m, self.half_height_m)
-        gaps = [roll.clearance_m, pos[:, 2] - reach_v - _FLOOR_M, CEILING_M - (pos[:, 2] + reach_v),
+        gaps = [roll.clearance_m, pos[:, 2] - reach_v, CEILING_M - (pos[:, 2] + reach_v),
                 ARENA_LIMIT_M - (np.maximum(np.abs(pos[:, 0]), np.abs(pos[:, 1])) + reach_h)]
         m = p.clearance_margin_m
         for d in gaps:
