@@ -6,7 +6,8 @@ controller, so a new one (a built-in or a plugin's) is held to them without a te
 - ``reset`` clears all state: after a flight, a reset and the same inputs give bit-identical
   outputs, and so does a fresh instance;
 - ``compute`` (and ``inner`` for inner-loop controllers) returns a finite Command within what
-  the vehicle's rotors can produce, on a few states around the reference;
+  the vehicle's rotors can produce, or RotorThrusts each within its actuator's ctrlrange, on a
+  few states around the reference;
 - ``stats()`` is JSON-serialisable;
 - parameters round-trip: resolved values → dataclasses → the same values; resolved values →
   spec string → the same values; creating from the resolved values is creating from defaults;
@@ -25,7 +26,7 @@ import pytest
 
 from mjquad import control
 from mjquad.control import params as P
-from mjquad.control.base import Command, ControllerContext
+from mjquad.control.base import Command, ControllerContext, RotorThrusts
 from mjquad.dynamics.plant import VehicleState
 from mjquad.errors import ConfigError
 from mjquad.reference.base import WaypointSchedule
@@ -90,8 +91,8 @@ def flight(c, vp) -> list[tuple[float, ...]]:
         else:
             cmds = [cmd]
         for cm in cmds:
-            assert isinstance(cm, Command), type(cm)
-            out.append(tuple(float(x) for x in cm))
+            assert isinstance(cm, (Command, RotorThrusts)), type(cm)
+            out.append((type(cm).__name__, *(float(x) for x in (cm.controls if isinstance(cm, RotorThrusts) else cm))))
     return out
 
 
@@ -130,8 +131,14 @@ def test_commands_are_finite_and_within_the_vehicle(name, vehicle):
     c = control.make(name)
     c.reset(context(vehicle))
     (u_lo, u_hi), acc_max = limits(vehicle)
-    cmds = np.array(flight(c, vehicle))
+    out = flight(c, vehicle)
+    assert len({o[0] for o in out}) == 1, "one kind of command per controller"
+    cmds = np.array([o[1:] for o in out])
     assert np.isfinite(cmds).all()
+    if out[0][0] == "RotorThrusts":  # the actuators' controls themselves: each within its ctrlrange
+        lo, hi = np.array(vehicle.ctrl_range, dtype=float).T
+        assert ((cmds >= lo) & (cmds <= hi)).all(), cmds
+        return
     assert (cmds[:, 0] > 0.0).all() and (cmds[:, 0] >= u_lo).all() and (cmds[:, 0] <= u_hi).all(), cmds[:, 0]
     assert (np.abs(cmds[:, 1:]) <= acc_max).all(), (np.abs(cmds[:, 1:]).max(axis=0), acc_max)
 

@@ -35,7 +35,7 @@ from mjquad.scenario.specs import format_spec, parse_param, parse_spec, split_sp
 ENTRY_POINT_GROUP = "mjquad.controllers"
 #: Modules of the built-in controllers (imported on first use of the registry).
 BUILTIN_MODULES = ("mjquad.control.pd", "mjquad.control.mpc", "mjquad.control.mpc_variants", "mjquad.control.obstacle_mpc",
-                   "mjquad.control.se3", "mjquad.control.policy")
+                   "mjquad.control.se3", "mjquad.control.policy", "mjquad.control.nmpc")
 
 _REGISTRY: dict[str, type[Controller]] = {}
 #: Entry points that could not be loaded: name → one line saying which distribution and why.
