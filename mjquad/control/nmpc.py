@@ -46,7 +46,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -195,9 +194,8 @@ class NonlinearMPC(Controller):
         plan_t = (np.arange(1, self.n_plan + 1) * self.dt_s - self.latency_s)
         self._plan_t = np.clip(plan_t, 0.0, self.grid.times_s[-1])
         self._t0 = 0.0
-        self.ticks = self.qp_failures = self.consecutive_failures = self.restarts = 0
+        self.ticks = self.qp_failures = self.consecutive_failures = self.restarts = self.daqp_ticks = 0
         self.qp_iterations: list[int] = []
-        self.tick_s: list[float] = []
         self._started = False
 
     # ------------------------------------------------------------------ the tick
@@ -206,7 +204,6 @@ class NonlinearMPC(Controller):
         return np.concatenate([state.pos, state.vel, state.quat, state.omega])
 
     def compute(self, t: float, state: VehicleState, ref: Reference) -> RotorThrusts:
-        start = time.perf_counter()
         x0 = self._state(state)
         s = self.solver
         if not self._started:
@@ -223,6 +220,7 @@ class NonlinearMPC(Controller):
         res = s.iterate(x0, r)
         self.ticks += 1
         self.qp_iterations.append(res.iterations)
+        self.daqp_ticks += res.iterations > 0
         if res.ok:
             self.consecutive_failures = 0
         else:
@@ -236,7 +234,6 @@ class NonlinearMPC(Controller):
         s.u_prev = u0
         if self.n_latency:
             self._issued.append(u0)
-        self.tick_s.append(time.perf_counter() - start)
         return RotorThrusts(tuple(u0.tolist()))
 
     # ------------------------------------------------------------------ what it reports
@@ -264,15 +261,13 @@ class NonlinearMPC(Controller):
         return (self._t0 - self.latency_s, self.dt_s, self._plan_positions())
 
     def stats(self) -> dict[str, Any]:
-        ts = np.array(self.tick_s) if self.tick_s else np.zeros(1)
+        # the per-tick compute time is measured by the simulation (metrics.json: solve_time_*)
         return {
             "ticks": self.ticks,
             "qp_failures": self.qp_failures,
             "restarts": self.restarts,
             "qp_iterations_max": int(max(self.qp_iterations, default=0)),
-            "tick_median_s": float(np.median(ts)),
-            "tick_p95_s": float(np.percentile(ts, 95)),
-            "tick_max_s": float(np.max(ts)),
+            "qp_daqp_ticks": self.daqp_ticks,
             "nodes": self.params.nodes,
             "horizon_s": self.params.horizon_s,
             "tilt_limit_deg": self._tilt_deg,

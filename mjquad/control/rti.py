@@ -56,14 +56,15 @@ import dataclasses
 
 import daqp
 import numpy as np
+import scipy.linalg
 
 from mjquad.dynamics.rigid_body import (
     QUAT,
     STATE_SIZE,
     TANGENT_SIZE,
     RigidBodyModel,
-    _xi,
     quat_multiply,
+    quat_xi,
     state_minus,
 )
 
@@ -188,33 +189,50 @@ def linearise(model: RigidBodyModel, x: np.ndarray, u: np.ndarray, dt_s: np.ndar
     intervals at once: the exact derivatives of the model's own RK4 step
     (:meth:`RigidBodyModel.step` without clipping), by the complex step.
 
-    One RK4 call on N·(1 + 12 + n_u) complex columns: column 0 of each interval the nominal
-    state, the next 12 perturbed along the tangent basis E(x) (δθ through ½ Ξ(q)), the last n_u
-    along each input. Im F / ε is then J·E and ∂F/∂u; the projection P(F) (2 Ξ(q⁺)ᵀ on the
-    quaternion rows) takes them to the tangent at F, as :meth:`RigidBodyModel.jacobians` does.
+    One RK4 call (:meth:`RigidBodyModel.step_columns`) on complex columns: per interval the
+    nominal state, then the state perturbed along the attitude's tangent directions (δθ through
+    ½ Ξ(q)) and along ω, then the body wrench perturbed along its 4 components. Im F / ε gives
+    those columns of J·E; B is ∂F/∂w times the wrench per input. The position and velocity
+    columns are known exactly and not computed: nothing in the model depends on p, and without
+    drag v enters only ṗ = v, so a step moves δp by δv·h and δv by itself (with drag, v is
+    perturbed like ω). The projection P(F) (2 Ξ(q⁺)ᵀ on the quaternion rows) takes the columns to
+    the tangent at F, as :meth:`RigidBodyModel.jacobians` does.
     """
-    n, nu = x.shape[0], model.input_size
-    nt, nc = TANGENT_SIZE, 1 + TANGENT_SIZE + model.input_size
+    n, nt = x.shape[0], TANGENT_SIZE
     eps = COMPLEX_STEP
+    drag = bool(model.drag_nspm)
+    # perturbed directions: (tangent column, state rows it moves) for v (with drag), θ, ω
+    nv = 3 if drag else 0
+    nc = 1 + nv + 6 + 4
     s = np.empty((STATE_SIZE, n, nc), dtype=complex)
     s[...] = x.T[:, :, None]
     idx = np.arange(3)
-    for block in (0, 3, 10):  # p, v, ω: identity directions (tangent columns 0-2, 3-5, 9-11)
-        col = block if block < 10 else 9
-        s[block + idx, :, 1 + col + idx] += 1j * eps
-    s[QUAT, :, 7:10] += (0.5j * eps) * np.transpose(_xi(x[:, QUAT]), (1, 0, 2))
+    if drag:
+        s[3 + idx, :, 1 + idx] += 1j * eps
+    s[QUAT, :, 1 + nv:4 + nv] += (0.5j * eps) * np.transpose(quat_xi(x[:, QUAT]), (1, 0, 2))
+    s[10 + idx, :, 4 + nv + idx] += 1j * eps
+    Bw = model.body_wrench_matrix
     w = np.empty((4, n, nc), dtype=complex)
-    w[...] = (model._body_wrench @ u.T)[:, :, None]
-    w[:, :, 1 + nt:] += (1j * eps) * model._body_wrench[:, None, :]
+    w[...] = (Bw @ u.T)[:, :, None]
+    w[np.arange(4), :, 7 + nv + np.arange(4)] += 1j * eps
     h = np.repeat(np.asarray(dt_s, dtype=float), nc)
-    out = model._rk4(s.reshape(STATE_SIZE, -1), w.reshape(4, -1), h).reshape(STATE_SIZE, n, nc)
+    out = model.step_columns(s.reshape(STATE_SIZE, -1), w.reshape(4, -1), h).reshape(STATE_SIZE, n, nc)
     f = np.ascontiguousarray(out[:, :, 0].real.T)
-    J = out[:, :, 1:].imag * (1.0 / eps)  # (13, N, 12 + n_u)
-    AB = np.empty((n, nt, nt + nu))
-    AB[:, 0:6] = np.transpose(J[0:6], (1, 0, 2))
-    AB[:, 9:12] = np.transpose(J[10:13], (1, 0, 2))
-    AB[:, 6:9] = 2.0 * np.einsum("nqi,qnc->nic", _xi(f[:, QUAT]), J[QUAT])
-    return f, AB[:, :, :nt], AB[:, :, nt:]
+    J = out[:, :, 1:].imag * (1.0 / eps)  # (13, N, nc − 1): ∂F/∂(δv, δθ, δω, w)
+    Jt = np.empty((n, nt, nc - 1))  # in the tangent at F
+    Jt[:, 0:6] = np.transpose(J[0:6], (1, 0, 2))
+    Jt[:, 9:12] = np.transpose(J[10:13], (1, 0, 2))
+    Jt[:, 6:9] = 2.0 * np.einsum("nqi,qnc->nic", quat_xi(f[:, QUAT]), J[QUAT])
+    A = np.zeros((n, nt, nt))
+    A[:, idx, idx] = 1.0  # ∂p⁺/∂p = I, nothing else depends on p
+    if drag:
+        A[:, :, 3:6] = Jt[:, :, 0:3]
+    else:
+        A[:, idx, 3 + idx] = np.asarray(dt_s, dtype=float)[:, None]  # δp⁺ = δp + h δv
+        A[:, 3 + idx, 3 + idx] = 1.0
+    A[:, :, 6:12] = Jt[:, :, nv:nv + 6]
+    B = Jt[:, :, nv + 6:] @ Bw
+    return f, A, B
 
 
 class RTISolver:
@@ -334,9 +352,26 @@ class RTISolver:
         return self.last
 
     def solve_qp(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, bup: np.ndarray, blo: np.ndarray):
-        """(z, DAQP's exit flag, iterations) of min ½zᵀHz + gᵀz, blo ≤ (z, A z) ≤ bup (the first
-        n_z bounds simple).
+        """(z, exit flag, iterations) of min ½zᵀHz + gᵀz, blo ≤ (z, A z) ≤ bup (the first n_z
+        bounds simple; the slacks last).
+
+        First the shortcut: the minimiser over δu with the slacks at 0, by a Cholesky solve. When
+        it keeps every bound and row, it is the QP's solution (no constraint is active, and the
+        slacks' bound s ≥ 0 is, with multiplier ρ > 0: the KKT conditions hold), and DAQP is not
+        called (flag 1, 0 iterations). Otherwise DAQP solves the whole QP.
         """
+        m = self.n * self.nu
+        try:
+            cf = scipy.linalg.cho_factor(H[:m, :m], check_finite=False)
+        except np.linalg.LinAlgError:
+            cf = None
+        if cf is not None:
+            du = -scipy.linalg.cho_solve(cf, g[:m], check_finite=False)
+            if (np.all(du >= blo[:m]) and np.all(du <= bup[:m])
+                    and (A.shape[0] == 0 or np.all(A[:, :m] @ du >= blo[self.nz:]))):
+                z = np.zeros(self.nz)
+                z[:m] = du
+                return z, 1, 0
         z, _, flag, info = daqp.solve(H, g, A, bup, blo)
         return z, flag, info["iterations"]
 

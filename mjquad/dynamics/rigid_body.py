@@ -68,6 +68,7 @@ __all__ = [
     "quat_exp",
     "quat_log",
     "quat_to_rotation",
+    "quat_xi",
     "state_plus",
     "state_minus",
     "tangent_basis",
@@ -162,6 +163,13 @@ def _xi(q: np.ndarray) -> np.ndarray:
         ],
         axis=-2,
     )
+
+
+def quat_xi(q: np.ndarray) -> np.ndarray:
+    """Ξ(q) (..., 4, 3) with q ⊗ (0, v) = Ξ(q)·v: the quaternion's derivative along a body-frame
+    rotation vector is ½ Ξ(q), and 2 Ξ(q)ᵀ maps a quaternion change back to one (unit q).
+    """
+    return _xi(np.asarray(q, dtype=float))
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -443,6 +451,19 @@ class RigidBodyModel:
         acc += s
         acc[6:10] /= np.sqrt((acc[6:10] * acc[6:10]).sum(axis=0))
         return acc
+
+    @property
+    def body_wrench_matrix(self) -> np.ndarray:
+        """(4, n_u): the body wrench (u [N], τx, τy, τz [N m]) per unit of each input."""
+        return self._body_wrench
+
+    def step_columns(self, s: np.ndarray, w: np.ndarray, dt_s) -> np.ndarray:
+        """One RK4 step of states as columns (13, N) under body wrenches (4, N) (u, τx, τy, τz),
+        each column with its own step ``dt_s`` [s] (a scalar or (N,)), q renormalised: the
+        kernel of :meth:`step`, for callers that batch their own columns (any dtype numpy's
+        arithmetic takes, complex included, for complex-step derivatives).
+        """
+        return self._rk4(s, w, dt_s)
 
     def step(self, x: np.ndarray, inputs: np.ndarray, dt_s: float, *, clip: bool = True) -> np.ndarray:
         """x after ``dt_s`` [s] with ``inputs`` held (RK4, q renormalised), shapes as x.
