@@ -108,7 +108,7 @@ def test_a_reference_beyond_a_controllers_limits_flies_with_a_warning_naming_it(
 
 
 #: Every built-in controller on the issue's test case.
-CONTROLLERS = ("pd", "mpc", "mpc-att", "mpc-of", "obstacle-mpc", "se3")
+CONTROLLERS = ("pd", "mpc", "mpc-att", "mpc-of", "obstacle-mpc", "se3", "nmpc")
 #: Margin [-] on a controller's own tilt bound: its inner attitude loop (ω_a ≈ 8 rad/s, ζ ≈ 0.7)
 #: tracks a tilt command that turns with the circle (v/R = 1.5 rad/s); a second-order loop's
 #: error on a command at w is about (w/ω_a)²·(1 + 4ζ²) ≈ 0.1 of it, so 20 % bounds it with room
