@@ -21,6 +21,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from mjquad.cli import apply_vehicle_override
 from mjquad.control import rti
 from mjquad.dynamics.rigid_body import state_minus
 from mjquad.flight import runner
@@ -36,14 +37,10 @@ QP_SAMPLES, QP_REPEATS = 60, 5
 
 
 def _circle(speed_mps: float, vehicle: str, *, control_dt_s: float | None = None, latency_s: float = 0.0):
-    s = scenarios.load_scenario(f"agile-circle[speed_mps={speed_mps}]")
-    s = dataclasses.replace(s, disturbances=Disturbances(),
-                            vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
-    if control_dt_s is not None:
-        s = dataclasses.replace(s, control_dt_s=control_dt_s)
-    if latency_s:
-        s = dataclasses.replace(s, timing=Timing(control_latency_s=latency_s))
-    return s
+    """The agile circle on ``vehicle`` in still air, at a control period and a plant latency."""
+    s = apply_vehicle_override(scenarios.load_scenario(f"agile-circle[speed_mps={speed_mps}]"), vehicle)
+    timing = Timing(control_latency_s=latency_s) if latency_s else s.timing
+    return dataclasses.replace(s, disturbances=Disturbances(), timing=timing, control_dt_s=control_dt_s or s.control_dt_s)
 
 
 def _fly(s, spec: str):

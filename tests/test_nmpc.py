@@ -16,6 +16,7 @@ import pytest
 from conftest import logs_equal
 
 from mjquad import control
+from mjquad.cli import apply_vehicle_override
 from mjquad.control import rti
 from mjquad.control.mpc_params import MPC_ATTITUDE_GAINS
 from mjquad.control.nmpc import NonlinearMPC
@@ -35,16 +36,12 @@ HEAVY_X_TARGET_M = 0.05
 ARDRONE_TARGET_M = 0.10
 
 
-def circle(speed_mps: float, vehicle: str, controller: str = "nmpc", *, latency_s: float = 0.0, duration_s: float | None = None):
-    """The agile circle in still air (the benchmark's gusts off), on ``vehicle``."""
-    s = scenarios.load_scenario(f"agile-circle[speed_mps={speed_mps}]")
-    s = dataclasses.replace(s, disturbances=Disturbances(),
-                            vehicles=tuple(dataclasses.replace(v, vehicle=vehicle) for v in s.vehicles))
-    if duration_s is not None:
-        s = dataclasses.replace(s, duration_s=duration_s)
-    if latency_s:
-        s = dataclasses.replace(s, timing=Timing(control_latency_s=latency_s))
-    return s
+def circle(speed_mps: float, vehicle: str, *, latency_s: float = 0.0, duration_s: float | None = None):
+    """The agile circle in still air (the benchmark's gusts off), on ``vehicle``, as
+    ``mjquad run agile-circle[speed_mps=V] --vehicle NAME --disturb gust_std_mps=0`` flies it."""
+    s = apply_vehicle_override(scenarios.load_scenario(f"agile-circle[speed_mps={speed_mps}]"), vehicle)
+    timing = Timing(control_latency_s=latency_s) if latency_s else s.timing
+    return dataclasses.replace(s, disturbances=Disturbances(), timing=timing, duration_s=duration_s or s.duration_s)
 
 
 def fly(s, controller: str = "nmpc"):
