@@ -48,6 +48,9 @@ The QP's size: n_z = N·n_u + 1 + n_obs variables, N·(1 + n_obs) constraint row
 Condensed DAQP rather than a sparse (Riccati or OSQP) solver: measured by ``bench/bench_nmpc.py``
 (BENCHMARKS.md), the dense QP of 80 variables costs DAQP less than OSQP's sparse factorisation
 of the 320-variable multiple-shooting QP, and condensing is three batched matrix products.
+DAQP is called on the whole QP each tick (``daqp.solve``: it factors H itself) rather than through
+the linear MPC's adapter (:mod:`mjquad.control.qp`), whose least-distance form keeps one factor
+of a Hessian that is fixed for the whole flight; here H changes at every tick.
 """
 
 from __future__ import annotations
