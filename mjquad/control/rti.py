@@ -60,6 +60,7 @@ import dataclasses
 import daqp
 import numpy as np
 import scipy.linalg
+from scipy.linalg.blas import dsyrk as _syrk
 
 from mjquad.dynamics.rigid_body import (
     QUAT,
@@ -280,7 +281,8 @@ class RTISolver:
             self._H_const[n * nu + j, n * nu + j] = SLACK_REGULARISATION * rho
         self._f_slack = np.full(self.n_slack, rho)
         self._m_rows = n * (1 if cos_tilt_min is not None else 0) + n * n_obs
-        self._G = np.zeros((n, nt, n * nu))  # Γ by node (δx_{k+1} rows)
+        self._G = np.zeros((n, nt, n * nu + 1))  # [Γ | c] by node (δx_{k+1} rows)
+        self._sqrt_w = np.sqrt(self._w)
         self._i0, self._i1, self._w1, self._ui = grid.shift_weights(shift_s)
         self.lo = np.tile(model.input_low, n)
         self.hi = np.tile(model.input_high, n)
@@ -317,24 +319,25 @@ class RTISolver:
         xbar[0] = x0
         f, A, B = linearise(self.model, xbar[:-1], ubar, self.grid.dt_s)
         d = state_minus(f, xbar[1:])  # the gaps (N, 12)
-        # condense: δx_{k+1} = A_k δx_k + B_k δu_k + d_k, δx_0 = 0
+        # condense: δx_{k+1} = A_k δx_k + B_k δu_k + d_k, δx_0 = 0, as δx_{k+1} = G_k [δu; 1]: one
+        # product per node carries Γ's row block and the constant c_k together
+        m = n * nu
         G = self._G
-        c = np.empty((n, nt))
-        M = np.zeros((nt, n * nu))
-        ck = np.zeros(nt)
-        for k in range(n):
-            if k:
-                M = A[k] @ M
-                ck = A[k] @ ck
-            M[:, k * nu:(k + 1) * nu] = B[k]
-            ck = ck + d[k]
-            G[k] = M
-            c[k] = ck
-        Gm = G.reshape(n * nt, n * nu)
+        G[0] = 0.0
+        G[0, :, 0:nu] = B[0]
+        G[0, :, m] = d[0]
+        for k in range(1, n):
+            Gk = G[k]
+            np.matmul(A[k], G[k - 1], out=Gk)
+            Gk[:, k * nu:(k + 1) * nu] = B[k]
+            Gk[:, m] += d[k]
+        Gm = G.reshape(n * nt, m + 1)[:, :m]
+        c = G[:, :, m]
         e = (state_minus(xbar[1:], ref.states[1:]) + c).reshape(-1)  # the error at δu = 0
         WG = self._w[:, None] * Gm
+        # Γᵀ W Γ by a symmetric rank-k update: its upper triangle (all the Cholesky reads)
         H = self._H_const.copy()
-        H[: n * nu, : n * nu] += Gm.T @ WG
+        H[:m, :m] += _syrk(1.0, self._sqrt_w[:, None] * Gm, trans=1)
         g = np.empty(self.nz)
         du_ref = (ubar - ref.inputs).reshape(-1)
         rate = self._D @ ubar.reshape(-1)
@@ -356,7 +359,7 @@ class RTISolver:
 
     def solve_qp(self, H: np.ndarray, g: np.ndarray, A: np.ndarray, bup: np.ndarray, blo: np.ndarray):
         """(z, exit flag, iterations) of min ½zᵀHz + gᵀz, blo ≤ (z, A z) ≤ bup (the first n_z
-        bounds simple; the slacks last).
+        bounds simple; the slacks last); H's upper triangle is read, its lower one need not be set.
 
         First the shortcut: the minimiser over δu with the slacks at 0, by a Cholesky solve. When
         it keeps every bound and row, it is the QP's solution (no constraint is active, and the
@@ -375,6 +378,7 @@ class RTISolver:
                 z = np.zeros(self.nz)
                 z[:m] = du
                 return z, 1, 0
+        H = np.triu(H) + np.triu(H, 1).T  # the whole matrix for DAQP
         z, _, flag, info = daqp.solve(H, g, A, bup, blo)
         return z, flag, info["iterations"]
 
@@ -392,7 +396,7 @@ class RTISolver:
             r32 = 2.0 * (qy * qz + qw * qx)
             r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
             # e3ᵀR(q̄ ⊗ Exp δθ)e3 ≈ R33 − R32 δθ_x + R31 δθ_y
-            A[0:n, : n * nu] = -r32[:, None] * G[:, 6, :] + r31[:, None] * G[:, 7, :]
+            A[0:n, : n * nu] = -r32[:, None] * G[:, 6, : n * nu] + r31[:, None] * G[:, 7, : n * nu]
             A[0:n, j] = 1.0
             lo[0:n] = self.cos_tilt_min - (r33 - r32 * c[:, 6] + r31 * c[:, 7])
             r, j = n, j + 1
@@ -400,7 +404,7 @@ class RTISolver:
             dx, dy = xbar[1:, 0] - cx, xbar[1:, 1] - cy
             norm = np.maximum(np.hypot(dx, dy), 1e-9)
             nx, ny = dx / norm, dy / norm
-            A[r:r + n, : n * nu] = nx[:, None] * G[:, 0, :] + ny[:, None] * G[:, 1, :]
+            A[r:r + n, : n * nu] = nx[:, None] * G[:, 0, : n * nu] + ny[:, None] * G[:, 1, : n * nu]
             A[r:r + n, j] = 1.0
             lo[r:r + n] = dist - (norm + nx * c[:, 0] + ny * c[:, 1])
             r, j = r + n, j + 1
