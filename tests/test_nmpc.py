@@ -20,7 +20,7 @@ from mjquad.cli import apply_vehicle_override
 from mjquad.control import rti
 from mjquad.control.mpc_params import MPC_ATTITUDE_GAINS
 from mjquad.control.nmpc import NonlinearMPC
-from mjquad.dynamics.rigid_body import RigidBodyModel, state_minus
+from mjquad.dynamics.rigid_body import RigidBodyModel, quat_to_rotation, state_minus
 from mjquad.flight.runner import simulate
 from mjquad.scenario import builtin as scenarios
 from mjquad.scenario.disturbances import Disturbances
@@ -386,3 +386,23 @@ def test_plan_is_the_prediction():
 
 def test_registered_and_documented():
     assert "nmpc" in control.names() and control.get("nmpc") is NonlinearMPC
+
+
+def test_attitude_of_thrust_points_body_z_along_the_thrust():
+    """The flatness attitude: body z along f; with f vertical, the pure yaw; its body x has no
+    component along the yawed frame's y (the tilt is the smallest rotation from the yawed e3)."""
+    rng = np.random.default_rng(2)
+    f = rng.normal(size=(40, 3))
+    f[:, 2] += 4.0
+    yaw = rng.uniform(-math.pi, math.pi, 40)
+    R = quat_to_rotation(rti.attitude_of_thrust(f, yaw))
+    assert np.allclose(R[:, :, 2], f / np.linalg.norm(f, axis=1, keepdims=True), atol=1e-14)
+    Rv = quat_to_rotation(rti.attitude_of_thrust(np.tile([0.0, 0.0, 9.81], (40, 1)), yaw))
+    assert np.allclose(Rv[:, 0, 0], np.cos(yaw), atol=1e-14) and np.allclose(Rv[:, 1, 0], np.sin(yaw), atol=1e-14)
+    # R = R_z(ψ) R_t with R_t a rotation about a horizontal axis (the smallest from e3 to z'):
+    # such a rotation's xy block is symmetric
+    c, s = np.cos(yaw), np.sin(yaw)
+    Rz = np.zeros((40, 3, 3))
+    Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
+    Rt = np.swapaxes(Rz, 1, 2) @ R
+    assert np.allclose(Rt[:, 0, 1], Rt[:, 1, 0], atol=1e-13)  # a rotation about a horizontal axis from e3
