@@ -406,3 +406,20 @@ def test_attitude_of_thrust_points_body_z_along_the_thrust():
     Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = c, -s, s, c, 1.0
     Rt = np.swapaxes(Rz, 1, 2) @ R
     assert np.allclose(Rt[:, 0, 1], Rt[:, 1, 0], atol=1e-13)  # a rotation about a horizontal axis from e3
+
+
+def test_too_many_nodes_for_the_rate_is_refused():
+    """Intervals shorter than the control period cannot hold the plant's input: a ConfigError
+    naming nmpc.nodes (exit 2 from the command line), before anything flies."""
+    from mjquad.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="nmpc.nodes"):
+        prepare(circle(4.0, "ardrone"), "nmpc[horizon_s=0.5,nodes=40]", 0)
+
+
+def test_a_reference_beyond_the_cone_warns():
+    """A 10° cone on the 4 m/s circle (39° of tilt): prepare warns, naming nmpc's cone."""
+    from mjquad.errors import MjquadWarning
+
+    with pytest.warns(MjquadWarning, match="tilt cone"):
+        prepare(circle(4.0, "ardrone"), "nmpc[tilt_limit_deg=10]", 0)

@@ -164,6 +164,7 @@ class NonlinearMPC(Controller):
                                             f"{p.nodes} nodes over {p.horizon_s} s are {p.horizon_s / p.nodes:.4g} s each")
         if ctx.params.allocation is None or ctx.params.ctrl_range is None:
             raise ConfigError("nmpc", f"vehicle {ctx.params.name} has no actuator allocation to predict with")
+        self._tilt_deg = math.degrees(self._tilt_limit_rad(ctx))  # known before the flight: prepare's warnings
 
     def _tilt_limit_rad(self, ctx: ControllerContext) -> float:
         p, vp = self.params, ctx.params
@@ -241,6 +242,10 @@ class NonlinearMPC(Controller):
     @property
     def tilt_limit_deg(self) -> float | None:
         return self._tilt_deg
+
+    def tilt_limits(self) -> tuple[tuple[str, float], ...]:
+        """Its tilt cone (the full model needs no other bound: no hover-linear limit)."""
+        return () if self._tilt_deg is None else (("its tilt cone", float(self._tilt_deg)),)
 
     def plan_steps(self, ctx: ControllerContext) -> int:
         return max(1, int(round(self.params.horizon_s / ctx.control_dt_s)))
