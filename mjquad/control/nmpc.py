@@ -35,6 +35,13 @@ is not taken and the shifted previous plan is flown: its first input, counted in
 (``qp_failures``). After ``nodes`` failures in a row the plan is used up: the controller then
 commands the hover thrusts and starts again from hover.
 
+**Back-ends** (``backend``). ``numpy`` (the default, pip alone): the iteration of
+:mod:`mjquad.control.rti`, its condensed QP solved by DAQP. ``acados``: the same OCP generated as C
+by acados and iterated by its ``SQP_RTI`` with HPIPM (:mod:`mjquad.control.nmpc_acados`; the
+``acados`` extra and a C compiler), ``acados_qp`` choosing HPIPM on the stages or on the condensed
+QP. Everything around the iteration (the reference, the latency, the fall-back, the plan) is this
+module's, for both; their per-tick times are in bench/bench_nmpc_acados.py.
+
 **Tuning is physical.** Weights are integrated over time (1/(unit² s)), the inputs' weights are
 on thrusts as fractions of the weight m g, the horizon is in seconds, and the tilt cone's default
 is the one ``se3`` derives from the thrust-to-weight ratio (:func:`~mjquad.control.se3.tilt_limit_rad`),
@@ -52,6 +59,7 @@ import numpy as np
 
 from mjquad.control import register
 from mjquad.control.base import Controller, ControllerContext, RotorThrusts
+from mjquad.control.nmpc_acados import ACADOS_QP_SOLVERS, AcadosRTISolver, acados_available
 from mjquad.control.obstacle_params import hull_reach_m
 from mjquad.control.params import check_knobs, knob
 from mjquad.control.rti import OcpGrid, OcpReference, OcpWeights, RTISolver, attitude_of_thrust
@@ -61,7 +69,12 @@ from mjquad.dynamics.rigid_body import QUAT, STATE_SIZE, RigidBodyModel, quat_lo
 from mjquad.errors import ConfigError
 from mjquad.reference.base import Reference
 
-__all__ = ["NMPCParams", "NonlinearMPC", "reference_along"]
+__all__ = ["BACKENDS", "NMPCParams", "NonlinearMPC", "reference_along"]
+
+#: The OCP's solvers (``nmpc.backend``): numpy's real-time iteration (:class:`RTISolver`, the
+#: default, pip alone) and acados' (:class:`~mjquad.control.nmpc_acados.AcadosRTISolver`, the
+#: ``acados`` extra and a C compiler), the same OCP.
+BACKENDS = ("numpy", "acados")
 
 #: Two times are the same grid point when they differ by less than this [s] (the latency must be
 #: a whole number of control periods, within rounding).
@@ -90,9 +103,15 @@ class NMPCParams:
     slack_penalty: float = knob(1.0e4, "1/unit", "(0, inf)", doc="exact penalty ρ per unit of a soft constraint's violation")
     latency_s: float = knob(0.0, "s", "[0, 1]", doc="the plant's delay the controller predicts over (a multiple of the control period)")
     qp_max_iter: int = knob(1000, "-", "[1, inf)", doc="DAQP's iteration limit per QP")
+    backend: str = knob("numpy", "-", None, doc="the OCP's solver: numpy (condensed QP by DAQP) or acados (SQP_RTI with HPIPM; the acados extra)")
+    acados_qp: str = knob("partial", "-", None, doc="with backend=acados, HPIPM on the stages (partial) or on the condensed QP (full)")
 
     def __post_init__(self) -> None:
         check_knobs(self, "nmpc")
+        if self.backend not in BACKENDS:
+            raise ConfigError("nmpc.backend", f"expected one of {list(BACKENDS)}, got {self.backend!r}")
+        if self.acados_qp not in ACADOS_QP_SOLVERS:
+            raise ConfigError("nmpc.acados_qp", f"expected one of {list(ACADOS_QP_SOLVERS)}, got {self.acados_qp!r}")
 
     def weights(self, n_inputs: int) -> OcpWeights:
         """The OCP's :class:`~mjquad.control.rti.OcpWeights` for a vehicle of ``n_inputs`` actuators."""
@@ -164,6 +183,9 @@ class NonlinearMPC(Controller):
                                             f"{p.nodes} nodes over {p.horizon_s} s are {p.horizon_s / p.nodes:.4g} s each")
         if ctx.params.allocation is None or ctx.params.ctrl_range is None:
             raise ConfigError("nmpc", f"vehicle {ctx.params.name} has no actuator allocation to predict with")
+        if p.backend == "acados" and not acados_available():
+            raise ConfigError("nmpc.backend", "acados is not installed: install the extra, pip install 'mjquad[acados]' "
+                                              "(it also needs a C compiler, to build the solver it generates)")
         self._tilt_deg = math.degrees(self._tilt_limit_rad(ctx))  # known before the flight: prepare's warnings
 
     def _tilt_limit_rad(self, ctx: ControllerContext) -> float:
@@ -185,8 +207,10 @@ class NonlinearMPC(Controller):
         self._tilt_deg = math.degrees(tilt)
         r_hull = hull_reach_m(vp.radius_m, vp.half_height_m, self._tilt_deg)
         obs = np.array([[o.center[0], o.center[1], o.radius + r_hull + p.obstacle_margin_m] for o in ctx.obstacles]).reshape(-1, 3)
-        self.solver = RTISolver(self.model, self.grid, p.weights(self.model.input_size), shift_s=self.dt_s,
-                                cos_tilt_min=math.cos(tilt), obstacles=obs, max_iter=p.qp_max_iter)
+        extra = {"qp": p.acados_qp} if p.backend == "acados" else {}
+        solver = AcadosRTISolver if p.backend == "acados" else RTISolver
+        self.solver = solver(self.model, self.grid, p.weights(self.model.input_size), shift_s=self.dt_s,
+                             cos_tilt_min=math.cos(tilt), obstacles=obs, max_iter=p.qp_max_iter, **extra)
         self.n_latency = self._latency_steps(ctx)
         self.latency_s = self.n_latency * self.dt_s
         self._issued: collections.deque = collections.deque(maxlen=max(self.n_latency, 1))
