@@ -1,7 +1,8 @@
 """Per-tick compute time of ``nmpc`` with its two back-ends, side by side on one flight: numpy's
 real-time iteration (condensed QP by DAQP, the default) and acados' SQP_RTI with HPIPM (the
-``acados`` extra; mjquad/control/nmpc_acados.py), HPIPM on the stages (partial condensing) and on
-the condensed QP (full condensing). The flight: heavy-x on the 5 m/s circle of R = 2 m in still
+``acados`` extra; mjquad/control/nmpc_acados.py), HPIPM on the stages condensed into blocks
+(partial condensing, nmpc_acados' choice of blocks and, for comparison, every stage kept) and
+on the QP condensed whole (full condensing). The flight: heavy-x on the 5 m/s circle of R = 2 m in still
 air, 50 Hz, a 1 s horizon in 20 and in 50 nodes. The time per tick is the simulation's own
 measurement of the controller's ``compute`` (``sim.compute_time_s``, as in ``metrics.json``):
 the reference along the horizon, the shift, the iteration and, for acados, handing its data over;
@@ -21,6 +22,7 @@ import time
 
 import numpy as np
 
+from mjquad.control import nmpc_acados
 from mjquad.control.nmpc_acados import acados_available
 from mjquad.flight import runner
 from mjquad.scenario import builtin as scenarios
@@ -33,8 +35,12 @@ REPEATS = 2
 DURATION_S, SETTLE_S = 10.0, 5.0
 #: Node counts over the 1 s horizon.
 NODES = (20, 50)
-BACKENDS = (("numpy (DAQP)", ""), ("acados, partial condensing", ",backend=acados,acados_qp=partial"),
-            ("acados, full condensing", ",backend=acados,acados_qp=full"))
+#: (label, the spec's knobs, whether partial condensing keeps every stage): the last row is the
+#: choice nmpc_acados.partial_condensing_stages makes, measured against keeping the N stages.
+BACKENDS = (("numpy (DAQP)", "", False),
+            ("acados, partial condensing (blocks)", ",backend=acados,acados_qp=partial", False),
+            ("acados, partial condensing, every stage kept", ",backend=acados,acados_qp=partial", True),
+            ("acados, full condensing", ",backend=acados,acados_qp=full", False))
 
 
 def _circle(duration_s: float):
@@ -43,11 +49,19 @@ def _circle(duration_s: float):
                                vehicles=tuple(dataclasses.replace(v, vehicle="heavy-x") for v in s.vehicles))
 
 
-def _fly(spec: str, duration_s: float = DURATION_S):
+def _fly(spec: str, every_stage: bool, duration_s: float = DURATION_S):
+    """One flight (prep, log, sim, its wall time [s]); ``every_stage``: partial condensing keeps the
+    N stages (no condensing) instead of nmpc_acados' blocks."""
     prep = prepare(_circle(duration_s), spec, 0)
-    t0 = time.perf_counter()
-    log, sim = runner.simulate(prep, progress=False)
-    return prep, log, sim, time.perf_counter() - t0
+    rule = nmpc_acados.partial_condensing_stages
+    if every_stage:
+        nmpc_acados.partial_condensing_stages = lambda nodes, n_x, n_u: nodes
+    try:
+        t0 = time.perf_counter()
+        log, sim = runner.simulate(prep, progress=False)
+        return prep, log, sim, time.perf_counter() - t0
+    finally:
+        nmpc_acados.partial_condensing_stages = rule
 
 
 def _rms_m(log) -> float:
@@ -81,31 +95,32 @@ def run() -> str:
 
 
 def _run() -> str:
-    specs = [(n, label, f"nmpc[nodes={n}{extra}]") for n in NODES for label, extra in BACKENDS]
+    rows_in = [(n, label, f"nmpc[nodes={n}{extra}]", every) for n in NODES for label, extra, every in BACKENDS]
+    keys = [(spec, every) for _, _, spec, every in rows_in]
     setup_s = {}
-    for _n, _label, spec in specs:  # generate and build each acados problem once: a 2-tick flight, cold then warm
-        if "acados" in spec:
-            cold = _fly(spec, 0.04)[3]
-            warm = _fly(spec, 0.04)[3]
-            setup_s[spec] = cold - warm
-    times = {spec: [] for _, _, spec in specs}
-    c_times = {spec: [] for _, _, spec in specs}
-    rms, fails = {spec: [] for _, _, spec in specs}, {spec: 0 for _, _, spec in specs}
+    for key in keys:  # generate and build each acados problem once: a 2-tick flight, cold then warm
+        if "acados" in key[0]:
+            cold = _fly(*key, duration_s=0.04)[3]
+            warm = _fly(*key, duration_s=0.04)[3]
+            setup_s[key] = cold - warm
+    times = {key: [] for key in keys}
+    c_times = {key: [] for key in keys}
+    rms, fails = {key: [] for key in keys}, {key: 0 for key in keys}
     for _ in range(REPEATS):
-        for _, _, spec in specs:
-            prep, log, sim, _ = _fly(spec)
-            times[spec].append(np.asarray(sim.compute_time_s).ravel())
+        for key in keys:
+            prep, log, sim, _ = _fly(*key)
+            times[key].append(np.asarray(sim.compute_time_s).ravel())
             solver = prep.controllers[0].solver
-            c_times[spec].extend(getattr(solver, "qp_time_s", []))
-            rms[spec].append(_rms_m(log))
-            fails[spec] += prep.controllers[0].stats()["qp_failures"]
+            c_times[key].extend(getattr(solver, "qp_time_s", []))
+            rms[key].append(_rms_m(log))
+            fails[key] += prep.controllers[0].stats()["qp_failures"]
     rows = []
-    for n, label, spec in specs:
-        t = 1e3 * np.concatenate(times[spec])
-        c = f"{1e3 * np.median(c_times[spec]):.2f}" if c_times[spec] else "–"
-        s = f"{setup_s[spec]:.1f}" if spec in setup_s else "–"
+    for (n, label, _, _), key in zip(rows_in, keys):
+        t = 1e3 * np.concatenate(times[key])
+        c = f"{1e3 * np.median(c_times[key]):.2f}" if c_times[key] else "–"
+        s = f"{setup_s[key]:.1f}" if key in setup_s else "–"
         rows.append(f"| {n} | {label} | {np.median(t):.2f} | {np.percentile(t, 95):.2f} | {t.max():.1f} | {c} | "
-                    f"{1e3 * max(rms[spec]):.1f} | {fails[spec]} | {s} |")
+                    f"{1e3 * max(rms[key]):.1f} | {fails[key]} | {s} |")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines = [
         "## nmpc with acados: compute time per tick",

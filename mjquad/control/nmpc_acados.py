@@ -40,10 +40,10 @@ they differ only while a constraint is violated (then acados charges every viola
 stage-0 row is of the fixed x_0 only: its slack is a constant that moves no input.
 
 **The iteration and its warm start.** One ``SQP_RTI`` call per tick is one Gauss–Newton SQP
-iteration, as numpy's :meth:`RTISolver.iterate`; the QP is HPIPM's, on the stages (partial
-condensing, Riccati) or condensed (full condensing), the ``nmpc.acados_qp`` knob
-(bench/bench_nmpc_acados.py measures both). This acados release has no shift of its own, so the
-warm start is numpy's: :meth:`RTISolver.shift` interpolates the previous solution onto the moved
+iteration, as numpy's :meth:`RTISolver.iterate`; the QP is HPIPM's, on the stages condensed
+into blocks (partial condensing, Riccati on the blocks) or condensed whole onto the inputs (full
+condensing), the ``nmpc.acados_qp`` knob (bench/bench_nmpc_acados.py measures both). This
+acados release has no shift of its own, so the warm start is numpy's: :meth:`RTISolver.shift` interpolates the previous solution onto the moved
 grid, and it is loaded into acados before the iteration (both back-ends start a tick from the
 same guess). A failed QP leaves the guess as it was, as numpy's does.
 
@@ -51,9 +51,9 @@ same guess). A failed QP leaves the guess as it was, as numpy's does.
 RK4 step, the cost and the constraints), once per problem: in
 ``$XDG_CACHE_HOME/mjquad/acados/<hash>`` (``~/.cache`` by default, outside any repository), the
 hash of what the C code depends on (the model's constants, N, the grid, the number of inputs and
-obstacles, whether there is a tilt cone, the QP solver); everything else (weights, bounds,
-obstacle positions, the cone's angle, the reference) is set at run time, so a retuning costs no
-compilation. A file lock keeps two processes from generating the same directory at once.
+obstacles, whether there is a tilt cone, the QP solver and its options, the acados installation);
+everything else (weights, bounds, obstacle positions, the cone's angle, the reference) is set at
+run time, so a retuning costs no compilation. A file lock keeps two processes from generating the same directory at once.
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ import contextlib
 import ctypes
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 
@@ -70,16 +71,40 @@ import numpy as np
 from mjquad.control.rti import SLACK_REGULARISATION, OcpGrid, OcpReference, OcpWeights, QPResult, RTISolver
 from mjquad.dynamics.rigid_body import QUAT, STATE_SIZE, RigidBodyModel
 
-__all__ = ["ACADOS_QP_SOLVERS", "AcadosRTISolver", "acados_available", "cache_root"]
+__all__ = ["ACADOS_QP_SOLVERS", "AcadosRTISolver", "acados_available", "cache_root", "partial_condensing_stages"]
 
 #: The ``nmpc.acados_qp`` values and the acados QP solvers they name: HPIPM's Riccati recursion on
-#: the N stages (partial condensing to N stages, i.e. none), or HPIPM's dense IPM on the QP
-#: condensed onto the inputs (the form numpy's DAQP solves).
+#: the stages, partially condensed into blocks (:func:`partial_condensing_stages`), or HPIPM's
+#: dense IPM on the QP condensed onto the inputs (the form numpy's DAQP solves).
 ACADOS_QP_SOLVERS = {"partial": "PARTIAL_CONDENSING_HPIPM", "full": "FULL_CONDENSING_HPIPM"}
+def partial_condensing_stages(nodes: int, n_x: int, n_u: int) -> int:
+    """The stages HPIPM's partial condensing keeps: ⌈N·n_u/n_x⌉, blocks of about n_x/n_u stages.
+
+    A block of b stages condensed is one stage of b·n_u inputs on n_x states: with b·n_u ≈ n_x
+    each block's inputs are as many as its states, the rule of thumb of partial condensing
+    (Axehill 2015; Frison et al. 2016) between the Riccati recursion's N small stages (no
+    condensing, its cost linear in N but n_x³ per stage) and one dense QP of N·n_u inputs (full
+    condensing, cubic in N). For a quadrotor's n_x̃ = 17 and n_u = 4: blocks of 4 to 5 stages, 5
+    of them at N = 20 and 12 at N = 50. Measured on heavy-x's circle, it takes about half the
+    time of no condensing at both N (acados' time per iteration), and blocks half or twice as
+    long come within 20 % of it.
+    """
+    return max(1, min(nodes, math.ceil(nodes * n_u / n_x)))
+
+
 #: HPIPM's iteration limit per QP: an interior-point method converges in tens of iterations
 #: whatever the size (its iteration count grows like the log of the accuracy asked); 100 leaves
 #: room for a badly scaled tick, and a QP that needs more is reported failed.
 HPIPM_ITER_MAX = 100
+#: acados' solver options beyond the QP solver (the cache's key includes them). HPIPM's mode
+#: SPEED rather than acados' default BALANCE: the same stopping tolerances (10⁻⁶ on
+#: stationarity, 10⁻⁸ on the equality, inequality and complementarity residuals), without
+#: BALANCE's iterative refinement and LQ factorisation, which are for ill-conditioned QPs (this one
+#: has R > 0 on every input and a positive definite Gauss–Newton Hessian), and with separate
+#: primal and dual step lengths: half the iterations on heavy-x's circle
+#: (bench/bench_nmpc_acados.py). No QP warm start (an interior point gains little from the
+#: previous tick's point), acados' default compiler flags for the generated functions.
+SOLVER_OPTIONS = {"hpipm_mode": "SPEED", "qp_solver_warm_start": 0, "ext_fun_compile_flags": "-O2"}
 #: Upper bound of the soft rows (their slacks' upper side never binds): cos(tilt) ≤ 1, and 10⁶ m
 #: of clearance.
 _TILT_UPPER = 2.0
@@ -129,6 +154,19 @@ def _import_acados():
     import acados.acados_template as at  # optional dependency, as above
 
     return at
+
+
+def _installation() -> dict:
+    """The acados the generated code is built against: the wheel's directory and version."""
+    import importlib.metadata
+
+    import acados  # optional dependency (the acados extra)
+
+    try:
+        version = importlib.metadata.version("comma-deps-acados")
+    except importlib.metadata.PackageNotFoundError:
+        version = "unknown"
+    return {"dir": acados.DIR, "version": version}
 
 
 # ---------------------------------------------------------------------------- the model in CasADi
@@ -225,6 +263,7 @@ class AcadosRTISolver(RTISolver):
         self.n_obs = len(self.obstacles)
         self._tilt = cos_tilt_min is not None
         self.n_h = int(self._tilt) + self.n_obs
+        self.cond_n = partial_condensing_stages(self.n, STATE_SIZE + self.nu, self.nu) if qp == "partial" else self.n
         self.qp_time_s: list[float] = []
         self._solver = self._build(cache_dir or cache_root())
         self._set_data()
@@ -242,6 +281,8 @@ class AcadosRTISolver(RTISolver):
             "obstacles": self.n_obs,
             "tilt": self._tilt,
             "qp": ACADOS_QP_SOLVERS[self.qp],
+            "options": dict(SOLVER_OPTIONS),
+            "cond_n": self.cond_n,
             "mass_kg": float(m.mass_kg),
             "inertia_kgm2": np.asarray(m.inertia_kgm2, dtype=float).ravel().tolist(),
             "body_wrench": np.asarray(m.body_wrench_matrix, dtype=float).ravel().tolist(),
@@ -255,6 +296,7 @@ class AcadosRTISolver(RTISolver):
         import casadi as ca  # optional dependency: the slimmed CasADi the acados wheel ships
 
         key = self._key()
+        key["acados"] = _installation()  # the generated code links to this installation's libraries
         digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
         name = f"mjquad_nmpc_{digest}"
         where = root / digest
@@ -292,17 +334,21 @@ class AcadosRTISolver(RTISolver):
         o.hessian_approx = "GAUSS_NEWTON"
         o.qp_solver = ACADOS_QP_SOLVERS[self.qp]
         o.qp_solver_iter_max = HPIPM_ITER_MAX
+        if self.qp == "partial":
+            o.qp_solver_cond_N = self.cond_n
         o.print_level = 0
+        for opt, val in SOLVER_OPTIONS.items():
+            setattr(o, opt, val)
         ocp.code_export_directory = str(where / "c_generated_code")
         json_file = str(where / "ocp.json")
         done = where / "built"
+        lib = Path(ocp.code_export_directory) / f"libacados_ocp_solver_{name}.so"
         where.mkdir(parents=True, exist_ok=True)
         with _locked(root / f"{digest}.lock"):
-            if not done.exists():
+            if not (done.exists() and lib.exists()):
                 with _quiet():
                     at.AcadosOcpSolver.generate(ocp, json_file=json_file)
                     at.AcadosOcpSolver.build(ocp.code_export_directory, with_cython=False, verbose=False)
-                lib = Path(ocp.code_export_directory) / f"libacados_ocp_solver_{name}.so"
                 if not lib.exists():
                     raise RuntimeError(f"acados' build of {where} made no {lib.name} (is a C compiler installed?)")
                 done.write_text(json.dumps(key, sort_keys=True))
