@@ -30,7 +30,7 @@ from mjquad.scenario.disturbances import Disturbances
 from mjquad.simulation.prepare import prepare
 
 #: Flights per row, interleaved (row after row, then again), pooled.
-REPEATS = 2
+REPEATS = 4
 #: The flight [s] and the settling time excluded from the tracking error [s] (the agile benchmark's).
 DURATION_S, SETTLE_S = 10.0, 5.0
 #: Node counts over the 1 s horizon.
