@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from mjquad.cli import apply_vehicle_override
 from mjquad.control import nmpc_acados
 from mjquad.control.nmpc_acados import acados_available
 from mjquad.flight import runner
@@ -44,9 +45,10 @@ BACKENDS = (("numpy (DAQP)", "", False),
 
 
 def _circle(duration_s: float):
-    s = scenarios.load_scenario("agile-circle[speed_mps=5.0]")
-    return dataclasses.replace(s, duration_s=duration_s, disturbances=Disturbances(),
-                               vehicles=tuple(dataclasses.replace(v, vehicle="heavy-x") for v in s.vehicles))
+    """The still-air agile circle on heavy-x, as ``mjquad run agile-circle[speed_mps=5] --vehicle heavy-x
+    --disturb gust_std_mps=0`` flies it (bench/bench_nmpc.py's)."""
+    s = apply_vehicle_override(scenarios.load_scenario("agile-circle[speed_mps=5.0]"), "heavy-x")
+    return dataclasses.replace(s, duration_s=duration_s, disturbances=Disturbances())
 
 
 def _fly(spec: str, every_stage: bool, duration_s: float = DURATION_S):
