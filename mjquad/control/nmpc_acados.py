@@ -85,9 +85,9 @@ def partial_condensing_stages(nodes: int, n_x: int, n_u: int) -> int:
     (Axehill 2015; Frison et al. 2016) between the Riccati recursion's N small stages (no
     condensing, its cost linear in N but n_x³ per stage) and one dense QP of N·n_u inputs (full
     condensing, cubic in N). For a quadrotor's n_x̃ = 17 and n_u = 4: blocks of 4 to 5 stages, 5
-    of them at N = 20 and 12 at N = 50. Measured on heavy-x's circle, it takes about half the
-    time of no condensing at both N (acados' time per iteration), and blocks half or twice as
-    long come within 20 % of it.
+    of them at N = 20 and 12 at N = 50. Measured on heavy-x's circle (bench/bench_nmpc_acados.py),
+    acados' time per iteration is 25–40 % below that of no condensing at both N; blocks of 2 to
+    10 stages measured during the choice came within the run-to-run noise of one another.
     """
     return max(1, min(nodes, math.ceil(nodes * n_u / n_x)))
 
@@ -101,8 +101,8 @@ HPIPM_ITER_MAX = 100
 #: stationarity, 10⁻⁸ on the equality, inequality and complementarity residuals), without
 #: BALANCE's iterative refinement and LQ factorisation, which are for ill-conditioned QPs (this one
 #: has R > 0 on every input and a positive definite Gauss–Newton Hessian), and with separate
-#: primal and dual step lengths: half the iterations on heavy-x's circle
-#: (bench/bench_nmpc_acados.py). No QP warm start (an interior point gains little from the
+#: primal and dual step lengths: 6 HPIPM iterations per tick on heavy-x's circle against
+#: BALANCE's 12 (at 20 and 50 nodes, the same closed loop to 10⁻⁵ m). No QP warm start (an interior point gains little from the
 #: previous tick's point), acados' default compiler flags for the generated functions.
 SOLVER_OPTIONS = {"hpipm_mode": "SPEED", "qp_solver_warm_start": 0, "ext_fun_compile_flags": "-O2"}
 #: Upper bound of the soft rows (their slacks' upper side never binds): cos(tilt) ≤ 1, and 10⁶ m
