@@ -119,6 +119,8 @@ def _ipopt_optimum(solver: rti.RTISolver, x0: np.ndarray, ref: rti.OcpReference,
     """The same OCP (module docstring of mjquad.control.rti) solved to convergence by IPOPT,
     with the rigid body written out again in CasADi (an independent transcription)."""
     ca = pytest.importorskip("casadi")
+    if not ca.has_nlpsol("ipopt"):  # the acados extra's slimmed casadi replaces the dev extra's
+        pytest.skip("this casadi has no IPOPT plugin (the acados extra's); the dev extra's casadi has it")
     m, grid, W = solver.model, solver.grid, solver.weights
     n, nu = solver.n, solver.nu
     I = m.inertia_kgm2
