@@ -6,8 +6,8 @@ controller, so a new one (a built-in or a plugin's) is held to them without a te
 - ``reset`` clears all state: after a flight, a reset and the same inputs give bit-identical
   outputs, and so does a fresh instance;
 - ``compute`` (and ``inner`` for inner-loop controllers) returns a finite Command within what
-  the vehicle's rotors can produce, on a few states around the reference (or rotor thrusts, each
-  within its actuator's range);
+  the vehicle's rotors can produce, or RotorThrusts each within its actuator's ctrlrange, on a
+  few states around the reference;
 - ``stats()`` is JSON-serialisable;
 - parameters round-trip: resolved values → dataclasses → the same values; resolved values →
   spec string → the same values; creating from the resolved values is creating from defaults;
@@ -48,9 +48,7 @@ OBSTACLE = Obstacle(center=(1.2, 0.3), radius=0.15)
 @pytest.fixture(scope="module")
 def vehicle():
     """The shipped vehicle as read back from the compiled MJCF (mass, inertia, allocation)."""
-    vp = prepare(scenarios.load_scenario("square"), "pd").world.vehicles[0]
-    VEHICLE[:] = [vp]
-    return vp
+    return prepare(scenarios.load_scenario("square"), "pd").world.vehicles[0]
 
 
 def context(vp) -> ControllerContext:
@@ -93,25 +91,9 @@ def flight(c, vp) -> list[tuple[float, ...]]:
         else:
             cmds = [cmd]
         for cm in cmds:
-            if isinstance(cm, RotorThrusts):  # the actuators' controls: within their ranges, as the wrench they make
-                cm = _as_command(cm, VEHICLE[0])
-            assert isinstance(cm, Command), type(cm)
-            out.append(tuple(float(x) for x in cm))
+            assert isinstance(cm, (Command, RotorThrusts)), type(cm)
+            out.append((type(cm).__name__, *(float(x) for x in (cm.controls if isinstance(cm, RotorThrusts) else cm))))
     return out
-
-
-#: The vehicle the contract's flights are flown with (set by the ``vehicle`` fixture).
-VEHICLE: list = []
-
-
-def _as_command(rt: RotorThrusts, vp) -> Command:
-    """The Command (u, τ̃) that rotor thrusts within their ranges make (τ̃ = τ/I about each body axis)."""
-    f = np.array(rt.controls, dtype=float)
-    lo, hi = np.array(vp.ctrl_range, dtype=float).T
-    assert f.shape == lo.shape and (f >= lo).all() and (f <= hi).all(), f
-    u, tpsi, ttheta, tphi = np.array(vp.allocation, dtype=float) @ f
-    ixx, iyy, izz = vp.inertia_kgm2
-    return Command(float(u), float(tphi / ixx), float(ttheta / iyy), float(tpsi / izz))
 
 
 def limits(vp) -> tuple[tuple[float, float], np.ndarray]:
@@ -149,8 +131,14 @@ def test_commands_are_finite_and_within_the_vehicle(name, vehicle):
     c = control.make(name)
     c.reset(context(vehicle))
     (u_lo, u_hi), acc_max = limits(vehicle)
-    cmds = np.array(flight(c, vehicle))
+    out = flight(c, vehicle)
+    assert len({o[0] for o in out}) == 1, "one kind of command per controller"
+    cmds = np.array([o[1:] for o in out])
     assert np.isfinite(cmds).all()
+    if out[0][0] == "RotorThrusts":  # the actuators' controls themselves: each within its ctrlrange
+        lo, hi = np.array(vehicle.ctrl_range, dtype=float).T
+        assert ((cmds >= lo) & (cmds <= hi)).all(), cmds
+        return
     assert (cmds[:, 0] > 0.0).all() and (cmds[:, 0] >= u_lo).all() and (cmds[:, 0] <= u_hi).all(), cmds[:, 0]
     assert (np.abs(cmds[:, 1:]) <= acc_max).all(), (np.abs(cmds[:, 1:]).max(axis=0), acc_max)
 
