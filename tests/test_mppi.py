@@ -205,6 +205,14 @@ def test_a_forest_is_flown_without_contact(forest_flight):
     assert clearance(q[:, 0:3], tilt_rad(q[:, 3:7]), s.obstacles, p=prep.world.vehicles[0]).min() > 0.0
     goal = np.array(s.vehicles[0].waypoints[-1])
     assert np.linalg.norm(log.pos[:, 0] - goal, axis=1).min() <= s.reach_tolerance_m
+    # the time to the goal: no earlier than its distance at the top speed flown allows
+    from mjquad.flight.metrics import vehicle_metrics
+
+    vp, h = prep.world.vehicles[0], prep.world.handles[0]
+    t_goal = vehicle_metrics("uav1", 0, log, scenario=s, params=vp, qpos_adr=h.qpos_adr)["goal_time_s"]
+    top = np.linalg.norm(log.vel[:, 0], axis=1).max()
+    start = np.array(s.vehicles[0].start)
+    assert (np.linalg.norm(goal - start) - s.reach_tolerance_m) / top <= t_goal <= s.duration_s
     # the plan it logs starts where the vehicle is a tick later: the model is the vehicle's
     np.testing.assert_allclose(log.plan[:-1, 0, 0], log.pos[1:, 0], atol=0.02)
 
