@@ -213,6 +213,15 @@ def test_a_forest_is_flown_without_contact(forest_flight):
     top = np.linalg.norm(log.vel[:, 0], axis=1).max()
     start = np.array(s.vehicles[0].start)
     assert (np.linalg.norm(goal - start) - s.reach_tolerance_m) / top <= t_goal <= s.duration_s
+    # the snapshots of the plan figure: each best rollout starts from where the vehicle was, one
+    # tick on (within the top speed times a tick; the model's prediction of that tick is below)
+    snaps = sim.controllers[0].sampled_rollouts()
+    assert len(snaps) >= int(s.duration_s) - 1
+    K = sim.controllers[0].K
+    for t, best, sampled in snaps:
+        k = int(round(t / s.control_dt_s))
+        assert best.shape == (K, 3) and sampled.shape[1:] == (K, 3)
+        assert np.linalg.norm(best[0] - log.pos[k, 0]) <= top * s.control_dt_s + 0.02
     # the plan it logs starts where the vehicle is a tick later: the model is the vehicle's
     np.testing.assert_allclose(log.plan[:-1, 0, 0], log.pos[1:, 0], atol=0.02)
 

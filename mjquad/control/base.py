@@ -225,6 +225,13 @@ class Controller(abc.ABC):
         """
         return 0
 
+    def sampled_rollouts(self) -> tuple[tuple[float, np.ndarray, np.ndarray], ...]:
+        """For a sampling planner: snapshots (t [s], best rollout (H, 3), a few sampled rollouts
+        (n, H, 3)) [m], world frame, kept at some ticks of the flight, which the plan figure draws;
+        () (the default): none.
+        """
+        return ()
+
     def plan(self) -> np.ndarray | None:
         """The positions [m] (n, 3), world frame, that the last ``compute`` predicted for its
         vehicle, row i at t + (i + 1)·control_dt_s; None when the controller has no plan (the

@@ -125,6 +125,7 @@ __all__ = [
     "MIN_COS_TILT",
     "CUTOFF_PAD_M",
     "CEILING_M",
+    "ROLLOUT_SNAPSHOT_S",
 ]
 
 #: The rollout back-ends (module docstring).
@@ -150,6 +151,9 @@ MIN_COS_TILT = 0.5
 #: The clearance is computed up to the margin plus this [m] (beyond, the barrier is zero and
 #: the distance is reported as the cutoff: MuJoCo's distance sensor's ``cutoff``).
 CUTOFF_PAD_M = 0.5
+#: Every this many seconds [s] of flight the tick's best and sampled rollouts are kept for the
+#: plan figure (:meth:`MPPIController.sampled_rollouts`): 25 snapshots of a 25 s flight, 0.1 MB.
+ROLLOUT_SNAPSHOT_S = 1.0
 #: Sampled rollouts kept besides the best one (:meth:`MPPIController.rollouts`).
 ROLLOUTS_SHOWN = 8
 #: Above this height [m] is the ceiling of the arena (the simulation's z limit is 5 m: 1 m of room).
@@ -462,6 +466,8 @@ class MPPIController(Controller):
         self._tick = None
         self._plan = None
         self._best = self._shown = None
+        self._snapshots: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._snapshot_ticks = max(1, int(round(ROLLOUT_SNAPSHOT_S / self.dt_s)))
         self._u_last = np.array([lp.hover_n, 0.0, 0.0, 0.0])
         self.ticks = 0
         self.collision_free_ticks = 0
@@ -486,6 +492,8 @@ class MPPIController(Controller):
         best = int(np.argmin(costs))
         self._best = pos[:, :, best].copy()
         self._shown = pos[:, :, 1:1 + ROLLOUTS_SHOWN].transpose(2, 0, 1).copy()
+        if tick % self._snapshot_ticks == 0:
+            self._snapshots.append((t, self._best, self._shown))
         first = np.clip(self.planner.sequence()[0], self.planner.low, self.planner.high)
         self._u_last = first
         f = self.loop.controls(x0[:, None], first[:, None])[:, 0]
@@ -559,6 +567,12 @@ class MPPIController(Controller):
         if self._best is None:
             return None
         return self._best, self._shown
+
+    def sampled_rollouts(self) -> tuple[tuple[float, np.ndarray, np.ndarray], ...]:
+        """The snapshots kept every :data:`ROLLOUT_SNAPSHOT_S` of the flight (t, best (K, 3),
+        sampled (n, K, 3)), for the plan figure.
+        """
+        return tuple(getattr(self, "_snapshots", ()))
 
     def stats(self) -> dict[str, Any]:
         ticks = getattr(self, "ticks", 0)

@@ -220,10 +220,14 @@ def plot_plans(
     refs: np.ndarray,
     n_shown: int = PLANS_SHOWN,
     obstacles=(),
+    rollouts=(),
     formats=style.DEFAULT_FORMATS,
 ) -> Path:
     """The flown xy path with ``n_shown`` of the MPC's predicted paths (evenly spaced ticks with
-    a finite plan), each from the position where it was made; later plans darker.
+    a finite plan), each from the position where it was made; later plans darker. ``rollouts``:
+    a sampling planner's snapshots (t [s], best (H, 3), sampled (n, H, 3)) [m] of the first vehicle,
+    ``n_shown`` of them drawn at the same ticks' spacing: the sampled rollouts thin and grey, the
+    best one dashed.
     """
     P = plan_array(plans, len(log.vehicle_names))
     with style.figure_style():
@@ -267,6 +271,16 @@ def plot_plans(
                     zorder=5,
                     label=f"plan at t = {log.t[k]:.1f} s" if i == 0 and j in (0, len(pick) - 1) else None,
                 )
+        if len(rollouts):
+            pick = np.unique(np.linspace(0, len(rollouts) - 1, min(n_shown, len(rollouts))).round().astype(int))
+            for j, idx in enumerate(pick):
+                _, best, sampled = rollouts[idx]
+                for m, r in enumerate(np.asarray(sampled)):
+                    ax.plot(r[:, 0], r[:, 1], color=style.REFERENCE_COLOR, lw=0.4, alpha=0.5, zorder=2,
+                            label="sampled rollouts" if j == 0 and m == 0 else None)
+                best = np.asarray(best)
+                ax.plot(best[:, 0], best[:, 1], color="crimson", lw=0.9, ls="--", zorder=6,
+                        label="best rollout" if j == 0 else None)
         return _finish_plan_view(fig, ax, title, out, formats)
 
 

@@ -115,6 +115,7 @@ def run_figures(
                 title="MPC plans over the flown path",
                 refs=refs,
                 obstacles=s.obstacles,
+                rollouts=controllers[0].sampled_rollouts() if controllers and hasattr(controllers[0], "sampled_rollouts") else (),
                 formats=formats,
             )
         )
