@@ -84,7 +84,7 @@ def _record_qps(s, spec: str):
     def iterate(self, x0, ref):
         xbar, ubar = self.x.copy(), self.u.copy()
         xbar[0] = x0
-        f, A, B = rti.linearise(self.model, xbar[:-1], ubar, self.grid.dt_s)
+        f, A, B = rti.linearise(self.model, xbar[:-1], ubar, dt_s=self.grid.dt_s)
         seen.append({"A": A, "B": B, "d": state_minus(f, xbar[1:]), "e0": state_minus(xbar[1:], ref.states[1:]),
                      "xbar": xbar, "ubar": ubar, "uref": ref.inputs, "uprev": self.u_prev.copy(), "solver": self})
         return orig_iterate(self, x0, ref)

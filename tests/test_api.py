@@ -86,7 +86,7 @@ POSITIONAL_KERNELS = {
     "mjquad.control.mpc:MPCController.extra_step", "mjquad.control.mpc:MPCController.solve_step",
     "mjquad.control.obstacle_mpc:ObstacleMPCController.extra_step", "mjquad.control.obstacle_mpc:ObstacleMPCController.solve_step",
     "mjquad.control.obstacle_mpc:thesis_penalty", "mjquad.control.mpc_core:LinearMPC.solve", "mjquad.control.policy_io:RateLoop.inner",
-    "mjquad.control.policy:PolicyController.inner",
+    "mjquad.control.policy:PolicyController.inner", "mjquad.control.rti:RTISolver.solve_qp",
     "mjquad.scenario.formation:virtual_point", "mjquad.video.render:FrameRenderer.render",
 }
 

@@ -105,7 +105,7 @@ def test_linearisation_is_the_models_own_jacobian():
     x[:, 10:13] = rng.normal(0, 2, (n, 3))
     u = m.hover_input() * rng.uniform(0.5, 1.5, (n, m.input_size))
     dt = np.array([0.02, 0.05, 0.05, 0.1, 0.03, 0.05])
-    f, A, B = rti.linearise(m, x, u, dt)
+    f, A, B = rti.linearise(m, x, u, dt_s=dt)
     for k in range(n):
         A0, B0 = m.jacobians(x[k], u[k], float(dt[k]))
         assert np.allclose(f[k], m.step(x[k], u[k], float(dt[k]), clip=False), rtol=0, atol=1e-13)

@@ -121,7 +121,7 @@ class NMPCParams:
                           input_rate=np.full(n_inputs, self.r_input_rate), slack=self.slack_penalty)
 
 
-def reference_along(ref: Reference, times_s: np.ndarray, model: RigidBodyModel, hover: np.ndarray) -> OcpReference:
+def reference_along(ref: Reference, times_s: np.ndarray, *, model: RigidBodyModel, hover: np.ndarray) -> OcpReference:
     """The OCP's reference at the node times (N + 1,) [s] (module docstring): states (N + 1, 13)
     and the inputs (N, n_u) that hold it.
     """
@@ -241,7 +241,7 @@ class NonlinearMPC(Controller):
         for u in list(self._issued)[-self.n_latency:] if self.n_latency else ():
             x0 = self.model.step(x0, u, self.dt_s)  # the state when this tick's command acts
         self._t0 = t + self.latency_s
-        r = reference_along(ref, self._t0 + self.grid.times_s, self.model, self.hover)
+        r = reference_along(ref, self._t0 + self.grid.times_s, model=self.model, hover=self.hover)
         res = s.iterate(x0, r)
         self.ticks += 1
         self.qp_iterations.append(res.iterations)

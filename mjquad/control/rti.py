@@ -188,7 +188,7 @@ def attitude_of_thrust(f: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
     return quat_multiply(yaw, tilt)
 
 
-def linearise(model: RigidBodyModel, x: np.ndarray, u: np.ndarray, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linearise(model: RigidBodyModel, x: np.ndarray, u: np.ndarray, *, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """F(x_k, u_k, Δt_k) (N, 13) and its tangent Jacobians A (N, 12, 12), B (N, 12, n_u) for N
     intervals at once: the exact derivatives of the model's own RK4 step
     (:meth:`RigidBodyModel.step` without clipping), by the complex step.
@@ -317,7 +317,7 @@ class RTISolver:
         n, nu, nt = self.n, self.nu, TANGENT_SIZE
         xbar, ubar = self.x, self.u
         xbar[0] = x0
-        f, A, B = linearise(self.model, xbar[:-1], ubar, self.grid.dt_s)
+        f, A, B = linearise(self.model, xbar[:-1], ubar, dt_s=self.grid.dt_s)
         d = state_minus(f, xbar[1:])  # the gaps (N, 12)
         # condense: δx_{k+1} = A_k δx_k + B_k δu_k + d_k, δx_0 = 0, as δx_{k+1} = G_k [δu; 1]: one
         # product per node carries Γ's row block and the constant c_k together
