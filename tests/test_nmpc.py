@@ -324,7 +324,7 @@ def test_near_hover_it_agrees_with_mpc():
     r_rate = 4.0 * mpc.params.r_thrust * mg**2  # u̇² = (Σ ḟ_i)² = 16 ḟ² = 4 Σ ḟ_i² at equal rates
     spec = (f"nmpc[horizon_s={mpc.params.horizon_s},nodes=20,q_pos_xy={mpc.params.q_xy},q_pos_z={mpc.params.q_z},"
             f"q_vel=0,q_tilt=0,q_rate={mpc.params.r_tilt},terminal_s=0,r_input=0,r_input_rate={r_rate},"
-            f"tilt_limit_deg={mpc.params.angle_limit_deg}]")
+            f"tilt_limit_deg={mpc.params.angle_limit_deg},cruise_speed_mps=100]")  # mpc has no cruise speed: none binds
     _, a, _ = fly(s, "mpc")
     prep, b, _ = fly(s, spec)
     g = MPC_ATTITUDE_GAINS
@@ -425,3 +425,21 @@ def test_a_reference_beyond_the_cone_warns():
 
     with pytest.warns(MjquadWarning, match="tilt cone"):
         prepare(circle(4.0, "ardrone"), "nmpc[tilt_limit_deg=10]", 0)
+
+
+def test_a_far_waypoint_is_flown_at_the_cruise_speed():
+    """A waypoint 9 m away is a flight at v_c (default g·tan(cone)·T_h/2, from which the cone
+    stops the vehicle within half the horizon), not a jump: the speed stays within 10 % of v_c (the
+    reference's own velocity is v_c; the tracking overshoots it by a fraction of the velocity
+    error the weights allow), the tilt within the cone, and the waypoint is reached."""
+    s = scenarios.load_scenario("square")
+    v = dataclasses.replace(s.vehicles[0], waypoints=((9.0, 0.0, 1.0),), dwell_s=5.0)
+    prep, log, _ = fly(dataclasses.replace(s, duration_s=5.0, vehicles=(v,)))
+    c = prep.controllers[0]
+    g = prep.world.vehicles[0].gravity_mps2
+    assert c.cruise_speed_mps == pytest.approx(g * math.tan(math.radians(c.tilt_limit_deg)) * c.params.horizon_s / 2)
+    assert np.linalg.norm(log.vel[:, 0], axis=1).max() <= 1.1 * c.cruise_speed_mps
+    cos_tilt = np.cos(log.euler[:, 0, 0]) * np.cos(log.euler[:, 0, 1])
+    slack = 0.5 * (float(np.abs(log.euler_rates).max()) * log.control_dt_s) ** 2  # as in the saturating hop
+    assert cos_tilt.min() >= math.cos(math.radians(c.tilt_limit_deg)) - slack
+    assert np.linalg.norm(log.pos[-1, 0] - np.array([9.0, 0.0, 1.0])) < 0.05

@@ -22,7 +22,13 @@ for a smooth trajectory (:attr:`~mjquad.reference.base.Reference.feed_forward`) 
 velocity and acceleration a; the attitude whose body z is along a + g e3 with the reference's yaw
 (:func:`~mjquad.control.rti.attitude_of_thrust`, flatness), the body rates between consecutive
 nodes' attitudes, and the rotor thrusts that hold m|a + g e3| at zero torque. For waypoints and a
-formation's virtual point: the position, zero velocity, level at the reference yaw, hover.
+formation's virtual point: the position, zero velocity, level at the reference yaw, hover; a
+target farther than the cruise speed v_c reaches by a node's time is replaced by the point that
+flies toward it from the vehicle at v_c, with that velocity (:func:`reference_along`). v_c is
+``cruise_speed_mps``, by default g·tan(tilt_max)·T_h/2: from it the cone's largest acceleration
+stops the vehicle within half the horizon (5.8 m/s on ``ardrone`` at 1 s). Without it a step to
+a waypoint 9 m away is planned as a jump at whatever the rotors give; flown through a forest by
+one RTI step per tick, that plan tumbled the vehicle (109° of tilt) into the floor.
 
 **Latency** (``latency_s``, a multiple of the control period, default 0). A command computed at
 t acts from t + L (a ``[timing]`` fixed delay, docs/models.md#delays). With L > 0 the controller
@@ -99,6 +105,7 @@ class NMPCParams:
     tilt_limit_deg: float | None = knob(None, "deg", "(0, 89]", doc="tilt cone (none: from the thrust-to-weight ratio, as se3)")
     thrust_margin: float = knob(0.8, "-", "(0, 1]", doc="fraction of the largest thrust that holds altitude at the derived tilt cone")
     tilt_cap_deg: float = knob(60.0, "deg", "(0, 89]", doc="cap on the derived tilt cone")
+    cruise_speed_mps: float | None = knob(None, "m/s", "(0, inf)", doc="waypoints: fly to a far one at this speed (none: g tan(cone)·horizon/2)")
     obstacle_margin_m: float = knob(0.1, "m", "[0, inf)", doc="clearance kept from each obstacle's surface to the hull")
     slack_penalty: float = knob(1.0e4, "1/unit", "(0, inf)", doc="exact penalty ρ per unit of a soft constraint's violation")
     latency_s: float = knob(0.0, "s", "[0, 1]", doc="the plant's delay the controller predicts over (a multiple of the control period)")
@@ -121,9 +128,15 @@ class NMPCParams:
                           input_rate=np.full(n_inputs, self.r_input_rate), slack=self.slack_penalty)
 
 
-def reference_along(ref: Reference, times_s: np.ndarray, *, model: RigidBodyModel, hover: np.ndarray) -> OcpReference:
+def reference_along(ref: Reference, times_s: np.ndarray, *, model: RigidBodyModel, hover: np.ndarray,
+                    start_m: np.ndarray | None = None, cruise_speed_mps: float | None = None) -> OcpReference:
     """The OCP's reference at the node times (N + 1,) [s] (module docstring): states (N + 1, 13)
     and the inputs (N, n_u) that hold it.
+
+    For a reference without feed-forward (waypoints, a formation's virtual point) and a cruise
+    speed v_c, each node's target is where a point leaving ``start_m`` (the vehicle) at t_0 toward
+    it at v_c would be, with that velocity, until it arrives: a far waypoint is then a flight at
+    v_c rather than a jump the OCP would fly at whatever the rotors give.
     """
     g = model.gravity_mps2
     n1 = len(times_s)
@@ -142,6 +155,16 @@ def reference_along(ref: Reference, times_s: np.ndarray, *, model: RigidBodyMode
     else:
         p = ref.sample(times_s)[0]
         v = np.zeros_like(p)
+        if cruise_speed_mps is not None and start_m is not None:
+            d = p - start_m
+            dist = np.linalg.norm(d, axis=1)
+            reach = cruise_speed_mps * (times_s - times_s[0])
+            far = dist > reach
+            if far.any():
+                u = d[far] / dist[far, None]
+                p = p.copy()
+                p[far] = start_m + u * reach[far, None]
+                v[far] = cruise_speed_mps * u
         half = 0.5 * yaw
         q = np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], axis=1)
         scale = np.ones(n1 - 1)
@@ -211,6 +234,10 @@ class NonlinearMPC(Controller):
         solver = AcadosRTISolver if p.backend == "acados" else RTISolver
         self.solver = solver(self.model, self.grid, p.weights(self.model.input_size), shift_s=self.dt_s,
                              cos_tilt_min=math.cos(tilt), obstacles=obs, max_iter=p.qp_max_iter, **extra)
+        # a far waypoint is flown at v_c = g tan(tilt_max)·T_h/2: from v_c the cone's acceleration
+        # stops the vehicle within half the horizon, so every plan ends at rest with room to spare
+        self.cruise_speed_mps = (p.cruise_speed_mps if p.cruise_speed_mps is not None
+                                 else vp.gravity_mps2 * math.tan(tilt) * p.horizon_s / 2.0)
         self.n_latency = self._latency_steps(ctx)
         self.latency_s = self.n_latency * self.dt_s
         self._issued: collections.deque = collections.deque(maxlen=max(self.n_latency, 1))
@@ -241,7 +268,8 @@ class NonlinearMPC(Controller):
         for u in list(self._issued)[-self.n_latency:] if self.n_latency else ():
             x0 = self.model.step(x0, u, self.dt_s)  # the state when this tick's command acts
         self._t0 = t + self.latency_s
-        r = reference_along(ref, self._t0 + self.grid.times_s, model=self.model, hover=self.hover)
+        r = reference_along(ref, self._t0 + self.grid.times_s, model=self.model, hover=self.hover, start_m=x0[0:3],
+                            cruise_speed_mps=self.cruise_speed_mps)
         res = s.iterate(x0, r)
         self.ticks += 1
         self.qp_iterations.append(res.iterations)
@@ -300,5 +328,6 @@ class NonlinearMPC(Controller):
             "nodes": self.params.nodes,
             "horizon_s": self.params.horizon_s,
             "tilt_limit_deg": self._tilt_deg,
+            "cruise_speed_mps": self.cruise_speed_mps,
             "latency_s": self.params.latency_s,
         }
