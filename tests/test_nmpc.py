@@ -125,12 +125,12 @@ def _ipopt_optimum(solver: rti.RTISolver, x0: np.ndarray, ref: rti.OcpReference,
     n, nu = solver.n, solver.nu
     I = m.inertia_kgm2
     Iinv = np.linalg.inv(I)
-    Bw = m.input_matrix  # (u, τψ, τθ, τφ) per input
+    Bw = m.body_wrench_matrix  # (u, τx, τy, τz) per input
 
     def rhs(x, u):
         v, q, w = x[3:6], x[6:10], x[10:13]
         wr = ca.mtimes(ca.DM(Bw), u)
-        thrust, tau = wr[0], ca.vertcat(wr[3], wr[2], wr[1])
+        thrust, tau = wr[0], wr[1:4]
         qw, qx, qy, qz = q[0], q[1], q[2], q[3]
         zb = ca.vertcat(2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx**2 + qy**2))
         acc = thrust / m.mass_kg * zb - ca.vertcat(0, 0, m.gravity_mps2)

@@ -232,7 +232,7 @@ class RateLoop:
         a = angular_authority(vp)
         k = 1.0 / p.rate_time_constant_s
         rate_max = np.array([a["roll"], a["pitch"], a["yaw"]]) * p.rate_authority_fraction / k
-        body = model.input_matrix[[0, 3, 2, 1]]  # (u, τx, τy, τz) per actuator
+        body = model.body_wrench_matrix  # (u, τx, τy, τz) per actuator
         hover = model.mass_kg * model.gravity_mps2
         return cls(k, rate_max, MIN_THRUST_FRACTION * hover, float(body[0] @ model.input_high), hover,
                    np.asarray(model.inertia_kgm2, dtype=float), np.linalg.pinv(body), model.input_low, model.input_high)
