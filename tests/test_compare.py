@@ -242,7 +242,8 @@ def test_resume_after_interrupt_redoes_nothing_finished(tmp_path, sig):
     finished = sorted(f for f in out.glob("runs/*/*/*/metrics.json") if is_finished(f.parent))
     assert 1 <= len(finished) < 4
     before = {f: (f.stat().st_mtime_ns, f.read_bytes()) for f in finished}
-    spec = CampaignSpec((scenarios.load_scenario(str(toml)),), ("slow-pd",), (0, 1, 2, 3), (PLUGIN,), figures="none")
+    # the figures the campaign was run with (the command's default): a resume keeps to them
+    spec = CampaignSpec((scenarios.load_scenario(str(toml)),), ("slow-pd",), (0, 1, 2, 3), (PLUGIN,), figures="thesis")
     res = run_campaign(spec, out, workers=2, video=False, report=False, progress=False)
     assert res.skipped == len(finished) and res.executed == 4 - len(finished)
     assert {f: (f.stat().st_mtime_ns, f.read_bytes()) for f in finished} == before

@@ -69,3 +69,24 @@ def test_a_damaged_campaign_file_points_at_rebuild_which_keeps_the_campaigns_run
     assert compare(scen, out, "--rebuild") == 0
     assert json.loads((out / "campaign.json").read_text())["request"]["controllers"] == ["pd", "mpc"]
     assert kept.stat().st_mtime_ns == before  # every run was the campaign's: none flown again
+
+
+def test_campaign_json_records_the_figures_and_a_resume_keeps_to_them(campaign, capsys):
+    """The runs of one campaign have one figure set: campaign.json records the ``--figures`` it
+    was run with (and the report's rebuild reads it back); a resume with another is refused in one
+    line naming the recorded one, nothing written; a resume with the same keeps every run."""
+    from mjquad.campaign.rundir import read_campaign
+
+    scen, out = campaign
+    assert json.loads((out / "campaign.json").read_text())["request"]["figures"] == "none"
+    assert read_campaign(out)[0].figures == "none"
+    cfile = (out / "campaign.json").read_text()
+    kept = run_dir(out, "pd", 0) / "log.npz"
+    before = kept.stat().st_mtime_ns
+    assert compare(scen, out, "--figures", "thesis") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "made with --figures none, not thesis; give --figures none to resume it" in err[0], err
+    assert (out / "campaign.json").read_text() == cfile and kept.stat().st_mtime_ns == before
+    assert compare(scen, out) == 0  # the same --figures: a resume with nothing left to fly
+    assert kept.stat().st_mtime_ns == before
+    assert json.loads((out / "campaign.json").read_text())["request"]["figures"] == "none"

@@ -10,7 +10,7 @@ result in ``table.md``.
 
 **Directory layout** (``--out DIR``)::
 
-    DIR/campaign.json                             what was asked (scenarios as data, controllers, seeds)
+    DIR/campaign.json                             what was asked (scenarios as data, controllers, seeds, figures)
     DIR/runs/<scenario>/<controller>/seed<N>/     one run directory each, as `mjquad run` writes it (no video)
     DIR/table.csv, table.md                       every metric per scenario × vehicle × controller: mean, 95 % CI, std, success rate
                                                   (Wilson CI), the paired difference from the baseline

@@ -352,6 +352,13 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None, *, reb
             if not (rebuild and has_runs):
                 raise ConfigError("--out", f"{str(cfile)!r} is not a campaign file (damaged){hint}") from None
             old = {}
+        made = old.get("request", {}).get("figures") if isinstance(old.get("request"), dict) else None
+        if made is not None and made != spec.figures:
+            raise ConfigError(
+                "--figures",
+                f"{str(root)!r} holds a campaign whose runs were made with --figures {made}, not {spec.figures}; "
+                f"give --figures {made} to resume it, or use another --out",
+            )
         for s in spec.scenarios:
             before = old.get("scenarios", {}).get(s.name)
             if before is not None and _scenario_key(before) != _scenario_key(s.to_dict()):
@@ -377,6 +384,7 @@ def campaign_data(root: Path, spec: CampaignSpec, video_seed: int | None, *, reb
             "plugins": list(spec.plugins),
             "video_seed": video_seed,
             "baseline": spec.baseline,
+            "figures": spec.figures,
         },
     }
 
@@ -399,7 +407,8 @@ def read_campaign(root: Path) -> tuple[CampaignSpec, int | None]:
         specs = req.get("controller_specs") or {}
         ctrls = tuple(ControllerEntry(c, specs.get(c, c)) for c in req["controllers"])
         spec = CampaignSpec(scen, ctrls, tuple(req["seeds"]), tuple(req.get("plugins") or ()),
-                            tuple(req.get("scenario_labels") or ()), baseline=req.get("baseline") or "")
+                            tuple(req.get("scenario_labels") or ()), baseline=req.get("baseline") or "",
+                            figures=req.get("figures") or CampaignSpec.figures)
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ConfigError(str(cfile), f"cannot read the campaign: {describe(e)}") from None
     return spec, req.get("video_seed")
