@@ -1,7 +1,11 @@
 """Controller plugins: the registry and the entry-point group."""
 
+import importlib
+import os
+import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +70,30 @@ def test_entry_point_plugin_from_another_package(tmp_path, monkeypatch):
         control._REGISTRY.clear()
         control._REGISTRY.update(saved)
         sys.modules.pop("myctrl", None)
+
+
+def test_the_builtin_table_is_what_the_modules_register():
+    """control.BUILTIN names each built-in's class without importing it; importing every built-in
+    module registers exactly those names, each with the class the table names."""
+    for mod in control.BUILTIN_MODULES:
+        importlib.import_module(mod)
+    registered = {n: f"{c.__module__}:{c.__qualname__}" for n, c in control._REGISTRY.items() if c.__module__ in control.BUILTIN_MODULES}
+    assert registered == control.BUILTIN
+    assert control.builtin_names() == sorted(control.BUILTIN)
+    for name in control.BUILTIN:
+        assert control.get(name).name == name
+
+
+def test_listing_imports_no_controller_module_and_no_scipy():
+    """`mjquad list` (the names of scenarios, controllers and vehicles) imports no controller
+    module and no scipy: a built-in is imported when it is asked for by name, and the built-in
+    vehicles' four rotors need no linear program."""
+    root = Path(__file__).resolve().parent.parent
+    code = ("import sys; from mjquad.cli import main; assert main(['list']) == 0; "
+            "print(sorted(m for m in sys.modules if m.startswith(('scipy', 'mjquad.control.')) and m != 'mjquad.control.base'))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, PYTHONPATH=str(root)))
+    assert r.returncode == 0, r.stderr
+    loaded = eval(r.stdout.strip().splitlines()[-1])
+    assert not [m for m in loaded if m.startswith("scipy")], loaded
+    assert not [m for m in loaded if m.split(".")[-1] in {mod.split(".")[-1] for mod in control.BUILTIN_MODULES}], loaded

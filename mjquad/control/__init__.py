@@ -33,9 +33,21 @@ from mjquad.errors import ConfigError, describe, warn
 from mjquad.scenario.specs import format_spec, parse_param, parse_spec, split_specs
 
 ENTRY_POINT_GROUP = "mjquad.controllers"
-#: Modules of the built-in controllers (imported on first use of the registry).
-BUILTIN_MODULES = ("mjquad.control.pd", "mjquad.control.mpc", "mjquad.control.mpc_variants", "mjquad.control.obstacle_mpc",
-                   "mjquad.control.se3", "mjquad.control.policy")
+#: The built-in controllers: name → ``module:Class`` (as an entry point's value). A module is
+#: imported when one of its names is first asked for, so listing the names (``mjquad list``) or
+#: flying ``pd`` does not import the MPCs' solvers (scipy.linalg, OSQP); tests/test_registry.py
+#: checks that this table is what the modules register.
+BUILTIN = {
+    "pd": "mjquad.control.pd:SaturatedPD",
+    "mpc": "mjquad.control.mpc:MPCController",
+    "mpc-of": "mjquad.control.mpc_variants:OffsetFreeMPCController",
+    "mpc-att": "mjquad.control.mpc_variants:AttitudeMPCController",
+    "obstacle-mpc": "mjquad.control.obstacle_mpc:ObstacleMPCController",
+    "se3": "mjquad.control.se3:GeometricSE3",
+    "policy": "mjquad.control.policy:PolicyController",
+}
+#: Modules of the built-in controllers.
+BUILTIN_MODULES = tuple(dict.fromkeys(v.split(":")[0] for v in BUILTIN.values()))
 
 _REGISTRY: dict[str, type[Controller]] = {}
 #: Entry points that could not be loaded: name → one line saying which distribution and why.
@@ -62,6 +74,8 @@ def _add(name: str, cls: Any) -> None:
         raise TypeError(f"controller {name!r} must be a subclass of mjquad.control.Controller, got {cls!r}")
     if name in _REGISTRY and _REGISTRY[name] is not cls:
         raise ValueError(f"controller {name!r} is already registered (by {_REGISTRY[name].__module__})")
+    if name in BUILTIN and f"{cls.__module__}:{cls.__qualname__}" != BUILTIN[name]:
+        raise ValueError(f"controller {name!r} is already registered (by {_builtin_module(name)})")
     cls.name = name
     _REGISTRY[name] = cls
 
@@ -71,13 +85,12 @@ def _load() -> None:
     if _loaded:
         return
     _loaded = True
-    for mod in BUILTIN_MODULES:
-        importlib.import_module(mod)
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(getattr(ep, "dist", None), "name", None) or "an unknown distribution"
         where = f"entry point {ep.name} = {ep.value} of {dist}"
-        if ep.name in _REGISTRY:
-            _warn(f"{where} skipped: controller {ep.name!r} is already registered (by {_REGISTRY[ep.name].__module__})")
+        if ep.name in _REGISTRY or ep.name in BUILTIN:
+            by = _REGISTRY[ep.name].__module__ if ep.name in _REGISTRY else _builtin_module(ep.name)
+            _warn(f"{where} skipped: controller {ep.name!r} is already registered (by {by})")
             continue
         try:
             _add(ep.name, ep.load())
@@ -91,21 +104,28 @@ def _warn(line: str) -> None:
     warn(line)
 
 
+def _builtin_module(name: str) -> str:
+    return BUILTIN[name].split(":")[0]
+
+
 def names() -> list[str]:
-    """Names of all registered controllers."""
+    """Names of all registered controllers (the built-ins without importing them)."""
     _load()
-    return sorted(_REGISTRY)
+    return sorted(set(_REGISTRY) | set(BUILTIN))
 
 
 def get(name: str) -> type[Controller]:
-    """The controller class registered as ``name``."""
+    """The controller class registered as ``name`` (a built-in's module is imported now)."""
     _load()
+    if name not in _REGISTRY and name in BUILTIN:
+        mod, cls = BUILTIN[name].split(":")
+        _add(name, getattr(importlib.import_module(mod), cls))
     try:
         return _REGISTRY[name]
     except KeyError:
         if name in _BROKEN:
             raise ConfigError("controller", f"{name!r} is not available: {_BROKEN[name]}") from None
-        raise ConfigError("controller", f"unknown controller {name!r}; expected one of {sorted(_REGISTRY)}") from None
+        raise ConfigError("controller", f"unknown controller {name!r}; expected one of {names()}") from None
 
 
 
@@ -177,6 +197,5 @@ def parameters_markdown() -> str:
 
 
 def builtin_names() -> list[str]:
-    """The names of the controllers mjquad itself registers (:data:`BUILTIN_MODULES`), sorted."""
-    _load()
-    return sorted(n for n, cls in _REGISTRY.items() if cls.__module__ in BUILTIN_MODULES)
+    """The names of the controllers mjquad itself registers (:data:`BUILTIN`), sorted."""
+    return sorted(BUILTIN)

@@ -182,9 +182,36 @@ def mass_properties(model: mujoco.MjModel, bodies: Sequence[int], d: mujoco.MjDa
     return mass, com, inertia
 
 
+#: Primal feasibility tolerance of the closed forms below, that of scipy's HiGHS (its default),
+#: so a control at its limit within rounding counts as within it, as the LP would count it.
+FEASIBILITY_TOL = 1e-7
+
+
+def _square(A: np.ndarray) -> bool:
+    """Four actuators and rank 4: the wrench fixes the controls (the LPs below have closed forms)."""
+    return A.shape == (4, 4) and np.linalg.matrix_rank(A) == 4
+
+
 def max_collective_thrust(A: np.ndarray, rng: np.ndarray) -> float:
-    """Largest u with τ = 0 reachable within the limits: a small LP (scipy's HiGHS)."""
-    from scipy.optimize import linprog
+    """Largest u with τ = 0 reachable within the limits: a small LP (scipy's HiGHS); with four
+    actuators its closed form (zero torque is the line of controls t·A⁻¹e₁, u = t, so u is the
+    largest t that keeps every control within its range), which spares ``mjquad list`` and the
+    model's read-back scipy's import.
+    """
+    A = np.asarray(A, dtype=float)
+    rng = np.asarray(rng, dtype=float)
+    if _square(A):
+        n = np.linalg.solve(A, np.array([1.0, 0.0, 0.0, 0.0]))
+        t_lo, t_hi = -np.inf, np.inf
+        for ni, (lo, hi) in zip(n.tolist(), rng.tolist()):
+            if ni > 0.0:
+                t_lo, t_hi = max(t_lo, lo / ni), min(t_hi, hi / ni)
+            elif ni < 0.0:
+                t_lo, t_hi = max(t_lo, hi / ni), min(t_hi, lo / ni)
+            elif not lo - FEASIBILITY_TOL <= 0.0 <= hi + FEASIBILITY_TOL:
+                return 0.0
+        return float(t_hi) if t_lo <= t_hi + FEASIBILITY_TOL else 0.0
+    from scipy.optimize import linprog  # local: scipy (heavy) only for more than four actuators
 
     res = linprog(-A[0], A_eq=A[1:], b_eq=np.zeros(3), bounds=[(float(lo), float(hi)) for lo, hi in rng], method="highs")
     return float(-res.fun) if res.status == 0 else 0.0
@@ -192,11 +219,19 @@ def max_collective_thrust(A: np.ndarray, rng: np.ndarray) -> float:
 
 def hover_controls(A: np.ndarray, rng: np.ndarray, weight_n: float) -> np.ndarray | None:
     """Controls that give u = m g and zero torque within the limits (the most central such
-    point, by least squares from the middle of the ranges), or None when none exists.
+    point, by least squares from the middle of the ranges), or None when none exists. With four
+    actuators the controls are A⁻¹(m g, 0, 0, 0), the only ones (closed form, no scipy).
     """
-    from scipy.optimize import linprog
-
+    A = np.asarray(A, dtype=float)
     target = np.array([weight_n, 0.0, 0.0, 0.0])
+    if _square(A):
+        lo, hi = np.asarray(rng, dtype=float).T
+        f = np.linalg.solve(A, target)
+        if np.all(f >= lo - FEASIBILITY_TOL) and np.all(f <= hi + FEASIBILITY_TOL):
+            return np.clip(f, lo, hi)
+        return None
+    from scipy.optimize import linprog  # local: scipy (heavy) only for more than four actuators
+
     res = linprog(np.zeros(A.shape[1]), A_eq=A, b_eq=target, bounds=[(float(lo), float(hi)) for lo, hi in rng], method="highs")
     return None if res.status != 0 else np.asarray(res.x)
 
