@@ -67,7 +67,9 @@ def commands(text: str) -> list[str]:
 def _run(words: list[str], cwd: Path, timeout: float = 900) -> subprocess.CompletedProcess:
     if words[0].startswith(".venv/bin/"):
         words = [str(BIN / words[0][len(".venv/bin/"):]), *words[1:]]
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    # the package of this checkout (the venv's editable install is one; another worktree run with
+    # the same venv is another), not whatever PYTHONPATH the caller had
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.run(words, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
 
 
