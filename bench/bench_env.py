@@ -66,7 +66,7 @@ def _hand_built(sim: Simulation) -> float:
         s = read_state_into(d.qpos.tolist(), d.qvel.tolist(), h.qpos_adr, h.qvel_adr, row)
         w = s.omega
         tphi, ttheta, tpsi = body_torques(p.inertia_for_plant, w[0], w[1], w[2], 0.0, 0.0, 0.0)
-        *f, _ = mix(u, tpsi, ttheta, tphi)
+        *f, _ = mix(u, tphi, ttheta, tpsi)
         d.ctrl[a] = f
         for _ in range(sim.substeps):
             mujoco.mj_step(m, d)

@@ -98,7 +98,7 @@ def flight(c, vp) -> list[tuple[float, ...]]:
 def limits(vp) -> tuple[tuple[float, float], np.ndarray]:
     """(thrust range [N], largest |τ̃| about body x, y, z [rad/s²]) the rotors can produce at all.
 
-    From the allocation A (rows u, τψ, τθ, τφ per unit control) and each control's range: the
+    From the allocation A (rows u, τφ, τθ, τψ per unit control) and each control's range: the
     extreme of a row is Σ max(a_i lo_i, a_i hi_i) (every rotor at whichever end helps), divided
     by the axis' moment of inertia. A command outside these cannot be flown whatever the
     mixer does; commands inside may still be clipped by the mixer's priorities (yaw first).
@@ -109,7 +109,7 @@ def limits(vp) -> tuple[tuple[float, float], np.ndarray]:
     bottom = np.minimum(A * lo, A * hi).sum(axis=1)
     reach = np.maximum(top, -bottom)
     ixx, iyy, izz = vp.inertia_kgm2
-    return (bottom[0], top[0]), np.array([reach[3] / ixx, reach[2] / iyy, reach[1] / izz])
+    return (bottom[0], top[0]), np.array([reach[1] / ixx, reach[2] / iyy, reach[3] / izz])
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -56,7 +56,7 @@ def input_map(world) -> np.ndarray:
         v = np.zeros(4)
         v[k] = 1.0
         tphi, ttheta, tpsi = body_torques(p.inertia_kgm2, 0.0, 0.0, 0.0, v[1], v[2], v[3])
-        J[:, k] = np.array(mixer.mix_unclamped(p.hover_thrust_n + v[0], tpsi, ttheta, tphi)) - base
+        J[:, k] = np.array(mixer.mix_unclamped(p.hover_thrust_n + v[0], tphi, ttheta, tpsi)) - base
     return J
 
 

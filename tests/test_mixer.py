@@ -18,8 +18,8 @@ def test_round_trip_exact_when_unsaturated(mixer):
     fmax = mixer.f_max_n
     for _ in range(500):
         f = rng.uniform(0.05 * fmax, 0.95 * fmax, 4)
-        u, tpsi, tth, tphi = mixer.unmix(f)
-        *g, sat = mixer.mix(u, tpsi, tth, tphi)
+        u, tphi, tth, tpsi = mixer.unmix(f)
+        *g, sat = mixer.mix(u, tphi, tth, tpsi)
         assert not sat
         np.testing.assert_allclose(g, f, rtol=0, atol=1e-12)
 
@@ -28,7 +28,7 @@ def test_outputs_always_in_range_and_saturation_reported(mixer):
     rng = np.random.default_rng(2)
     fmax = mixer.f_max_n
     for _ in range(2000):
-        cmd = rng.normal(0, [6.0, 0.1, 0.6, 0.6])
+        cmd = rng.normal(0, [6.0, 0.6, 0.6, 0.1])  # (u, τφ, τθ, τψ)
         *f, sat = mixer.mix(*cmd)
         f = np.array(f)
         assert np.all(f >= 0.0) and np.all(f <= fmax)
@@ -45,24 +45,24 @@ def test_priority_thrust_then_roll_pitch_then_yaw(mixer):
     # a roll torque that fits, with a yaw torque that does not fit on top of it
     tphi = 0.8 * fmax * mixer.arm_m  # f3 - f1 = 0.8 fmax: fits (each rotor moves 0.4 fmax from 0.5 fmax)
     tpsi = 4 * mixer.c_m * fmax  # far more yaw than possible
-    *f, sat = mixer.mix(u, tpsi, 0.0, tphi)
+    *f, sat = mixer.mix(u, tphi, 0.0, tpsi)
     got = mixer.unmix(np.array(f))
     assert sat
     assert got[0] == pytest.approx(u, abs=1e-12)  # thrust kept
-    assert got[3] == pytest.approx(tphi, abs=1e-12)  # roll kept
+    assert got[1] == pytest.approx(tphi, abs=1e-12)  # roll kept
     assert got[2] == pytest.approx(0.0, abs=1e-12)  # no pitch appears
-    assert 0 < got[1] < tpsi  # yaw reduced, same sign
+    assert 0 < got[3] < tpsi  # yaw reduced, same sign
 
 
 def test_roll_pitch_scaled_as_a_vector(mixer):
     fmax = mixer.f_max_n
     u = 3.0 * fmax  # room per rotor: fmax - 0.75 fmax = 0.25 fmax
     tphi, tth = 2.0 * mixer.arm_m, 1.0 * mixer.arm_m  # a = 1.0, p = 0.5 N: both beyond the room
-    *f, sat = mixer.mix(u, 0.0, tth, tphi)
+    *f, sat = mixer.mix(u, tphi, tth, 0.0)
     got = mixer.unmix(np.array(f))
     assert sat
     assert got[0] == pytest.approx(u, abs=1e-12)
-    assert got[3] / got[2] == pytest.approx(tphi / tth, rel=1e-12)  # direction kept
+    assert got[1] / got[2] == pytest.approx(tphi / tth, rel=1e-12)  # direction kept
     assert max(f) == pytest.approx(fmax, abs=1e-12)  # the limit is used fully
 
 
@@ -85,7 +85,7 @@ def test_mujoco_actuators_produce_the_mixer_wrench(one_world, mixer):
         d.ctrl[list(h.ctrl_adr)] = f
         mujoco.mj_forward(m, d)
         qf = d.qfrc_actuator[h.qvel_adr : h.qvel_adr + 6]  # force (world), torque (body) at the COM
-        u, tpsi, tth, tphi = mixer.unmix(f)
+        u, tphi, tth, tpsi = mixer.unmix(f)
         np.testing.assert_allclose(qf[:3], [0, 0, u], atol=1e-12)
         np.testing.assert_allclose(qf[3:], [tphi, tth, tpsi], atol=1e-12)
 
@@ -96,7 +96,7 @@ def test_pure_yaw_gives_no_roll_or_pitch_in_mujoco(one_world, mixer):
     d = mujoco.MjData(m)
     hover_state(one_world, d, [(0.0, 0.0, 1.0)])
     p = one_world.vehicles[0]
-    *f, sat = mixer.mix(p.hover_thrust_n, 0.02, 0.0, 0.0)
+    *f, sat = mixer.mix(p.hover_thrust_n, 0.0, 0.0, 0.02)
     assert not sat
     h = one_world.handles[0]
     d.ctrl[list(h.ctrl_adr)] = f

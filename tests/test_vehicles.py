@@ -62,7 +62,7 @@ def test_allocation_matches_the_compiled_models_own_actuation(name):
         T = T0 - np.cross(c, F)
         scale = max(abs(val) * np.abs(A[:, j]).max(), 1e-12)
         assert np.allclose(F[:2], 0.0, atol=1e-12 * scale)
-        assert np.allclose([F[2], T[2], T[1], T[0]], A[:, j] * val, rtol=1e-9, atol=1e-12 * scale), (name, j)
+        assert np.allclose([F[2], T[0], T[1], T[2]], A[:, j] * val, rtol=1e-9, atol=1e-12 * scale), (name, j)
 
 
 @pytest.mark.parametrize("name", list(VEHICLES))
@@ -147,7 +147,7 @@ def test_general_mixer_priorities_when_not_feasible(mixers, name):
         assert np.all(f >= mx.lo - 1e-12) and np.all(f <= mx.hi + 1e-12)
         w = mx.matrix @ f
         assert w[0] == pytest.approx(min(max(u, mx.u_min), mx.u_max), rel=1e-9, abs=1e-12 * abs(span[0]))
-        rp, rp_cmd = w[2:], tau[1:]
+        rp, rp_cmd = w[1:3], tau[:2]  # roll and pitch (u, τφ, τθ, τψ)
         if np.linalg.norm(rp_cmd) > 0:
             s = rp @ rp_cmd / (rp_cmd @ rp_cmd)
             assert -1e-9 <= s <= 1 + 1e-9
@@ -302,7 +302,7 @@ def test_a_hexarotor_uses_its_null_space_before_saturating():
     mx = GeneralMixer(np.array(p.allocation), np.array(p.ctrl_range))
     found = 0
     for roll in np.linspace(0.5, 6.0, 12):
-        w = (0.8 * p.hover_thrust_n, 0.0, 0.0, roll)
+        w = (0.8 * p.hover_thrust_n, roll, 0.0, 0.0)
         f0 = np.array(mx.mix_unclamped(*w))
         if np.all((f0 >= mx.lo) & (f0 <= mx.hi)):
             continue

@@ -75,7 +75,7 @@ def hover_model_error(world, index: int) -> float:
         v = np.zeros(4)
         v[k] = 1.0
         tphi, ttheta, tpsi = body_torques(p.inertia_for_plant, 0.0, 0.0, 0.0, v[1], v[2], v[3])
-        J[:, k] = np.array(mixer.mix_unclamped(p.hover_thrust_n + v[0], tpsi, ttheta, tphi)) - base
+        J[:, k] = np.array(mixer.mix_unclamped(p.hover_thrust_n + v[0], tphi, ttheta, tpsi)) - base
     full = hover_model(p)
     hstep = float(m.opt.timestep)
     F, G = full.A[6:, :6], full.B[6:]

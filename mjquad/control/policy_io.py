@@ -42,7 +42,7 @@ import numpy as np
 from mjquad.control.base import Command, Controller, ControllerContext, RotorThrusts
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import VehicleState
-from mjquad.model.vehicle import VehicleParams
+from mjquad.model.vehicle import THESIS_ROWS, VehicleParams
 
 __all__ = [
     "ACTIONS",
@@ -100,7 +100,7 @@ def attitude_authority(params: VehicleParams) -> np.ndarray:
     (the allocation's pseudo-inverse) from the hover controls to the nearest actuator limit,
     over the principal inertia (``thrust_accels``' τ̃_max).
     """
-    A = np.asarray(make_mixer(params).matrix, dtype=float)  # rows (u, τψ, τθ, τφ)
+    A = np.asarray(make_mixer(params).matrix, dtype=float)[list(THESIS_ROWS)]  # rows (u, τψ, τθ, τφ): the pseudo-inverse as it always was
     rng = params.ctrl_range if params.ctrl_range is not None else tuple((0.0, params.f_max_n) for _ in range(A.shape[1]))
     lo, hi = np.array([r[0] for r in rng], dtype=float), np.array([r[1] for r in rng], dtype=float)
     pinv = np.linalg.pinv(A)

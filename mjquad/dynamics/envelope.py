@@ -44,7 +44,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mjquad.errors import ConfigError
-from mjquad.model.vehicle import VehicleParams
+from mjquad.model.vehicle import THESIS_ROWS, VehicleParams
 
 __all__ = [
     "THRUST_FRACTION",
@@ -69,7 +69,8 @@ DIFFERENCE_STEP_S = 0.05
 #: within 10 %: tan(30°)/(30° in rad) = 1.10. A controller built on it warns beyond.
 LINEAR_MODEL_TILT_DEG = 30.0
 
-#: Rows of the allocation matrix for (yaw, pitch, roll) torques (see mjquad.model.vehicle.AXES).
+#: Rows of the allocation matrix in the thesis' order (u, τψ, τθ, τφ) for the (yaw, pitch, roll)
+#: torques: the LPs below take it in that order (mjquad.model.vehicle.THESIS_ROWS), as they always have.
 _ROW = {"yaw": 1, "pitch": 2, "roll": 3}
 #: Index of each axis in the diagonal of the inertia tensor (Ixx, Iyy, Izz).
 _INERTIA = {"roll": 0, "pitch": 1, "yaw": 2}
@@ -80,7 +81,7 @@ def _torque_authority(allocation: tuple, ctrl_range: tuple, weight_n: float, row
     """Largest |τ| about one axis [N m] at hover thrust with the other torques zero: an LP."""
     from scipy.optimize import linprog
 
-    A = np.asarray(allocation, dtype=float)
+    A = np.asarray(allocation, dtype=float)[list(THESIS_ROWS)]
     bounds = [(float(lo), float(hi)) for lo, hi in ctrl_range]
     others = [i for i in range(4) if i != row]
     b_eq = np.zeros(3)

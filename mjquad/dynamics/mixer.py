@@ -1,12 +1,15 @@
-"""The mixer (docs/mixer.md): (u, τψ, τθ, τφ) ↔ rotor thrusts (f1, f2, f3, f4).
+"""The mixer (docs/mixer.md): (u, τφ, τθ, τψ) ↔ rotor thrusts (f1, f2, f3, f4).
+
+The wrench is in :class:`~mjquad.control.base.Command`'s order: the thrust, then the torques
+about body x, y, z (roll, pitch, yaw), in every argument, return value and allocation matrix.
 
 Rotors in the "+" layout (docs/conventions.md): M1 at (0, −l), M2 at (−l, 0), M3 at (0, +l), M4 at (+l, 0)
 in body x-y; M1 and M3 react −c·f about body z, M2 and M4 +c·f. Then
 
     u  = f1 + f2 + f3 + f4          [N]
-    τψ = c·(−f1 + f2 − f3 + f4)     [N m]  yaw, about body z
-    τθ = l·(f2 − f4)                [N m]  pitch, about body y
     τφ = l·(f3 − f1)                [N m]  roll, about body x
+    τθ = l·(f2 − f4)                [N m]  pitch, about body y
+    τψ = c·(−f1 + f2 − f3 + f4)     [N m]  yaw, about body z
 
 Saturation. Each f_i must lie in [0, f_max]. A command that can be met is met exactly. When
 it cannot, the mixer keeps, in this order: the total thrust u (clamped to [0, 4 f_max]); then
@@ -29,9 +32,10 @@ import math
 
 import numpy as np
 
-from mjquad.model.vehicle import VehicleParams, max_collective_thrust
+from mjquad.model.vehicle import THESIS_ROWS, VehicleParams, max_collective_thrust
 
 __all__ = [
+    "THESIS_ROWS",
     "Mixer",
     "make_mixer",
     "GeneralMixer",
@@ -50,23 +54,23 @@ class Mixer:
         self.c_m = params.yaw_coeff_m
         self.f_max_n = params.f_max_n
         l, c = self.arm_m, self.c_m
-        #: Allocation matrix M: (u, τψ, τθ, τφ) = M @ f.
+        #: Allocation matrix M: (u, τφ, τθ, τψ) = M @ f.
         self.matrix = np.array(
             [
                 [1.0, 1.0, 1.0, 1.0],
-                [-c, c, -c, c],
-                [0.0, l, 0.0, -l],
                 [-l, 0.0, l, 0.0],
+                [0.0, l, 0.0, -l],
+                [-c, c, -c, c],
             ]
         )
         self._half_inv_l = 0.5 / l
         self._quarter_inv_c = 0.25 / c
 
     def unmix(self, f: np.ndarray) -> np.ndarray:
-        """Rotor thrusts (…, 4) [N] → (u, τψ, τθ, τφ) [N, N m, N m, N m]."""
+        """Rotor thrusts (…, 4) [N] → (u, τφ, τθ, τψ) [N, N m, N m, N m]."""
         return np.asarray(f, dtype=float) @ self.matrix.T
 
-    def mix_unclamped(self, u: float, tau_psi: float, tau_theta: float, tau_phi: float) -> tuple[float, float, float, float]:
+    def mix_unclamped(self, u: float, tau_phi: float, tau_theta: float, tau_psi: float) -> tuple[float, float, float, float]:
         """The exact inverse of :meth:`unmix`, without limits."""
         b = 0.25 * u
         a = tau_phi * self._half_inv_l
@@ -74,14 +78,14 @@ class Mixer:
         y = tau_psi * self._quarter_inv_c
         return (b - y - a, b + y + p, b - y + a, b + y - p)
 
-    def mix(self, u: float, tau_psi: float, tau_theta: float, tau_phi: float) -> tuple[float, float, float, float, bool]:
-        """(u, τψ, τθ, τφ) → (f1, f2, f3, f4, saturated) with the priorities of the module doc.
+    def mix(self, u: float, tau_phi: float, tau_theta: float, tau_psi: float) -> tuple[float, float, float, float, bool]:
+        """(u, τφ, τθ, τψ) → (f1, f2, f3, f4, saturated) with the priorities of the module doc.
 
         Args:
             u: total thrust [N].
-            tau_psi: body torque about z (yaw) [N m].
-            tau_theta: body torque about y (pitch) [N m].
             tau_phi: body torque about x (roll) [N m].
+            tau_theta: body torque about y (pitch) [N m].
+            tau_psi: body torque about z (yaw) [N m].
 
         Returns:
             The four rotor thrusts in [0, f_max] [N] and whether any limit was active.
@@ -160,7 +164,7 @@ def make_mixer(params: VehicleParams) -> "Mixer | GeneralMixer":
 class GeneralMixer:
     """Allocation for any vehicle with m ≥ 4 actuators: w = A @ f, lo ≤ f ≤ hi.
 
-    w = (u, τψ, τθ, τφ) [N, N m, N m, N m]; A (4 × m, rank 4) from the model. The exact solution
+    w = (u, τφ, τθ, τψ) [N, N m, N m, N m]; A (4 × m, rank 4) from the model (rows in that order). The exact solution
     is the minimum-norm one, A⁺w (for m = 4 the only one); for m > 4, when it leaves the limits,
     the null space of A is used: a small linear program (scipy's HiGHS) finds the distribution
     within the limits closest to A⁺w in the 1-norm, still exact. Priorities when w is not
@@ -171,8 +175,8 @@ class GeneralMixer:
        makes the command feasible (direction kept);
     3. the yaw torque is clamped to the interval that is then left.
 
-    With f = f_u + s f_rp + y f_y (f_u = A⁺(u, 0, 0, 0), f_rp = A⁺(0, 0, τθ, τφ),
-    f_y = A⁺(0, 1, 0, 0)), each actuator's range bounds y between two lines in s, so step 2 is the
+    With f = f_u + s f_rp + y f_y (f_u = A⁺(u, 0, 0, 0), f_rp = A⁺(0, τφ, τθ, 0),
+    f_y = A⁺(0, 0, 0, 1)), each actuator's range bounds y between two lines in s, so step 2 is the
     smallest crossing of those lines, exactly, and step 3 a clamp. For m > 4 steps 2 and 3 stay in
     this minimum-norm family (conservative: the null space could sometimes give a little more).
     """
@@ -182,33 +186,39 @@ class GeneralMixer:
         if A.ndim != 2 or A.shape[0] != 4 or A.shape[1] < 4 or np.linalg.matrix_rank(A) < 4:
             raise ValueError(f"GeneralMixer needs a 4 x m allocation of rank 4 (m >= 4), got shape {A.shape}")
         self.m = A.shape[1]
-        #: Allocation matrix A: (u, τψ, τθ, τφ) = A @ f.
+        #: Allocation matrix A: (u, τφ, τθ, τψ) = A @ f.
         self.matrix = A
-        self.inv = np.linalg.inv(A) if self.m == 4 else np.linalg.pinv(A)
+        At = A[list(THESIS_ROWS)]  # the rows in the order the arithmetic below is written in
+        self._thesis_matrix = At
+        inv_t = np.linalg.inv(At) if self.m == 4 else np.linalg.pinv(At)
+        #: A⁺ (m × 4): its columns for (u, τφ, τθ, τψ).
+        self.inv = inv_t[:, list(THESIS_ROWS)]
         self.lo = np.asarray(ctrl_range, dtype=float)[:, 0].copy()
         self.hi = np.asarray(ctrl_range, dtype=float)[:, 1].copy()
 
         rng = np.stack([self.lo, self.hi], axis=1)
         self.u_max = max_collective_thrust(A, rng)
         self.u_min = -max_collective_thrust(-A, rng)
-        self._inv = self.inv.tolist()
+        self._inv = inv_t.tolist()
         self._lo = self.lo.tolist()
         self._hi = self.hi.tolist()
-        self._f_u = self.inv[:, 0].tolist()
-        self._f_y = self.inv[:, 1].tolist()
+        self._f_u = inv_t[:, 0].tolist()
+        self._f_y = inv_t[:, 1].tolist()
         self.f_max_n = float(self.hi.max())
 
     def unmix(self, f: np.ndarray) -> np.ndarray:
-        """Actuator controls (…, m) → (u, τψ, τθ, τφ)."""
+        """Actuator controls (…, m) → (u, τφ, τθ, τψ)."""
         return np.asarray(f, dtype=float) @ self.matrix.T
 
-    def mix_unclamped(self, u: float, tau_psi: float, tau_theta: float, tau_phi: float) -> tuple[float, ...]:
+    def mix_unclamped(self, u: float, tau_phi: float, tau_theta: float, tau_psi: float) -> tuple[float, ...]:
         """The minimum-norm exact inverse of :meth:`unmix` (A⁺w), without limits."""
-        w = (u, tau_psi, tau_theta, tau_phi)
+        w = (u, tau_psi, tau_theta, tau_phi)  # the thesis' order of the rows of self._inv
         return tuple(r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3] for r in self._inv)
 
     def _null_space_fit(self, w: tuple[float, ...], f0: tuple[float, ...]) -> list[float] | None:
-        """m > 4: the f within the limits with A f = w closest to f0 in the 1-norm, or None."""
+        """m > 4: the f within the limits with A f = w closest to f0 in the 1-norm, or None
+        (w in the thesis' order (u, τψ, τθ, τφ), as the rows of the LP).
+        """
         from scipy.optimize import linprog
 
         m = self.m
@@ -217,17 +227,17 @@ class GeneralMixer:
         eye = np.eye(m)
         A_ub = np.block([[eye, -eye], [-eye, -eye]])
         b_ub = np.concatenate([np.array(f0), -np.array(f0)])
-        A_eq = np.hstack([self.matrix, np.zeros((4, m))])
+        A_eq = np.hstack([self._thesis_matrix, np.zeros((4, m))])
         bounds = [(lo, hi) for lo, hi in zip(self._lo, self._hi)] + [(0, None)] * m
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=np.array(w), bounds=bounds, method="highs")
         if res.status != 0:
             return None
         return [min(max(x, lo), hi) for x, lo, hi in zip(res.x[:m].tolist(), self._lo, self._hi)]
 
-    def mix(self, u: float, tau_psi: float, tau_theta: float, tau_phi: float) -> tuple:
-        """(u, τψ, τθ, τφ) → (f1, …, fm, saturated), see the class docstring."""
-        lo, hi, inv, m = self._lo, self._hi, self._inv, self.m
-        f = self.mix_unclamped(u, tau_psi, tau_theta, tau_phi)
+    def mix(self, u: float, tau_phi: float, tau_theta: float, tau_psi: float) -> tuple:
+        """(u, τφ, τθ, τψ) → (f1, …, fm, saturated), see the class docstring."""
+        lo, hi, inv, m = self._lo, self._hi, self._inv, self.m  # inv: columns (u, τψ, τθ, τφ)
+        f = self.mix_unclamped(u, tau_phi, tau_theta, tau_psi)
         if all(lo[i] <= f[i] <= hi[i] for i in range(m)):
             return (*f, False)
         if m > 4:

@@ -13,7 +13,7 @@ state because the Newton–Euler equations separate there; :func:`state_from_muj
 body's origin (p_com = p_o + R c, v_com = v_o + R (ω × c), c the COM in the free body's frame).
 
 Input: the vehicle's m actuator controls (rotor thrusts [N] for a rotor vehicle; ``input_kind=
-"actuators"``), mapped by its allocation matrix A (4 × m) to the wrench (u, τψ, τθ, τφ) [N, N m]
+"actuators"``), mapped by its allocation matrix A (4 × m) to the wrench (u, τφ, τθ, τψ) [N, N m]
 (the project's wrench order, docs/conventions.md), or the wrench itself (``input_kind="wrench"``).
 With w = (u, τ) the collective thrust along body z and the body torques τ = (τφ, τθ, τψ) about
 body x, y, z through the COM:
@@ -85,10 +85,10 @@ TANGENT_SIZE = 12
 POS, VEL, QUAT, OMEGA = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 #: Largest RK4 step [s] this module is argued for (module docstring): a 50 Hz MPC's period.
 MAX_STEP_S = 0.02
-#: What a model's input is: the actuators' controls, or the wrench (u, τψ, τθ, τφ).
+#: What a model's input is: the actuators' controls, or the wrench (u, τφ, τθ, τψ).
 INPUT_KINDS = ("actuators", "wrench")
-#: Rows of the wrench (u, τψ, τθ, τφ) that give the body wrench (u, τx, τy, τz) = (u, τφ, τθ, τψ).
-_BODY_ROWS = [0, 3, 2, 1]
+#: Rows of the wrench (u, τφ, τθ, τψ) that give the body wrench (u, τx, τy, τz): all, in order.
+_BODY_ROWS = [0, 1, 2, 3]
 #: Component orders (y, z, x) and (z, x, y) of a cross product.
 _ROLL1, _ROLL2 = [1, 2, 0], [2, 0, 1]
 #: Below this rotation angle [rad] quat_exp/quat_log use their Taylor series (sin x / x etc.).
@@ -295,7 +295,7 @@ class RigidBodyModel:
         mass_kg: m [kg].
         inertia_kgm2: I (3, 3) about the COM, body axes [kg m²].
         com_m: the COM in the free body's frame [m] (for the MuJoCo conversions only).
-        input_matrix: (4, n_u): the wrench (u, τψ, τθ, τφ) [N, N m] per unit of each input.
+        input_matrix: (4, n_u): the wrench (u, τφ, τθ, τψ) [N, N m] per unit of each input.
         input_low, input_high: (n_u,) the inputs' limits (the actuators' ctrlrange; ±inf for
             the wrench form).
         gravity_mps2: g [m/s²].
@@ -341,7 +341,7 @@ class RigidBodyModel:
 
         Args:
             params: the vehicle (mass, full inertia tensor, COM, allocation, ctrl_range, g).
-            input_kind: "actuators" (its m controls, through the allocation) or "wrench" (u, τψ, τθ, τφ).
+            input_kind: "actuators" (its m controls, through the allocation) or "wrench" (u, τφ, τθ, τψ).
             drag_nspm: linear drag k [N s/m] on the COM (0: none, the default).
             wind_mps: the air's velocity [m/s] (world frame) the drag is relative to.
         """
@@ -383,7 +383,7 @@ class RigidBodyModel:
         return x
 
     def wrench(self, inputs: np.ndarray) -> np.ndarray:
-        """(u, τψ, τθ, τφ) [N, N m] (..., 4) of inputs (..., n_u), unclipped."""
+        """(u, τφ, τθ, τψ) [N, N m] (..., 4) of inputs (..., n_u), unclipped."""
         return np.asarray(inputs, dtype=float) @ self.input_matrix.T
 
     def clip(self, inputs: np.ndarray) -> np.ndarray:

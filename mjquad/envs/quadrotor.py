@@ -259,7 +259,7 @@ class QuadrotorEnv(gymnasium.Env):
 
             w = self.sim.state(self.agent).omega
             tphi, ttheta, tpsi = body_torques(self.params.inertia_for_plant, w[0], w[1], w[2], cmd[1], cmd[2], cmd[3])
-            *f, _ = self.sim.mixers[self.agent].mix(cmd[0], tpsi, ttheta, tphi)
+            *f, _ = self.sim.mixers[self.agent].mix(cmd[0], tphi, ttheta, tpsi)
             a = 2.0 * (np.asarray(f) - self._lo) / (self._hi - self._lo) - 1.0
         else:
             raise ConfigError("action", "a Command maps to 'thrust_accels' or 'rotor_thrusts' actions, not 'thrust_rates'")

@@ -182,14 +182,19 @@ def _path_label(log, i: int, roles: Sequence[str] | None, ctrl: Sequence[str] | 
     return f"{name}{c}" if len(log.vehicle_names) > 1 else f"flown ({ctrl[i]})" if ctrl else "flown"
 
 
+#: The log's command rows (u, τψ, τθ, τφ) taken from an allocation's rows (u, τφ, τθ, τψ)
+#: (mjquad.model.vehicle.THESIS_ROWS; the figures import nothing of the model).
+_LOG_ROWS = [0, 3, 2, 1]
+
 ANGLE_NAMES = ("φ (roll)", "θ (pitch)", "ψ (yaw)")
 
 
 def axis_bounds(params) -> list[tuple[float, float]]:
-    """Per wrench axis (u, τψ, τθ, τφ): the range the actuators reach on that axis alone, from
-    the allocation and each actuator's ``ctrlrange`` (a box: the sum of each column's extreme).
+    """Per wrench axis in the log's order (u, τψ, τθ, τφ): the range the actuators reach on that
+    axis alone, from the allocation and each actuator's ``ctrlrange`` (a box: the sum of each
+    column's extreme).
     """
-    A = np.asarray(params.allocation, dtype=float)
+    A = np.asarray(params.allocation, dtype=float)[_LOG_ROWS]
     lo, hi = np.asarray(params.ctrl_range, dtype=float).T
     return [(float(np.minimum(a * lo, a * hi).sum()), float(np.maximum(a * lo, a * hi).sum())) for a in A]
 

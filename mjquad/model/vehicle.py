@@ -7,7 +7,7 @@ compiled, :func:`read_vehicle` reads, for the subtree of the vehicle's free body
 - the mass, the centre of mass (COM) in the free body's frame, and the full inertia tensor
   about the COM in body axes (composite of every body of the subtree);
 - every actuator acting on the vehicle, as a column of the **allocation matrix** ``A`` (4 × m):
-  ``(u, τψ, τθ, τφ) = A @ ctrl``, u the thrust along body z [N], τ the torques about body z, y, x
+  ``(u, τφ, τθ, τψ) = A @ ctrl``, u the thrust along body z [N], τ the torques about body x, y, z
   through the COM [N m]. Two kinds are understood: a *site* transmission on a site of the vehicle
   (a rotor: gear (0 0 1 0 0 ±c), or a whole wrench on one site, as Menagerie's Crazyflie has:
   one collective-thrust and three moment actuators) and nothing else; the column is the site's
@@ -42,6 +42,7 @@ __all__ = [
     "REL_TOL",
     "MAX_ACTUATOR_GAIN",
     "AXES",
+    "THESIS_ROWS",
     "VehicleParams",
     "VehicleHandles",
     "subtree",
@@ -64,8 +65,14 @@ REL_TOL = 1e-9
 #: drone is some hundred newtons per unit; 1e6 keeps any real vehicle (and any choice of control
 #: units) and refuses an overflow (1e300 made the allocation's rank meaningless) or a typo.
 MAX_ACTUATOR_GAIN = 1e6
-#: Row order of the allocation matrix, and a readable name for each.
-AXES = ("u", "tau_psi", "tau_theta", "tau_phi")
+#: Row order of the allocation matrix (Command's: the thrust, then the torques about body x, y,
+#: z), and a readable name for each.
+AXES = ("u", "tau_phi", "tau_theta", "tau_psi")
+#: The rows (u, τψ, τθ, τφ) of the thesis' wrench order taken from :data:`AXES`' order, and back
+#: (the permutation is its own inverse). The allocation's solvers (the closed forms and linear
+#: programs here, the general mixer) compute in the thesis' order, as they always have, so their
+#: results are unchanged to the bit; the log's ``command`` keeps that order (mjquad.simulation.log).
+THESIS_ROWS = (0, 3, 2, 1)
 _TRN_NAMES = {0: "joint", 1: "joint-in-parent", 2: "slider-crank", 3: "tendon", 5: "body"}
 _AXIS_TEXT = {"u": "thrust", "tau_psi": "yaw", "tau_theta": "pitch", "tau_phi": "roll"}
 
@@ -87,7 +94,7 @@ class VehicleParams:
         gravity_mps2: magnitude of gravity [m/s^2].
         inertia_tensor_kgm2: the full 3 × 3 tensor about the COM, body axes [kg m^2], row-major.
         com_m: the COM in the free body's frame [m].
-        allocation: A (4 × m), rows (u [N], τψ, τθ, τφ [N m]) per unit of each actuator's control.
+        allocation: A (4 × m), rows (u [N], τφ, τθ, τψ [N m]) per unit of each actuator's control.
         ctrl_range: (low, high) of each actuator's control, in the columns' order.
         layout: "+", "x", "wrench" or "other" (what :func:`read_vehicle` recognised).
         vehicle: the built-in vehicle's name or the file it came from.
@@ -198,7 +205,7 @@ def max_collective_thrust(A: np.ndarray, rng: np.ndarray) -> float:
     largest t that keeps every control within its range), which spares ``mjquad list`` and the
     model's read-back scipy's import.
     """
-    A = np.asarray(A, dtype=float)
+    A = np.asarray(A, dtype=float)[list(THESIS_ROWS)]  # (the torque rows' order changes no value: see THESIS_ROWS)
     rng = np.asarray(rng, dtype=float)
     if _square(A):
         n = np.linalg.solve(A, np.array([1.0, 0.0, 0.0, 0.0]))
@@ -222,7 +229,7 @@ def hover_controls(A: np.ndarray, rng: np.ndarray, weight_n: float) -> np.ndarra
     point, by least squares from the middle of the ranges), or None when none exists. With four
     actuators the controls are A⁻¹(m g, 0, 0, 0), the only ones (closed form, no scipy).
     """
-    A = np.asarray(A, dtype=float)
+    A = np.asarray(A, dtype=float)[list(THESIS_ROWS)]  # (the torque rows' order changes no value: see THESIS_ROWS)
     target = np.array([weight_n, 0.0, 0.0, 0.0])
     if _square(A):
         lo, hi = np.asarray(rng, dtype=float).T
@@ -318,7 +325,7 @@ def read_vehicle(
         if math.hypot(F[0], F[1]) > REL_TOL * scale * 1e3:
             raise ConfigError(field, f"{name}: actuator {aname!r} pushes sideways (force {F.round(6).tolist()} in body axes); "
                                      "expected thrust along body z (tilted rotors are not supported)")
-        cols.append((F[2], T[2], T[1], T[0]))
+        cols.append((F[2], T[0], T[1], T[2]))
         ranges.append((lo, hi))
         acts.append(a)
         if abs(F[2]) > 0:

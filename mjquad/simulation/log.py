@@ -35,7 +35,8 @@ class Log:
     Control rate (index k, time ``t[k]`` [s]); V = number of vehicles:
         pos, vel [m, m/s] (K, V, 3) world frame; euler [rad], euler_rates [rad/s] (K, V, 3),
         order (φ, θ, ψ); ref [m] (K, V, 3) reference position; command (K, V, 4) the wrench
-        applied right after the tick, (u [N], τψ, τθ, τφ [N m]); thrust (K, V, M) the actuator
+        applied right after the tick, (u [N], τψ, τθ, τφ [N m]) (the thesis' order, unlike the allocation and
+        the mixer: mjquad.model.vehicle.THESIS_ROWS); thrust (K, V, M) the actuator
         controls applied right after the tick (rotor thrusts f1…fm [N], or a wrench vehicle's
         thrust [N] and moments [N m]); M = 4, or the most actuators of any vehicle (zeros after a
         vehicle's own).

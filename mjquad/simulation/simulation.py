@@ -37,6 +37,7 @@ from mjquad.dynamics.hover import hover_state
 from mjquad.dynamics.mixer import make_mixer
 from mjquad.dynamics.plant import STATE_ROW_SIZE, VehicleState, noisy_state, read_state_into
 from mjquad.errors import ExitStatus, one_line
+from mjquad.model.vehicle import THESIS_ROWS
 from mjquad.model.world import World
 from mjquad.reference.base import Reference
 from mjquad.scenario import Scenario
@@ -589,8 +590,8 @@ class Simulation:
         V = len(self.names)
         thr = self._thr[:kk]
         mats = np.zeros((V, 4, self.n_actuators))
-        for i, mx in enumerate(self.mixers):
-            mats[i, :, : mx.matrix.shape[1]] = mx.matrix
+        for i, mx in enumerate(self.mixers):  # the log's command is (u, τψ, τθ, τφ) (mjquad.simulation.log)
+            mats[i, :, : mx.matrix.shape[1]] = mx.matrix[list(THESIS_ROWS)]
         cmd = np.einsum("kvf,vcf->kvc", thr, mats) if V else thr
         sl = self._state_log[:kk]
         wind_on, noise_on = self.disturbances.wind_on, self.disturbances.noise_on

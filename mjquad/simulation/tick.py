@@ -160,12 +160,12 @@ def compute(sim, cmds: list | None) -> str:
         row = state_log[k, i]
         tphi, ttheta, tpsi = body_torques(inertia[i], row[12], row[13], row[14], out[1], out[2], out[3])
         if four[i]:
-            f1, f2, f3, f4, sat = mix[i](out[0], tpsi, ttheta, tphi)
+            f1, f2, f3, f4, sat = mix[i](out[0], tphi, ttheta, tpsi)
             a = cadr[i]
             ctrl_v[a[0]], ctrl_v[a[1]], ctrl_v[a[2]], ctrl_v[a[3]] = f1, f2, f3, f4
             thr[k, i, :4] = (f1, f2, f3, f4)
         else:
-            *fs, sat = mix[i](out[0], tpsi, ttheta, tphi)
+            *fs, sat = mix[i](out[0], tphi, ttheta, tpsi)
             ctrl_v[cadr[i]] = fs
             thr[k, i, : len(fs)] = fs
         if sat:
@@ -204,12 +204,12 @@ def step_physics(sim, inner: list) -> None:
                     return
                 tphi, ttheta, tpsi = body_torques(inertia_i, p_, q_, r_, aphi, atheta, apsi)
                 if four_i:
-                    f1, f2, f3, f4, sat = mix_i(u, tpsi, ttheta, tphi)
+                    f1, f2, f3, f4, sat = mix_i(u, tphi, ttheta, tpsi)
                     cl[a[0]], cl[a[1]], cl[a[2]], cl[a[3]] = f1, f2, f3, f4
                     if j == 0:
                         thr[k, i, :4] = (f1, f2, f3, f4)
                 else:
-                    *fs, sat = mix_i(u, tpsi, ttheta, tphi)
+                    *fs, sat = mix_i(u, tphi, ttheta, tpsi)
                     for c_, f in zip(a, fs):
                         cl[c_] = f
                     if j == 0:
