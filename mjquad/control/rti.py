@@ -318,7 +318,9 @@ class RTISolver:
         xbar, ubar = self.x, self.u
         xbar[0] = x0
         f, A, B = linearise(self.model, xbar[:-1], ubar, dt_s=self.grid.dt_s)
-        d = state_minus(f, xbar[1:])  # the gaps (N, 12)
+        # the gaps d_k = F_k ⊟ x̄_{k+1} and the errors x̄_k ⊟ r_k, in one call (N + N, 12)
+        de = state_minus(np.concatenate([f, xbar[1:]]), np.concatenate([xbar[1:], ref.states[1:]]))
+        d = de[:n]
         # condense: δx_{k+1} = A_k δx_k + B_k δu_k + d_k, δx_0 = 0, as δx_{k+1} = G_k [δu; 1]: one
         # product per node carries Γ's row block and the constant c_k together
         m = n * nu
@@ -333,7 +335,7 @@ class RTISolver:
             Gk[:, m] += d[k]
         Gm = G.reshape(n * nt, m + 1)[:, :m]
         c = G[:, :, m]
-        e = (state_minus(xbar[1:], ref.states[1:]) + c).reshape(-1)  # the error at δu = 0
+        e = (de[n:] + c).reshape(-1)  # the error at δu = 0
         WG = self._w[:, None] * Gm
         # Γᵀ W Γ by a symmetric rank-k update: its upper triangle (all the Cholesky reads)
         H = self._H_const.copy()
