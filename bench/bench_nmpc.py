@@ -34,6 +34,10 @@ from mjquad.simulation.prepare import prepare
 SETTLE_S = 5.0
 #: QPs timed per solver, and repetitions of each (the median is kept).
 QP_SAMPLES, QP_REPEATS = 60, 5
+#: Flights per timing row, interleaved row by row: this shared machine's speed moves by up to
+#: 1.6× between back-to-back runs of the same code, so a row is the pool of its flights, with
+#: the range of the flights' own medians beside it.
+FLIGHTS = 3
 
 
 def _circle(speed_mps: float, vehicle: str, *, control_dt_s: float | None = None, latency_s: float = 0.0):
@@ -64,13 +68,18 @@ def _timing_rows() -> list[str]:
         ("ardrone, 4 m/s circle, 50 Hz, 1 s in 20 nodes", lambda: _circle(4.0, "ardrone"), "nmpc"),
         ("ardrone, the square (waypoint steps), 50 Hz, 1 s in 20 nodes", lambda: scenarios.load_scenario("square"), "nmpc"),
     ):
-        prep, log, sim = _fly(make(), spec)
-        t = np.asarray(sim.compute_time_s).ravel()
+        ts, meds = [], []
+        for _ in range(FLIGHTS):
+            prep, log, sim = _fly(make(), spec)
+            t = np.asarray(sim.compute_time_s).ravel()
+            ts.append(t)
+            meds.append(1e6 * np.median(t))
+        t = np.concatenate(ts)
         st = prep.controllers[0].stats()
         med, p95, mx = 1e6 * np.median(t), 1e6 * np.percentile(t, 95), 1e6 * t.max()
         period_us = 1e6 * log.control_dt_s
         ok = "yes" if (med <= 1000.0 and p95 <= 2 * med and mx < period_us / 4) else "no"
-        rows.append(f"| {label} | {med:.0f} | {p95:.0f} | {mx:.0f} | {p95 / med:.2f} | "
+        rows.append(f"| {label} | {med:.0f} ({min(meds):.0f}–{max(meds):.0f}) | {p95:.0f} | {mx:.0f} | {p95 / med:.2f} | "
                     f"{100.0 * st['qp_daqp_ticks'] / st['ticks']:.0f} % | {st['qp_failures']} | {ok} |")
     return rows
 
@@ -180,10 +189,12 @@ def run() -> str:
         "## Nonlinear MPC (`nmpc`): compute time per tick, its QP, its latency",
         "",
         "Command: `.venv/bin/python bench/run_all.py bench_nmpc`. Wall time of `nmpc`'s `compute` per control tick",
-        "(the whole real-time iteration: reference, shift, linearisation, condensing, QP, step), one flight per row,",
-        "still air. Targets at 50 Hz with 1 s in 20 nodes: median ≤ 1 ms, p95 ≤ 2× median, max < ¼ of the period.",
+        f"(the whole real-time iteration: reference, shift, linearisation, condensing, QP, step), {FLIGHTS} flights per row",
+        "pooled (in brackets the range of the flights' own medians: this machine's speed moves between runs), still",
+        "air. Targets at 50 Hz with 1 s in 20 nodes: median ≤ 1 ms, p95 ≤ 2× median, max < ¼ of the period.",
         "DAQP ticks: the share of ticks whose QP had an active constraint (the others are exact by one Cholesky",
-        "solve, mjquad/control/rti.py). Anchor: acados' compiled SQP_RTI, reported well under 1 ms for ~20 nodes.",
+        "solve, mjquad/control/rti.py). Anchor: acados' compiled SQP_RTI, reported well under 1 ms for ~20 nodes;",
+        "the acados back-end is measured side by side in its own section (`bench_nmpc_acados`).",
         "",
         "| flight | median [µs] | p95 [µs] | max [µs] | p95/median | DAQP ticks | QP failures | targets met |",
         "|---|---:|---:|---:|---:|---:|---:|---|",
