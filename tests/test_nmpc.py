@@ -75,9 +75,9 @@ class Recorder:
         return iterate
 
 
-@pytest.fixture(scope="module")
-def heavy_circle():
-    """heavy-x on the 5 m/s circle, 7 s (2 s after settling), every iteration recorded."""
+def recorded_heavy_circle():
+    """heavy-x on the 5 m/s circle, 7 s (2 s after settling), every iteration recorded:
+    (prep, log, sim, Recorder)."""
     rec = Recorder()
     mp = pytest.MonkeyPatch()
     mp.setattr(rti.RTISolver, "iterate", rec(rti.RTISolver.iterate))
@@ -86,6 +86,11 @@ def heavy_circle():
     finally:
         mp.undo()
     return prep, log, sim, rec
+
+
+@pytest.fixture(scope="module")
+def heavy_circle():
+    return recorded_heavy_circle()
 
 
 # ------------------------------------------------------------------------ the model's derivatives

@@ -13,7 +13,7 @@ import shutil
 
 import numpy as np
 import pytest
-from test_nmpc import HEAVY_X_TARGET_M, SETTLE_S, Recorder, _hop, circle, fly, rms_after
+from test_nmpc import HEAVY_X_TARGET_M, SETTLE_S, _hop, circle, fly, recorded_heavy_circle, rms_after
 
 from mjquad.control import nmpc, rti
 from mjquad.errors import ConfigError
@@ -41,13 +41,7 @@ def acados_extra(tmp_path_factory):
 @pytest.fixture(scope="module")
 def numpy_circle(acados_extra):
     """heavy-x on the 5 m/s circle with the numpy back-end, 7 s, every iteration recorded."""
-    rec = Recorder()
-    mp = pytest.MonkeyPatch()
-    mp.setattr(rti.RTISolver, "iterate", rec(rti.RTISolver.iterate))
-    try:
-        prep, log, sim = fly(circle(5.0, "heavy-x", duration_s=SETTLE_S + 2.0))
-    finally:
-        mp.undo()
+    prep, log, _, rec = recorded_heavy_circle()
     return prep, log, rec
 
 
