@@ -151,18 +151,16 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     )
 
 
+#: Ξ(q) as a gather: Ξ[r, c] = sign[r, c]·q[index[r, c]] (the rows below).
+_XI_INDEX = np.array([[1, 2, 3], [0, 3, 2], [3, 0, 1], [2, 1, 0]])
+_XI_SIGN = np.array([[-1.0, -1.0, -1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0], [-1.0, 1.0, 1.0]])
+
+
 def _xi(q: np.ndarray) -> np.ndarray:
-    """Ξ(q) (..., 4, 3): q ⊗ (0, v) = Ξ(q)·v; for a unit q, Ξᵀ Ξ = I and Ξᵀ q = 0."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([-x, -y, -z], axis=-1),
-            np.stack([w, -z, y], axis=-1),
-            np.stack([z, w, -x], axis=-1),
-            np.stack([-y, x, w], axis=-1),
-        ],
-        axis=-2,
-    )
+    """Ξ(q) (..., 4, 3): q ⊗ (0, v) = Ξ(q)·v; for a unit q, Ξᵀ Ξ = I and Ξᵀ q = 0. Its rows are
+    (−x, −y, −z), (w, −z, y), (z, w, −x), (−y, x, w), built by one gather and one product.
+    """
+    return _XI_SIGN * q[..., _XI_INDEX]
 
 
 def quat_xi(q: np.ndarray) -> np.ndarray:
