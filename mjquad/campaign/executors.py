@@ -23,13 +23,13 @@ their workers with ``close(cancel)`` (``cancel=True``: stop at once).
 from __future__ import annotations
 
 import importlib.util
-import os
 import re
 import signal
 from collections import deque
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from mjquad.campaign import worker
+from mjquad.control.threads import available_cores
 from mjquad.errors import ConfigError, MjquadError, one_line
 
 __all__ = [
@@ -94,10 +94,7 @@ def how_it_died(codes: Sequence[int | None]) -> str:
 
 def default_workers() -> int:
     """One worker per core available to this process."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover (not Linux)
-        return max(1, os.cpu_count() or 1)
+    return available_cores()
 
 
 class LocalExecutor:

@@ -1,17 +1,27 @@
-"""One BLAS thread while a controller computes: the controllers' matrices are tiny, so BLAS
-worker threads only add latency (and, woken by one tick, keep spinning into the next), without
-touching the user's own setting outside the tick.
+"""Threads: one BLAS thread while a controller computes (the controllers' matrices are tiny, so
+BLAS worker threads only add latency and, woken by one tick, keep spinning into the next), without
+touching the user's own setting outside the tick; and the cores this process may use.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 
 import threadpoolctl
 
 __all__ = [
+    "available_cores",
     "single_threaded_blas",
 ]
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity on Linux, else the machine's), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return max(1, os.cpu_count() or 1)
 
 _BLAS_LIBRARIES: list | None = None  # threadpoolctl's controllers of the BLAS libraries, found once
 
