@@ -66,9 +66,10 @@ def test_entry_point_plugin_from_another_package(tmp_path, monkeypatch):
         assert "hover-test" in control.names()
         c = control.make("hover-test")
         assert type(c).__name__ == "Hover" and c.name == "hover-test"
-    finally:
-        control._REGISTRY.clear()
-        control._REGISTRY.update(saved)
+    finally:  # drop what the plugin added; built-ins imported meanwhile stay registered (their modules stay imported)
+        for name in set(control._REGISTRY) - set(saved):
+            if control._REGISTRY[name].__module__ not in control.BUILTIN_MODULES:
+                del control._REGISTRY[name]
         sys.modules.pop("myctrl", None)
 
 
