@@ -46,6 +46,7 @@ from mjquad.scenario.disturbances import Disturbances, Realisation, realise
 from mjquad.scenario.limits import control_substeps
 from mjquad.scenario.timing import Timing
 from mjquad.simulation.delays import Delays
+from mjquad.simulation.events import WarningSink, warning_text
 from mjquad.simulation.log import Log
 from mjquad.simulation.prepare import prepare
 from mjquad.simulation.status import DEFAULT_ARENA_LIMITS, ArenaLimits, RotorThrusts, Status
@@ -54,16 +55,6 @@ from mjquad.simulation.tick import ComputeContext, PhysicsContext, as_controls, 
 __all__ = [
     "Simulation",
 ]
-
-
-class _WarningSink:
-    """Collects MuJoCo warning messages (the callback must never raise: that aborts the process)."""
-
-    def __init__(self) -> None:
-        self.messages: list[str] = []
-
-    def __call__(self, msg: str) -> None:
-        self.messages.append(str(msg).strip())
 
 
 def _finite4(c) -> bool:
@@ -150,7 +141,7 @@ class Simulation:
         self.after_step: Callable[[mujoco.MjData, int], None] | None = None
         #: wall time spent in :meth:`step` since the last reset [s]
         self.wall_time_s = 0.0
-        self._sink = _WarningSink()
+        self._sink = WarningSink()
         self._reset_done = False
         # fixed per world: addresses, inertia, actuator ranges
         h = world.handles
@@ -472,7 +463,7 @@ class Simulation:
         # -- 2. divergence
         bad, kind = "", Status.DIVERGED
         if sum(warn.tolist()) != self._warn_total:
-            bad = self._warning_text(self.data, self._sink)
+            bad = warning_text(self.data, self._sink)
         else:
             isfinite = math.isfinite
             for i in range(V):
@@ -626,31 +617,3 @@ class Simulation:
     def timing_stats(self) -> dict | None:
         """The delays applied so far (metrics.json ``timing``), None without a ``[timing]`` table."""
         return None if self._delays is None else self._delays.stats(self._ticks_recorded())
-
-    # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _warning_text(d, sink: _WarningSink) -> str:
-        nums = d.warning.number
-        kinds = [name for name, w in mujoco.mjtWarning.__members__.items() if w.value < len(nums) and nums[w.value] > 0]
-        detail = sink.messages[-1] if sink.messages else ""
-        return f"MuJoCo warning {', '.join(kinds)}" + (f" ({detail})" if detail else "")
-
-    def _contacts(self, d, geom_vehicle, active_pairs: set, out: list) -> None:
-        now = set()
-        for c in range(d.ncon):
-            con = d.contact[c]
-            g1, g2 = int(con.geom1), int(con.geom2)
-            if geom_vehicle[g1] < 0 and geom_vehicle[g2] < 0:
-                continue
-            key = (g1, g2) if g1 < g2 else (g2, g1)
-            now.add(key)
-            if key not in active_pairs:
-                for g, other in ((g1, g2), (g2, g1)):
-                    v = geom_vehicle[g]
-                    if v >= 0:
-                        oname = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, other) or f"geom{other}"
-                        out.append((float(d.time), v, oname))
-        active_pairs.clear()
-        active_pairs.update(now)
-
-

@@ -17,6 +17,7 @@ import numpy as np
 from mjquad.control.base import Command
 from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
 from mjquad.errors import one_line
+from mjquad.simulation.events import record_new_contacts
 from mjquad.simulation.status import RotorThrusts
 
 __all__ = ["ComputeContext", "PhysicsContext", "plugin_interrupt", "as_command", "as_controls", "compute", "step_physics"]
@@ -232,7 +233,7 @@ def step_physics(sim, inner: list) -> None:
             dl.record(n, qvel_v)
         qpos_log[n] = qpos_v
         if d.ncon:
-            sim._contacts(d, sim._geom_vehicle, active_pairs, contacts)
+            record_new_contacts(m, d, sim._geom_vehicle, active_pairs, contacts)
         elif active_pairs:
             active_pairs.clear()
         if after_step is not None:
