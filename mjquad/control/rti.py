@@ -258,6 +258,7 @@ class RTISolver:
         n, nu, nt = grid.nodes, model.input_size, TANGENT_SIZE
         self.n, self.nu = n, nu
         self.cos_tilt_min = cos_tilt_min
+        self.max_iter = int(max_iter)
         self.obstacles = np.zeros((0, 3)) if obstacles is None else np.asarray(obstacles, dtype=float).reshape(-1, 3)
         n_obs = len(self.obstacles)
         self.n_slack = (1 if cos_tilt_min is not None else 0) + n_obs
@@ -381,7 +382,7 @@ class RTISolver:
                 z[:m] = du
                 return z, 1, 0
         H = np.triu(H) + np.triu(H, 1).T  # the whole matrix for DAQP
-        z, _, flag, info = daqp.solve(H, g, A, bup, blo)
+        z, _, flag, info = daqp.solve(H, g, A, bup, blo, iter_limit=self.max_iter)
         return z, flag, info["iterations"]
 
     def _rows(self, xbar: np.ndarray, G: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
