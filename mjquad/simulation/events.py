@@ -27,7 +27,7 @@ def warning_text(d: mujoco.MjData, sink: WarningSink) -> str:
     return f"MuJoCo warning {', '.join(kinds)}" + (f" ({detail})" if detail else "")
 
 
-def record_new_contacts(model: mujoco.MjModel, d: mujoco.MjData, geom_vehicle, active_pairs: set, out: list) -> None:
+def record_new_contacts(model: mujoco.MjModel, d: mujoco.MjData, geom_vehicle, *, active_pairs: set, out: list) -> None:
     """Append (t [s], vehicle index, other geom's name) to ``out`` for each contact of a vehicle's
     geom (``geom_vehicle[g]`` ≥ 0) that was not in contact at the last step (``active_pairs``, the
     geom pairs then, updated to now).

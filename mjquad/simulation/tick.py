@@ -233,7 +233,7 @@ def step_physics(sim, inner: list) -> None:
             dl.record(n, qvel_v)
         qpos_log[n] = qpos_v
         if d.ncon:
-            record_new_contacts(m, d, sim._geom_vehicle, active_pairs, contacts)
+            record_new_contacts(m, d, sim._geom_vehicle, active_pairs=active_pairs, out=contacts)
         elif active_pairs:
             active_pairs.clear()
         if after_step is not None:
