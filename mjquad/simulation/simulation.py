@@ -273,9 +273,11 @@ class Simulation:
         four = [len(c) == 4 for c in self._cadr]  # the common case, unrolled
         # per vehicle with an inner loop, what its physics-rate step reads: its index, where its
         # quaternion and body rates sit in qpos/qvel, its inner loop, inertia, mixer, controls
-        inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i])
+        inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i],
+                  controllers[i].attitude_hold)
                  for i in inner_idx]
         self._inner = inner
+        self._kernels: dict = {}  # vehicle index → (gains, fused kernel) of its AttitudeHold (mjquad.simulation.inner)
         self._hot_observe = (
             warn, V, self.names, qadr, vadr,
             [p.com_m if any(p.com_m) else None for p in params],
@@ -292,7 +294,7 @@ class Simulation:
         )
         self._hot_physics = PhysicsContext(
             m, d, V, S, vadr,
-            d.qpos, d.qvel, d.ctrl, d.xfrc_applied,  # persistent views into MjData
+            d.qpos, d.qvel, d.ctrl, memoryview(d.ctrl), d.xfrc_applied,  # persistent views into MjData
             self.disturbances.wind_on, self.realisation.wind_mps,
             [self.disturbances.drag_nspm(p.mass_kg) for p in params],  # drag coefficient [N s/m] per vehicle
             [x.core_body_id for x in handles],  # the body carrying the mass (its COM)
