@@ -50,7 +50,6 @@ __all__ = [
     "DangerZone",
     "Scene",
     "Command",
-    "AttitudeHold",
     "RotorThrusts",
     "ControllerContext",
     "Controller",
@@ -79,34 +78,6 @@ class Command(NamedTuple):
     acc_phi: float
     acc_theta: float
     acc_psi: float
-
-
-class AttitudeHold(NamedTuple):
-    """An inner loop that is the thesis' saturated attitude PD (:func:`mjquad.control.pd.attitude_terms`)
-    tracking targets held for the control period, declared as data
-    (:meth:`Controller.attitude_hold`), so the simulation can run it on its fused physics-rate
-    path (:mod:`mjquad.simulation.inner`) instead of calling ``inner`` at every physics step.
-
-    The command it stands for, at the Euler angles η and rates η̇ of a physics step:
-    u = lift_n / (cos φ cos θ); τ̃ = attitude_terms(gains, η, η̇, φ_d, θ_d, ψ_d), plus bias_phi
-    and bias_theta [rad/s²] on its roll and pitch terms when they are not None.
-
-    Attributes:
-        gains: the attitude gains and bounds (kd_att, b_d_att, kp_att, b_p_att, kd_yaw,
-            b_d_yaw, kp_yaw, b_p_yaw as in :class:`~mjquad.control.pd.PDGains`); the same
-            object for the whole flight.
-        phi_d, theta_d, psi_d: the held attitude targets [rad].
-        lift_n: the vertical thrust asked of the loop [N].
-        bias_phi, bias_theta: terms added to τ̃φ and τ̃θ [rad/s²], or None (nothing added).
-    """
-
-    gains: Any
-    phi_d: float
-    theta_d: float
-    psi_d: float
-    lift_n: float
-    bias_phi: float | None
-    bias_theta: float | None
 
 
 class RotorThrusts(NamedTuple):
@@ -188,15 +159,6 @@ class Controller(abc.ABC):
     def inner(self, phi: float, theta: float, psi: float, dphi: float, dtheta: float, dpsi: float) -> Command:
         """Physics-rate attitude update (only if ``inner_loop``)."""
         raise NotImplementedError(f"{type(self).__name__} has no inner loop")
-
-    def attitude_hold(self) -> AttitudeHold | None:
-        """This tick's inner loop as an :class:`AttitudeHold`, asked after each ``compute`` of an
-        inner-loop controller; None (the default): ``inner`` is called at every physics step.
-
-        Return one only when ``inner`` computes exactly what the hold describes (when a subclass or
-        an instance replaces ``inner``, return None): the simulation then never calls ``inner``.
-        """
-        return None
 
     def stats(self) -> dict[str, Any]:
         """Per-flight statistics for ``metrics.json`` (``solver``)."""

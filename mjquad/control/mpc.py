@@ -81,7 +81,7 @@ from typing import Any
 import numpy as np
 
 from mjquad.control import authority, register
-from mjquad.control.base import AttitudeHold, Command, Controller, ControllerContext
+from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.linear_model import position_model, with_acceleration_disturbance
 from mjquad.control.mpc_core import SOURCE_SAFE, LinearMPC, Solution
 from mjquad.control.mpc_params import MIN_FEEDBACK_FRACTION, MPCParams
@@ -496,20 +496,6 @@ class MPCController(Controller):
             acc_phi += sat(g.kd_att * self._ff_rate[0], g.b_d_att)
             acc_theta += sat(g.kd_att * self._ff_rate[1], g.b_d_att)
         return _new_tuple(Command, (self._lift_n / (math.cos(phi) * math.cos(theta)), acc_phi, acc_theta, acc_psi))
-
-    def attitude_hold(self) -> AttitudeHold | None:
-        """:meth:`inner` as data (the simulation's fused path runs it): the attitude PD holding this
-        tick's (φ_d, θ_d, ψ_d), lift m·g + δf and the feed-forward's D-terms; None for a subclass
-        with its own :meth:`inner`.
-        """
-        if getattr(self.inner, "__func__", None) is not MPCController.inner:  # a subclass's or an instance's own inner
-            return None
-        g = self.flown.attitude
-        ff = self._ff_rate
-        if ff is None:
-            return AttitudeHold(g, self.phi_d, self.theta_d, self.psi_d, self._lift_n, None, None)
-        return AttitudeHold(g, self.phi_d, self.theta_d, self.psi_d, self._lift_n,
-                            sat(g.kd_att * ff[0], g.b_d_att), sat(g.kd_att * ff[1], g.b_d_att))
 
     # ------------------------------------------------------------------ reporting
     @property

@@ -53,7 +53,7 @@ import dataclasses
 import math
 
 from mjquad.control import authority, register
-from mjquad.control.base import AttitudeHold, Command, Controller, ControllerContext
+from mjquad.control.base import Command, Controller, ControllerContext
 from mjquad.control.params import check_knobs, knob
 from mjquad.dynamics.envelope import LINEAR_MODEL_TILT_DEG
 from mjquad.dynamics.plant import VehicleState
@@ -255,15 +255,6 @@ class SaturatedPD(Controller):
         a_phi, a_theta, a_psi = attitude_terms(self.flown, phi, theta, psi, dphi, dtheta, dpsi, 0.0, 0.0, self.psi_d)
         u = (self.weight_n + self.u_z) / (math.cos(phi) * math.cos(theta))
         return Command(u, a_phi + self.u_roll, a_theta - self.u_pitch, a_psi)
-
-    def attitude_hold(self) -> AttitudeHold | None:
-        """:meth:`inner` as data, for the simulation's fused path (with ``attitude_at_physics_rate``):
-        the attitude terms about level with this tick's position terms as biases; None for a
-        subclass with its own :meth:`inner`.
-        """
-        if getattr(self.inner, "__func__", None) is not SaturatedPD.inner:  # a subclass's or an instance's own inner
-            return None
-        return AttitudeHold(self.flown, 0.0, 0.0, self.psi_d, self.weight_n + self.u_z, self.u_roll, -self.u_pitch)
 
     def stats(self) -> dict:
         return {"control_ticks": self.ticks, "attitude_fit": self.fit.as_dict()}

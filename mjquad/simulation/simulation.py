@@ -273,11 +273,9 @@ class Simulation:
         four = [len(c) == 4 for c in self._cadr]  # the common case, unrolled
         # per vehicle with an inner loop, what its physics-rate step reads: its index, where its
         # quaternion and body rates sit in qpos/qvel, its inner loop, inertia, mixer, controls
-        inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i],
-                  controllers[i].attitude_hold)
+        inner = [(i, qadr[i] + 3, vadr[i] + 3, controllers[i].inner, inertia[i], mix[i], self._cadr[i], four[i])
                  for i in inner_idx]
         self._inner = inner
-        self._kernels: dict = {}  # vehicle index → (gains, fused kernel) of its AttitudeHold (mjquad.simulation.inner)
         self._hot_observe = (
             warn, V, self.names, qadr, vadr,
             [p.com_m if any(p.com_m) else None for p in params],

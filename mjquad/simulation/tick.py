@@ -18,7 +18,6 @@ from mjquad.control.base import Command
 from mjquad.dynamics.plant import body_torques, euler_rates, quat_to_euler
 from mjquad.errors import one_line
 from mjquad.simulation.events import record_new_contacts
-from mjquad.simulation.inner import attitude_hold_kernel
 from mjquad.simulation.status import RotorThrusts
 
 __all__ = ["ComputeContext", "PhysicsContext", "plugin_interrupt", "as_command", "as_controls", "compute", "step_physics"]
@@ -176,38 +175,9 @@ def compute(sim, cmds: list | None) -> str:
     return ""
 
 
-def _inner_plan(sim, inner: list) -> tuple:
-    """This tick's inner loops split by path: (fused, generic). ``fused``: the vehicles whose
-    controller declares an :class:`~mjquad.control.base.AttitudeHold` (their kernel, cached per
-    vehicle, and the hold); ``generic``: the others, whose ``inner`` is called. A raising
-    ``attitude_hold`` gives (its vehicle index, the one-line reason) instead.
-    """
-    fused, generic = [], []
-    kernels = sim._kernels
-    for e in inner:
-        i, q0, w0, _, inertia_i, mix_i, a, four_i, hold_fn = e
-        try:
-            hold = hold_fn()
-        except (Exception, SystemExit) as exc:  # a bug in the plugin must not lose the flight's log
-            return i, f"attitude_hold raised {type(exc).__name__}: {one_line(str(exc))}"
-        if hold is None:
-            generic.append(e)
-            continue
-        kg = kernels.get(i)
-        if kg is None or kg[0] is not hold.gains:
-            kg = kernels[i] = (hold.gains, attitude_hold_kernel(hold.gains, inertia_i, mix_i))
-        fused.append((i, q0, w0, kg[1], hold, a, four_i))
-    return fused, generic
-
-
 def step_physics(sim, inner: list) -> None:
     """Step 5: the physics steps of the period, each vehicle's inner loop (``inner``: those
     that run theirs this tick) before every step, wind drag, contacts, the physics-rate log.
-
-    An inner loop declared as an :class:`~mjquad.control.base.AttitudeHold` runs on the fused
-    path (:mod:`mjquad.simulation.inner`, the same operations); any other through its ``inner``.
-    The controls are written through a memoryview of MuJoCo's ``ctrl`` (a store per rotor
-    without numpy's indexing).
     """
     (m, d, V, S, vadr, qpos_v, qvel_v, ctrl_v, ctrl_mv, xfrc_v, wind_on, wind, drag, frame_ids, thr, qpos_log, ctrl_log,
      sat_log, contacts, active_pairs) = sim._hot_physics
@@ -215,13 +185,6 @@ def step_physics(sim, inner: list) -> None:
     step = mujoco.mj_step
     after_step = sim.after_step
     n0 = n
-    fused = generic = ()
-    if inner:
-        split = _inner_plan(sim, inner)
-        if type(split[1]) is str:
-            sim.inner_failed(split[0], n, split[1])
-            return
-        fused, generic = split
     # a [timing] control latency: the controls go to the rotors through the delay line
     # (mjquad.simulation.delays); None, and this loop is the plain one
     dl = sim._delays
@@ -231,26 +194,9 @@ def step_physics(sim, inner: list) -> None:
         if inner:
             ql = qpos_v.tolist()
             vl = qvel_v.tolist()
-            for i, q0, w0, kernel, hold, a, four_i in fused:
-                try:
-                    out = kernel(ql, vl, q0, w0, hold)
-                except (Exception, SystemExit) as e:  # a bad hold (a plugin's) must not lose the flight's log
-                    sim.inner_failed(i, n, f"inner raised {type(e).__name__}: {one_line(str(e))}")
-                    return
-                if four_i:
-                    f1, f2, f3, f4, sat = out
-                    ctrl_mv[a[0]], ctrl_mv[a[1]], ctrl_mv[a[2]], ctrl_mv[a[3]] = f1, f2, f3, f4
-                    if j == 0:
-                        thr[k, i, :4] = (f1, f2, f3, f4)
-                else:
-                    *fs, sat = out
-                    for c_, f in zip(a, fs):
-                        ctrl_mv[c_] = f
-                    if j == 0:
-                        thr[k, i, : len(fs)] = fs
-                if sat:
-                    sat_log[n, i] = True
-            for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i, _ in generic:
+            # the controls are stored through a memoryview of MuJoCo's ctrl: a store per rotor
+            # without numpy's indexing (about half the time of a list written back at once)
+            for i, q0, w0, inner_fn, inertia_i, mix_i, a, four_i in inner:
                 phi, theta, psi = quat_to_euler(ql[q0], ql[q0 + 1], ql[q0 + 2], ql[q0 + 3])
                 p_, q_, r_ = vl[w0], vl[w0 + 1], vl[w0 + 2]
                 dphi, dtheta, dpsi = euler_rates(phi, theta, p_, q_, r_)
