@@ -185,4 +185,18 @@ def run() -> str:
             "|---|---:|---:|",
             *[f"| {a} | {b:.3f} | {100 * b / total:.0f} % |" for a, b in profile],
         ]
+        steps = round(scenarios.load_scenario("formation").duration_s / prep.world.model.opt.timestep)
+        per = [v / steps * 1e6 for _, v in profile]  # µs per physics step
+        budget = per[0] / TARGET_FORMATION_FRACTION_OF_MUJOCO
+        lines += [
+            "",
+            f"Per physics step ({steps} of them) that is {sum(per):.1f} µs, of which MuJoCo {per[0]:.1f} µs. The target "
+            f"allows {budget:.1f} µs (MuJoCo's time / {TARGET_FORMATION_FRACTION_OF_MUJOCO:g}); the three attitude loops "
+            f"at the physics rate (the thesis' cascade) and the recording take {per[4]:.1f} µs, the three MPCs "
+            f"{per[1]:.1f} µs amortised over the {round(steps / (prep.scenario.duration_s / prep.scenario.control_dt_s))} "
+            f"physics steps of a tick, the plan log {per[2]:.1f} and the read-out {per[3]:.1f}. The physics-rate path is "
+            "CPython arithmetic, not calls: the five functions written out as one fused kernel were measured at 5 % "
+            "of the flight (not kept), so the target needs compiled code for that path or the attitude loop at "
+            "the control rate, which would change the thesis' flights.",
+        ]
     return "\n".join(lines)
