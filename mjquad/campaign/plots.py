@@ -118,7 +118,7 @@ def write_overlay_plots(root: Path, spec: CampaignSpec, seed: int) -> dict[str, 
         p = plot_paths_overlay(root / "plots" / f"{s.name}_xy.png",
                                wrap_title(f"{s.name}: xy paths (seed {seed}{faint})", style.COLUMN_WIDTH_IN, style.TITLE_PT),
                                      paths, refs=refs, waypoints=[np.array(v.waypoints) for v in s.vehicles],
-                                     obstacles=s.obstacles)
+                                     obstacles=s.obstacles, gates=s.gates)
         out[f"plot {s.name} xy"] = str(p)
         V = len(names)
         with style.figure_style():

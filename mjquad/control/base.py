@@ -42,9 +42,10 @@ import numpy as np
 
 from mjquad.dynamics.envelope import LINEAR_MODEL_TILT_DEG
 from mjquad.dynamics.plant import VehicleState
+from mjquad.errors import ConfigError
 from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.base import Reference
-from mjquad.scenario import Obstacle
+from mjquad.scenario import BoxObstacle, Obstacle
 
 __all__ = [
     "DangerZone",
@@ -53,6 +54,7 @@ __all__ = [
     "RotorThrusts",
     "ControllerContext",
     "Controller",
+    "require_cylinders",
 ]
 
 
@@ -114,7 +116,7 @@ class ControllerContext:
         params: the vehicle's physical parameters (from the compiled MJCF).
         control_dt_s: control period [s].
         physics_dt_s: physics step [s].
-        obstacles: the scenario's obstacles (the same objects MuJoCo collides with).
+        obstacles: the scenario's obstacles, cylinders and boxes (the same objects MuJoCo collides with).
         rng: seeded random generator (the run's seed).
         scene: the composed scene and the simulation's live data (:class:`Scene`), or None
             (a context made outside a simulation).
@@ -123,7 +125,7 @@ class ControllerContext:
     params: VehicleParams
     control_dt_s: float
     physics_dt_s: float
-    obstacles: tuple[Obstacle, ...] = ()
+    obstacles: tuple[Obstacle | BoxObstacle, ...] = ()
     rng: np.random.Generator = dataclasses.field(default_factory=lambda: np.random.default_rng(0))
     scene: Scene | None = dataclasses.field(default=None, compare=False)
 
@@ -238,3 +240,15 @@ class Controller(abc.ABC):
         default). n is at most :meth:`plan_steps`. The simulation records it in ``Log.plan``.
         """
         return None
+
+
+def require_cylinders(ctx: ControllerContext, controller: str) -> None:
+    """For a controller whose model of the obstacles is vertical cylinders only (its ``check``):
+    a one-line ConfigError naming ``controller`` and the first obstacle of another shape, so that
+    a scenario it cannot see is refused before anything flies (exit 2, nothing written) instead of
+    flown into a box it does not know of.
+    """
+    for k, o in enumerate(ctx.obstacles):
+        if o.shape != "cylinder":
+            raise ConfigError(controller, f"models vertical cylinders only, and obstacles[{k}] is a {o.shape}; "
+                                          f"fly a scenario with boxes with mppi or predictive-sampling")

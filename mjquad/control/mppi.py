@@ -43,8 +43,9 @@ from :data:`MIN_THRUST_FRACTION` of hover to the rotors' sum.
 
 - ``numpy``: the shared nonlinear model (:class:`mjquad.dynamics.rigid_body.RigidBodyModel`),
   vectorised over the N samples, RK4 at the control period. Obstacles are the scenario's
-  cylinders, taken analytically; the other vehicles are where the simulation has them at the
-  tick, moving on at their velocity then.
+  cylinders and boxes, taken analytically (their signed distance,
+  :func:`mjquad.scenario.geometry.signed_distance_m`); the other vehicles are where the
+  simulation has them at the tick, moving on at their velocity then.
 - ``mujoco``: the composed scene itself, a copy of the simulation's MuJoCo model with a
   ``distance`` sensor (``mj_geomDistance``) from this vehicle's collision hull to every obstacle
   and to every other vehicle's hull, stepped by ``mujoco.rollout`` on a persistent thread pool
@@ -70,8 +71,10 @@ beyond it, so a far goal pulls with a bounded force and the speed term w_s bound
 approached: ``cruise_speed_mps``). The altitude has a quadratic term of its own: inside the
 horizontal distance's norm a height error would be almost free while the goal is far (its
 gradient scales with e_z/‖e‖), and the vehicle would sag. d is a signed distance from the vehicle's hull: to an obstacle's surface
-(a vertical cylinder: the horizontal gap less the hull's reach r + h_v sin(tilt), or the vertical
-gap above its top, the larger, as :func:`mjquad.flight.metrics.clearance` counts it); to another
+(the obstacle grown by the hull's horizontal reach r + h_v sin(tilt) and its vertical reach
+h_v cos(tilt) + r sin(tilt), the centre's signed distance to that: beside a cylinder the
+horizontal gap, above it the vertical one; about a box its exact distance, as
+:func:`mjquad.flight.metrics.clearance` counts it); to another
 vehicle's hull (centre distance less both radii); to the floor and ceiling and the arena's walls
 (:data:`mjquad.scenario.limits.ARENA_LIMIT_M`). The barrier is smooth (C¹) and zero beyond the
 margin m = ``clearance_margin_m``; a contact costs w_x per second on top, six times the largest

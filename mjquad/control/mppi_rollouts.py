@@ -18,6 +18,7 @@ from mjquad.control.threads import available_cores
 from mjquad.dynamics.envelope import angular_authority
 from mjquad.dynamics.rigid_body import RigidBodyModel, state_from_mujoco
 from mjquad.errors import ConfigError
+from mjquad.scenario.geometry import signed_distance_m
 
 __all__ = ["MIN_THRUST_FRACTION", "MIN_COS_TILT", "RateLoop", "Rollouts", "NumpyRollout", "MujocoRollout", "hull_reach"]
 
@@ -136,13 +137,12 @@ class NumpyRollout:
             return out
         reach_h, reach_v = hull_reach(q, self.radius_m, self.half_height_m)
         lo, hi = p.min(axis=(0, 2)), p.max(axis=(0, 2))
+        pts = np.moveaxis(p, 1, -1)  # (K, N, 3), a view
         for o in self.obstacles:
-            far = o.radius + self.radius_m + self.half_height_m + self.cutoff_m
+            far = o.footprint_radius_m + self.radius_m + self.half_height_m + self.cutoff_m
             if (o.center[0] < lo[0] - far or o.center[0] > hi[0] + far or o.center[1] < lo[1] - far or o.center[1] > hi[1] + far):
                 continue  # every rollout is beyond the cutoff from it
-            horiz = np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1]) - o.radius - reach_h
-            vert = p[:, 2] - reach_v - o.height
-            np.minimum(out, np.maximum(horiz, vert), out=out)
+            np.minimum(out, signed_distance_m(o, pts, grow_h_m=reach_h, grow_v_m=reach_v), out=out)
         t = self.dt_s * np.arange(1, p.shape[0] + 1)
         for c, v, r in others:
             d = np.linalg.norm(p - (c[None, :] + t[:, None] * v[None, :])[:, :, None], axis=1) - r - reach_h

@@ -16,6 +16,14 @@ and the barrier pays for the entering), and the shortest paths keep out of the o
 they can. Dijkstra (scipy.sparse.csgraph) from the target's cell, once per target (a waypoint
 schedule's targets, cached); D at a point is bilinear in the cells about it. The vertical
 cylinders are taken as infinitely tall: flying over one is not a path.
+
+**Boxes.** The field is planar and cannot tell heights: an obstacle blocks its footprint (grown,
+:meth:`~mjquad.scenario.geometry.BoxObstacle.section_distance_m`) when it rises from the floor, its
+bottom lower than the growth (no room beneath for the hull and the margin), as every cylinder
+does; a box higher up (a gate's bar) can be flown under or over or through, which only the
+barrier on the clearance sees, and it does not block. A gate's frame is therefore not a wall here,
+and neither is its opening a passage: the gates course gives a trajectory
+(:mod:`mjquad.scenario.gates`), which the planners score by the straight distance, not this field.
 """
 
 from __future__ import annotations
@@ -36,10 +44,10 @@ _CACHE_SIZE = 16
 
 
 class NavigationField:
-    """Geodesic distances to targets around vertical cylinders (module docstring).
+    """Geodesic distances to targets around the obstacles that rise from the floor (module docstring).
 
     Args:
-        obstacles: the cylinders (``center``, ``radius``).
+        obstacles: the cylinders and boxes (:mod:`mjquad.scenario.geometry`).
         grow_m: what each is grown by [m] (the hull's reach and the margin).
     """
 
@@ -52,8 +60,10 @@ class NavigationField:
         xs = -self.lim + CELL_M * np.arange(n)
         gx, gy = np.meshgrid(xs, xs, indexing="ij")
         blocked = np.zeros((n, n), dtype=bool)
+        grid = np.stack([gx, gy], axis=-1)
         for o in obstacles:
-            blocked |= np.hypot(gx - o.center[0], gy - o.center[1]) < o.radius + grow_m
+            if o.bottom_m < grow_m:  # it rises from the floor (module docstring)
+                blocked |= o.section_distance_m(grid, grow_m=grow_m) < 0.0
         idx = np.arange(n * n).reshape(n, n)
         rows, cols, w = [], [], []
         for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):

@@ -48,6 +48,16 @@ by acados and iterated by its ``SQP_RTI`` with HPIPM (:mod:`mjquad.control.nmpc_
 QP. Everything around the iteration (the reference, the latency, the fall-back, the plan) is this
 module's, for both; their per-tick times are in bench/bench_nmpc_acados.py.
 
+**Obstacles: vertical cylinders only.** Each is one soft row per node, the centre's horizontal
+distance to the cylinder's axis at least R + the hull's reach + ``obstacle_margin_m`` (a circle in
+the plane, :mod:`mjquad.control.rti`): smooth, with a gradient everywhere outside the axis. A box
+has no such smooth distance (its SDF has kinks along the diagonals of its footprint and a
+gradient that jumps between faces, which a real-time iteration's one linearisation per tick
+follows poorly), and a floating one (a gate's bar) is a 3-D row the OCP does not have: taken as
+a circle in the plane it would close the gate it frames. A scenario with a box is refused when
+the run is prepared (:func:`~mjquad.control.base.require_cylinders`: a one-line ConfigError, exit
+2, nothing written); the sampling planners fly boxes.
+
 **Tuning is physical.** Weights are integrated over time (1/(unit² s)), the inputs' weights are
 on thrusts as fractions of the weight m g, the horizon is in seconds, and the tilt cone's default
 is the one ``se3`` derives from the thrust-to-weight ratio (:func:`~mjquad.control.se3.tilt_limit_rad`),
@@ -64,7 +74,7 @@ from typing import Any
 import numpy as np
 
 from mjquad.control import register
-from mjquad.control.base import Controller, ControllerContext, RotorThrusts
+from mjquad.control.base import Controller, ControllerContext, RotorThrusts, require_cylinders
 from mjquad.control.nmpc_acados import ACADOS_QP_SOLVERS, AcadosRTISolver, acados_available
 from mjquad.control.obstacle_params import hull_reach_m
 from mjquad.control.params import check_knobs, knob
@@ -200,6 +210,7 @@ class NonlinearMPC(Controller):
 
     def check(self, ctx: ControllerContext) -> None:
         p = self.params
+        require_cylinders(ctx, self.name)  # its clearance rows are cylinders' (module docstring)
         self._latency_steps(ctx)
         if p.horizon_s - ctx.control_dt_s * p.nodes < -_TIME_TOL_S and p.nodes > 1:
             raise ConfigError("nmpc.nodes", f"expected intervals no shorter than the control period {ctx.control_dt_s} s: "

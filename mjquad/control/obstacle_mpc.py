@@ -94,6 +94,14 @@ controller is therefore 6° (the MPC's own range constraint, exposed as ``angle_
 values) and ``obstacle_sides`` (per obstacle, the state latched at each engagement: +1 left, −1
 right, 2 no tie to break).
 
+**Cylinders only.** The method is the thesis': a clearance to a vertical cylinder's axis, a
+circle in the plane, linearised about the plan, with a side latched per obstacle. A box has no
+axis to keep a distance from and no side of its own to latch (a gate's bars are four boxes with
+one opening between them, to be flown *through*, which no choice of a side per obstacle can
+express); supporting it would be another method, not the thesis'. A scenario with a box is
+therefore refused when the run is prepared (:func:`~mjquad.control.base.require_cylinders`: a
+one-line ConfigError, exit 2, nothing written) rather than flown as if the box were not there.
+
 **Limitations.** Sides are chosen per obstacle: two obstacles whose grown circles
 (R + r_hull + margin) overlap across the path, each held to the side of the gap, leave no room,
 and the vehicle stops in front of them (the rows hold; it does not collide). A goal inside a
@@ -114,7 +122,7 @@ from typing import Any
 import numpy as np
 
 from mjquad.control import register
-from mjquad.control.base import ControllerContext, DangerZone
+from mjquad.control.base import ControllerContext, DangerZone, require_cylinders
 from mjquad.control.mpc import MPCController
 from mjquad.control.mpc_core import SOURCE_QP, ExtraSpec, ExtraStep, LinearMPC, Solution, any_true, max_of, min_of
 from mjquad.control.mpc_params import MPCParams
@@ -218,6 +226,10 @@ class ObstacleMPCController(MPCController):
         return hp, hu
 
     # ------------------------------------------------------------------ set-up
+    def check(self, ctx: ControllerContext) -> None:
+        super().check(ctx)
+        require_cylinders(ctx, self.name)  # the method's obstacles are cylinders (module docstring)
+
     def build_core(self, ctx: ControllerContext, **core_kwargs: Any) -> LinearMPC:
         """The MPC's core with a block of half-plane rows and one slack per obstacle."""
         self._obstacles: tuple[Obstacle, ...] = tuple(ctx.obstacles)

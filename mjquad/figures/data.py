@@ -20,6 +20,8 @@ __all__ = [
     "PLAN_FIELDS",
     "THESIS_TITLES",
     "draw_obstacles",
+    "GATE_ARROW_M",
+    "draw_gates",
     "thesis_title",
     "reference_samples",
     "waypoints_of",
@@ -43,6 +45,10 @@ DPI = style.PNG_DPI
 
 
 COLORS = style.PALETTE
+
+
+#: The length [m] of the arrow a plan view draws along each gate's direction.
+GATE_ARROW_M = 0.5
 
 
 #: How many MPC plans the ``plans`` figure overlays on the flown path.
@@ -82,13 +88,38 @@ THESIS_TITLES = {
 
 
 def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | None = None) -> None:
-    """The obstacles' cylinders on a plan view, to scale, the first labelled (with its radius
-    [m] when ``with_radius``).
+    """The obstacles on a plan view, to scale: a cylinder's disc, a box's footprint (a rectangle
+    turned by its yaw); the first of each shape labelled (a cylinder with its radius [m] when
+    ``with_radius``).
     """
-    for k, o in enumerate(obstacles):
-        label = (f"obstacle (R = {o.radius:.2f} m)" if with_radius else "obstacle") if k == 0 else None
-        kw = {} if zorder is None else {"zorder": zorder}
+    kw = {} if zorder is None else {"zorder": zorder}
+    seen: set[str] = set()
+    for o in obstacles:
+        first = o.shape not in seen
+        seen.add(o.shape)
+        if o.shape == "box":
+            ax.add_patch(plt.Polygon(o.corners_xy(), closed=True, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0,
+                                     label="box" if first else None, **kw))
+            continue
+        label = (f"obstacle (R = {o.radius:.2f} m)" if with_radius else "obstacle") if first else None
         ax.add_patch(plt.Circle(o.center, o.radius, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0, label=label, **kw))
+
+
+def draw_gates(ax, gates, *, zorder: float | None = None) -> None:
+    """The gates on a plan view: each opening's width as a line across it with an arrow along the
+    direction it is flown through, numbered in order with its height range [m].
+    """
+    kw = {} if zorder is None else {"zorder": zorder}
+    for k, g in enumerate(gates):
+        a, b = g.point(0.0, -g.width / 2.0), g.point(0.0, g.width / 2.0)
+        ax.plot([a[0], b[0]], [a[1], b[1]], color=style.GATE_COLOR, lw=1.2, label="gate opening" if k == 0 else None, **kw)
+        n = g.normal * GATE_ARROW_M
+        ax.annotate("", xy=(g.center[0] + n[0], g.center[1] + n[1]), xytext=(g.center[0], g.center[1]),
+                    arrowprops={"arrowstyle": "->", "color": style.GATE_COLOR, "lw": 0.8}, **kw)
+        lo, hi = g.center[2] - g.height / 2.0, g.center[2] + g.height / 2.0
+        low = a if a[1] < b[1] else b  # the number below the gate's lower end (a legend sits above, at best)
+        ax.annotate(f"{k + 1}: z {lo:.1f}–{hi:.1f} m", xy=(low[0], low[1]), xytext=(0, -4), textcoords="offset points",
+                    ha="center", va="top", fontsize=style.FONT_PT, color=style.GATE_COLOR, **kw)
 
 
 def thesis_title(number: int | None, fallback: str) -> str:

@@ -11,8 +11,9 @@ import matplotlib.ticker
 import numpy as np
 
 from mjquad.figures import style
-from mjquad.figures.data import PLANS_SHOWN, _legend, _path_label, collision_points, draw_obstacles, plan_array
+from mjquad.figures.data import PLANS_SHOWN, _legend, _path_label, collision_points, draw_gates, draw_obstacles, plan_array
 from mjquad.figures.style import plt
+from mjquad.scenario.geometry import nearest_distance_m
 
 __all__ = [
     "plot_xy",
@@ -43,6 +44,7 @@ def plot_xy(
     refs: np.ndarray,
     waypoints: Sequence[np.ndarray] = (),
     obstacles=(),
+    gates=(),
     zones: Sequence[tuple[float, float, float, str]] = (),
     hull_radius_m: Sequence[float] = (),
     vehicles: Sequence[int] | None = None,
@@ -53,13 +55,14 @@ def plot_xy(
     show_hull: bool = False,
 ) -> Path:
     """Plan view: each vehicle's flown path, its reference (``refs`` (K, V, 3)), waypoints,
-    obstacles with danger zones ``zones`` (cx, cy, radius, label), the hull at the closest
-    approach to an obstacle (``show_hull``), collisions. Equal axes.
+    obstacles with danger zones ``zones`` (cx, cy, radius, label), the gates (numbered), the hull
+    at the closest approach to an obstacle (``show_hull``), collisions. Equal axes.
     """
     idx = list(range(len(log.vehicle_names)) if vehicles is None else vehicles)
     with style.figure_style():
         fig, ax = style.figure(style.PLAN_HEIGHT_IN)
         draw_obstacles(ax, obstacles, zorder=2)
+        draw_gates(ax, gates, zorder=8)
         for j, (cx, cy, r, lab) in enumerate(zones):
             ax.add_patch(
                 plt.Circle(
@@ -109,10 +112,7 @@ def plot_xy(
                     wp[:, 0], wp[:, 1], "x", color="k", ms=5, mew=1.0, zorder=6, label="waypoints" if j == 0 else None
                 )
             if show_hull and obstacles and i < len(hull_radius_m):
-                d = np.min(
-                    [np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1]) - o.radius for o in obstacles], axis=0
-                )
-                kmin = int(np.argmin(d))
+                kmin = int(np.argmin(nearest_distance_m(obstacles, p)))
                 ax.add_patch(
                     plt.Circle(
                         p[kmin, :2],
@@ -295,9 +295,11 @@ def plot_paths_overlay(
     refs: Sequence[np.ndarray] = (),
     waypoints: Sequence[np.ndarray] = (),
     obstacles=(),
+    gates=(),
     formats=style.DEFAULT_FORMATS,
 ) -> Path:
-    """Several controllers' xy paths on one plan view (a campaign's overlay).
+    """Several controllers' xy paths on one plan view (a campaign's overlay), over the obstacles
+    and the gates (numbered, :func:`~mjquad.figures.data.draw_gates`).
 
     ``paths``: (controller, positions (K, V, 3), main) in the order to draw; the controllers get
     distinct colours and line styles, the first drawn widest so none hides another; paths with
@@ -308,6 +310,7 @@ def plot_paths_overlay(
     with style.figure_style():
         fig, ax = style.figure(style.PLAN_HEIGHT_IN, layout="constrained")  # every label inside the figure (a campaign figure)
         draw_obstacles(ax, obstacles)
+        draw_gates(ax, gates, zorder=12)
         for c, pos, main in sorted(paths, key=lambda x: not x[2]):  # faint seeds first, under
             ci = ctrls.index(c)
             for v in range(pos.shape[1]):

@@ -64,6 +64,7 @@ def run_figures(
                 refs=refs,
                 waypoints=wps,
                 obstacles=s.obstacles,
+                gates=s.gates,
                 zones=zones,
                 hull_radius_m=hull,
                 controllers=controller_names,

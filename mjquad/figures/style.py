@@ -50,6 +50,7 @@ __all__ = [
     "OVERLAY_MAX_WIDTH_PT",
     "OVERLAY_MIN_WIDTH_PT",
     "OBSTACLE_COLOR",
+    "GATE_COLOR",
     "ZONE_COLORS",
     "LIMIT_COLOR",
     "SATURATION_COLOR",
@@ -96,6 +97,8 @@ OVERLAY_MAX_WIDTH_PT = 2.2
 OVERLAY_MIN_WIDTH_PT = 0.8
 #: Obstacles, danger zones, limits and shaded saturation intervals.
 OBSTACLE_COLOR = "#8C510A"
+#: A gate's opening and its number (the frame is drawn as obstacles).
+GATE_COLOR = "#1B7837"
 ZONE_COLORS = ("#B2182B", "#EF8A62", "#762A83")
 LIMIT_COLOR = "0.35"
 SATURATION_COLOR = "#F4A582"

@@ -8,7 +8,13 @@ Per vehicle (``metrics.json`` → ``vehicles.<name>``):
 - ``waypoints_reached`` / ``waypoints_total``: a waypoint is reached when the vehicle came within
   ``reach_tolerance_m`` of it while it was the active one (checked at every physics step);
 - ``goal_time_s``: for waypoints, the first time [s] the vehicle was within ``reach_tolerance_m``
-  of its last waypoint while that was the active one (None if never: the time to the goal);
+  of its last waypoint while that was the active one (None if never: the time to the goal); for
+  a ``min-snap`` trajectory, likewise once the reference's last segment began (the last waypoint
+  is its end);
+- with ``gates`` in the scenario (a course), for every vehicle with its own reference:
+  ``gates_total``, ``gates_passed`` (how many of the gates its path, the centre at every physics
+  step, crossed inside the opening along the gate's direction, in order: a gate missed stops the
+  count, :func:`mjquad.scenario.geometry.gate_passages`) and ``gate_times_s`` (when, [s]);
 - ``max_tilt_deg``: largest angle between body z and world z [deg] over the physics steps;
 - ``min_clearance_m``: smallest distance from the collision hull to an obstacle's surface [m]
   over the physics steps (null without obstacles), see :func:`clearance`;
@@ -34,7 +40,9 @@ import numpy as np
 
 from mjquad.model.vehicle import VehicleParams
 from mjquad.reference.base import WaypointSchedule
-from mjquad.scenario import Obstacle, Scenario
+from mjquad.reference.trajectories import reference_for
+from mjquad.scenario import BoxObstacle, Obstacle, Scenario
+from mjquad.scenario.geometry import gate_passages, nearest_distance_m
 
 __all__ = [
     "TRACKING_SETTLING_S",
@@ -66,23 +74,21 @@ def tilt_rad(qpos_quat: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(1.0 - 2.0 * (qx * qx + qy * qy), -1.0, 1.0))
 
 
-def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle], *, p: VehicleParams) -> np.ndarray:
+def clearance(pos: np.ndarray, tilt: np.ndarray, obstacles: Sequence[Obstacle | BoxObstacle], *, p: VehicleParams) -> np.ndarray:
     """Distance from the vehicle's collision hull to the nearest obstacle surface [m], (N,).
 
-    Both are vertical cylinders when the vehicle is level. A hull of radius r and half-height h
-    tilted by α reaches at most r + h·sin α from its centre horizontally (its rims project to
-    ellipses of semi-axes r and r·cos α, shifted by h·sin α);
-    that bound is used, so the clearance is never overstated. Above an obstacle's top the
-    vertical gap counts instead (the larger of the two separations).
+    The hull is a cylinder of radius r and half-height h. Tilted by α it reaches at most
+    r + h·sin α from its centre horizontally (its rims project to ellipses of semi-axes r and
+    r·cos α, shifted by h·sin α) and h·cos α + r·sin α vertically: it lies inside the upright
+    cylinder of those reaches about its centre, and the clearance is that cylinder's distance to
+    the obstacle, the obstacle grown by the two reaches
+    (:func:`mjquad.scenario.geometry.nearest_distance_m`), so it is never overstated. Beside a
+    cylinder it is the horizontal gap, above it the vertical gap (beyond its top edge, both: the
+    distance to the edge); about a box, its exact distance to the grown box.
     """
-    out = np.full(len(pos), np.inf)
     reach = p.radius_m + p.half_height_m * np.sin(tilt)
-    bottom = pos[:, 2] - (p.half_height_m * np.cos(tilt) + p.radius_m * np.sin(tilt))
-    for o in obstacles:
-        horiz = np.hypot(pos[:, 0] - o.center[0], pos[:, 1] - o.center[1]) - o.radius - reach
-        vert = bottom - o.height
-        out = np.minimum(out, np.maximum(horiz, vert))
-    return out
+    reach_v = p.half_height_m * np.cos(tilt) + p.radius_m * np.sin(tilt)
+    return nearest_distance_m(obstacles, pos, grow_h_m=reach, grow_v_m=reach_v)
 
 
 def vehicle_metrics(
@@ -111,6 +117,11 @@ def vehicle_metrics(
         out["final_error_m"] = float(err[-1]) if len(err) else None
         out["waypoints_reached"] = 0
         out["waypoints_total"] = 0
+        if spec.trajectory.kind == "min-snap":  # its end is the last waypoint, the goal from its last segment on
+            last_segment_s = float(reference_for(spec).knot_times_s[-2])
+            d = np.linalg.norm(pos_phys - np.asarray(spec.waypoints[-1]), axis=1)
+            at_goal = np.flatnonzero((d <= scenario.reach_tolerance_m) & (log.t_phys >= last_segment_s))
+            out["goal_time_s"] = float(log.t_phys[at_goal[0]]) if at_goal.size else None
     elif spec.waypoints:
         sched = WaypointSchedule(spec.waypoints, spec.dwell_s)
         last = np.asarray(spec.waypoints[-1])
@@ -127,6 +138,11 @@ def vehicle_metrics(
         out["final_error_m"] = float(err[-1]) if len(err) else None
         out["waypoints_reached"] = 0
         out["waypoints_total"] = 0
+    if scenario.gates and spec.has_reference:
+        times = gate_passages(scenario.gates, log.t_phys, pos_phys)
+        out["gates_total"] = len(scenario.gates)
+        out["gates_passed"] = len(times)
+        out["gate_times_s"] = times
     out["max_tilt_deg"] = float(np.degrees(tilt.max())) if len(tilt) else None
     if scenario.obstacles and len(pos_phys):
         out["min_clearance_m"] = float(clearance(pos_phys, tilt, scenario.obstacles, p=params).min())
@@ -169,6 +185,12 @@ def success(m: Mapping[str, Any], scheduled: Mapping[str, int] | None = None) ->
       error all along; a run that ended before the settling time has no such ticks and fails;
     - ``formation`` (a follower): none of its own (the formation's errors are reported apart).
 
+    A vehicle on a course (``gates_total`` > 0, the scenario's ``gates``) is judged by the course
+    instead of its reference's kind: every gate passed in order (``gates_passed``) and the goal
+    reached (``goal_time_s`` not None: its last waypoint, within ``reach_tolerance_m``). Its
+    reference is a guide through the gates, and how closely a planner follows it is reported
+    (``tracking_rms_m``), not judged: a course is flown when its gates are.
+
     Older metrics files without ``reference_kind`` are read as waypoints. The reason is "" on
     success, else the failures joined by "; " (e.g. ``uav1: waypoints 3/5``).
     """
@@ -178,7 +200,13 @@ def success(m: Mapping[str, Any], scheduled: Mapping[str, int] | None = None) ->
     out = []
     for name, vm in (m.get("vehicles") or {}).items():
         kind = vm.get("reference_kind", "waypoints")
-        if kind in ("waypoints", "formation"):
+        gates = vm.get("gates_total") or 0
+        if gates:
+            if (vm.get("gates_passed") or 0) < gates:
+                out.append(f"{name}: gates {vm.get('gates_passed') or 0}/{gates} passed in order")
+            if vm.get("goal_time_s") is None:
+                out.append(f"{name}: goal not reached")
+        elif kind in ("waypoints", "formation"):
             total = vm.get("waypoints_total") or 0
             need = min(total, scheduled[name]) if scheduled is not None and name in scheduled else total
             if (vm.get("waypoints_reached") or 0) < need:

@@ -3,7 +3,9 @@
 Only this module imports dm_control. Each vehicle is a freshly parsed copy of
 ``assets/quadrotor.xml`` whose model name is the vehicle name, so every element is prefixed
 (``uav1/thrust1``); it is attached to the arena and given a free joint on the attachment frame.
-Obstacles are vertical cylinder geoms in the world body, named ``obstacle0``, ``obstacle1``...
+Obstacles are geoms in the world body, named ``obstacle0``, ``obstacle1``... in the scenario's
+order: a vertical cylinder standing on the floor, or a box turned by its yaw (a quaternion, w
+first), both with the same contact settings (contype = conaffinity = 1, the vehicles' hulls').
 After compiling, each vehicle's physical parameters are read back from the compiled model
 (:class:`VehicleParams`), so the MJCF is the single source of truth.
 """
@@ -43,7 +45,8 @@ mjcf = _import_mjcf()
 
 from mjquad.errors import ConfigError, describe, one_line
 from mjquad.model.vehicle import GRAVITY_MPS2, VehicleHandles, VehicleParams, read_vehicle  # noqa: F401  (re-exported)
-from mjquad.scenario import DEFAULT_PHYSICS_DT_S, Obstacle, Scenario
+from mjquad.scenario import DEFAULT_PHYSICS_DT_S, BoxObstacle, Obstacle, Scenario
+from mjquad.scenario.geometry import yaw_quat
 from mjquad.scenario.vehicles import ASSETS_DIR, BUILTIN, DEFAULT_VEHICLE, check_vehicle_files, is_builtin_path, resolve_path
 
 __all__ = [
@@ -80,7 +83,7 @@ class World:
     model: mujoco.MjModel
     vehicles: tuple[VehicleParams, ...]
     handles: tuple[VehicleHandles, ...]
-    obstacles: tuple[Obstacle, ...]
+    obstacles: tuple[Obstacle | BoxObstacle, ...]
     obstacle_geom_ids: tuple[int, ...]
     #: per vehicle: what the composition changed in its file (see mjquad.scenario.vehicles); empty for built-ins
     notes: tuple[tuple[str, ...], ...] = ()
@@ -174,7 +177,7 @@ def _clear(el) -> list[str]:
 def build_world(
     vehicle_names: Sequence[str],
     starts: Sequence[Sequence[float]],
-    obstacles: Sequence[Obstacle] = (),
+    obstacles: Sequence[Obstacle | BoxObstacle] = (),
     *,
     physics_dt_s: float = DEFAULT_PHYSICS_DT_S,
     render_size: tuple[int, int] = (640, 480),
@@ -189,7 +192,7 @@ def build_world(
     Args:
         vehicle_names: unique identifiers; each prefixes its vehicle's elements.
         starts: (x, y, z) [m] of each vehicle at t = 0 (also the attachment frame's pos).
-        obstacles: vertical cylinders standing on the floor.
+        obstacles: vertical cylinders standing on the floor and oriented boxes.
         physics_dt_s: MuJoCo timestep [s] (overrides the arena's).
         render_size: (width, height) [px] of the largest off-screen render; the off-screen
             framebuffer is enlarged to it.
@@ -234,16 +237,11 @@ def build_world(
     if angles:
         arena.compiler.angle = next(iter(angles))
     for i, o in enumerate(obstacles):
-        arena.worldbody.add(
-            "geom",
-            name=f"obstacle{i}",
-            type="cylinder",
-            size=[o.radius, o.height / 2.0],
-            pos=[o.center[0], o.center[1], o.height / 2.0],
-            material="obstacle",
-            contype=1,
-            conaffinity=1,
-        )
+        if o.shape == "box":  # turned by a quaternion, not an angle: the scene's angle unit is the vehicles'
+            shape = dict(type="box", size=list(o.half_size), pos=list(o.center), quat=list(yaw_quat(o.yaw_rad)))
+        else:
+            shape = dict(type="cylinder", size=[o.radius, o.height / 2.0], pos=[o.center[0], o.center[1], o.height / 2.0])
+        arena.worldbody.add("geom", name=f"obstacle{i}", **shape, material="obstacle", contype=1, conaffinity=1)
     model = _compile(arena, files)
     g = float(-model.opt.gravity[2])
     if abs(g - GRAVITY_MPS2) > 1e-12 or model.opt.gravity[0] or model.opt.gravity[1]:

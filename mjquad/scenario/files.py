@@ -13,12 +13,15 @@ from typing import Any, Mapping, Sequence
 from mjquad.errors import ConfigError
 from mjquad.files import read_input_bytes
 from mjquad.scenario.disturbances import disturbances_from_dict
+from mjquad.scenario.geometry import SHAPES
 from mjquad.scenario.limits import MAX_SCENARIO_FILE_BYTES, TRAJECTORY_KEYS
 from mjquad.scenario.schema import (
     DEFAULT_CONTROL_DT_S,
     DEFAULT_PHYSICS_DT_S,
     DEFAULT_REACH_TOLERANCE_M,
+    BoxObstacle,
     Formation,
+    Gate,
     Obstacle,
     Scenario,
     TrajectorySpec,
@@ -31,6 +34,7 @@ from mjquad.scenario.vehicles import is_builtin
 
 __all__ = [
     "trajectory_from_dict",
+    "obstacle_from_dict",
     "scenario_from_dict",
     "load_scenario_file",
     "read_scenario_bytes",
@@ -41,13 +45,19 @@ __all__ = [
 # ----------------------------------------------------------------------------- TOML loading
 
 _TOP_KEYS = {"name", "duration_s", "physics_dt_s", "control_dt_s", "reach_tolerance_m", "vehicles", "obstacles", "formation", "disturbances",
-             "timing", "thesis_figures", "parameters"}
+             "timing", "thesis_figures", "parameters", "gates"}
 
 
 _VEHICLE_KEYS = {"name", "start", "waypoints", "dwell_s", "controller", "vehicle", "trajectory"}
 
 
-_OBSTACLE_KEYS = {"center", "radius", "height"}
+_OBSTACLE_KEYS = {"center", "radius", "height", "shape"}
+
+
+_BOX_KEYS = {"shape", "center", "half_size", "yaw_deg"}
+
+
+_GATE_KEYS = {"center", "yaw_deg", "width", "height"}
 
 
 _FORMATION_KEYS = {"leader", "followers", "spacing_m", "targets"}
@@ -133,6 +143,30 @@ def trajectory_from_dict(field: str, d: Any) -> TrajectorySpec:
     return TrajectorySpec(kind=kind, **kw)
 
 
+def obstacle_from_dict(field: str, d: Any) -> Obstacle | BoxObstacle:
+    """An ``[[obstacles]]`` entry: a vertical cylinder (``center`` (x, y), ``radius``, optional
+    ``height``; ``shape = "cylinder"`` optional) or a box (``shape = "box"``, ``center`` (x, y, z),
+    ``half_size``, optional ``yaw_deg``), each key of the right type; the values' ranges are
+    checked by :func:`~mjquad.scenario.validate.validate`.
+    """
+    if not isinstance(d, Mapping):
+        raise ConfigError(field, f"expected a table, got {type(d).__name__}")
+    shape = d.get("shape", "cylinder")
+    if shape not in SHAPES:
+        raise ConfigError(f"{field}.shape", f"expected one of {', '.join(repr(x) for x in SHAPES)}, got {shape!r}")
+    if shape == "box":
+        _check_keys(field, d, _BOX_KEYS, {"center", "half_size"})
+        return BoxObstacle(center=_point(f"{field}.center", d["center"], 3),  # type: ignore[arg-type]
+                           half_size=_point(f"{field}.half_size", d["half_size"], 3),  # type: ignore[arg-type]
+                           yaw_deg=_number(f"{field}.yaw_deg", d.get("yaw_deg", 0.0)))
+    _check_keys(field, d, _OBSTACLE_KEYS, {"center", "radius"})
+    return Obstacle(
+        center=_point(f"{field}.center", d["center"], 2),  # type: ignore[arg-type]
+        radius=_number(f"{field}.radius", d["radius"]),
+        height=_number(f"{field}.height", d.get("height", 2.0)),
+    )
+
+
 def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
     """Build a :class:`Scenario` from the TOML layout, rejecting unknown keys and bad types."""
     _check_keys("", d, _TOP_KEYS, {"duration_s", "vehicles"})
@@ -166,15 +200,16 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
     if not isinstance(raw_o, list):
         raise ConfigError("obstacles", "expected an array of tables [[obstacles]]")
     for i, ro in enumerate(raw_o):
-        f = f"obstacles[{i}]"
-        _check_keys(f, ro, _OBSTACLE_KEYS, {"center", "radius"})
-        obstacles.append(
-            Obstacle(
-                center=_point(f"{f}.center", ro["center"], 2),  # type: ignore[arg-type]
-                radius=_number(f"{f}.radius", ro["radius"]),
-                height=_number(f"{f}.height", ro.get("height", 2.0)),
-            )
-        )
+        obstacles.append(obstacle_from_dict(f"obstacles[{i}]", ro))
+    raw_g = d.get("gates", [])
+    if not isinstance(raw_g, list):
+        raise ConfigError("gates", "expected an array of tables [[gates]]")
+    gates = []
+    for i, rg in enumerate(raw_g):
+        f = f"gates[{i}]"
+        _check_keys(f, rg, _GATE_KEYS, _GATE_KEYS)
+        gates.append(Gate(center=_point(f"{f}.center", rg["center"], 3), yaw_deg=_number(f"{f}.yaw_deg", rg["yaw_deg"]),  # type: ignore[arg-type]
+                          width=_number(f"{f}.width", rg["width"]), height=_number(f"{f}.height", rg["height"])))
     formation = None
     if "formation" in d:
         rf = d["formation"]
@@ -198,6 +233,7 @@ def scenario_from_dict(d: Mapping[str, Any], default_name: str = "scenario") -> 
         duration_s=_number("duration_s", d["duration_s"]),
         vehicles=tuple(vehicles),
         obstacles=tuple(obstacles),
+        gates=tuple(gates),
         formation=formation,
         physics_dt_s=_number("physics_dt_s", d.get("physics_dt_s", DEFAULT_PHYSICS_DT_S)),
         control_dt_s=_number("control_dt_s", d.get("control_dt_s", DEFAULT_CONTROL_DT_S)),

@@ -12,7 +12,13 @@ TOML format (documented in README.md) maps one-to-one onto :class:`Scenario`:
   declaration when the run is prepared), ``vehicle`` (optional), ``trajectory`` (optional inline
   table, :class:`TrajectorySpec`: a minimum-snap curve through the waypoints, a circle, a
   lemniscate or a CSV file, instead of the waypoint steps);
-- ``[[obstacles]]``: ``center`` [m], ``radius`` [m], ``height`` [m] (vertical cylinders on the floor);
+- ``[[obstacles]]``: a vertical cylinder on the floor, ``center`` (x, y) [m], ``radius`` [m], ``height``
+  [m] (optional, 2 m); or an oriented box, ``shape = "box"``, ``center`` (x, y, z) [m], ``half_size``
+  (h_x, h_y, h_z) [m], ``yaw_deg`` [deg] (optional, 0) (:mod:`mjquad.scenario.geometry`);
+- ``[[gates]]`` (optional): the openings each vehicle with its own reference is to fly through, in
+  order: ``center`` (x, y, z) [m], ``yaw_deg`` [deg] (the direction flown through), ``width`` and
+  ``height`` [m] of the opening (:class:`~mjquad.scenario.geometry.Gate`; a gate's frame is
+  obstacles like any other);
 - ``[formation]`` (optional): ``leader``, ``followers``, ``spacing_m``, ``targets`` (optional
   table follower → vehicle whose measured state places its virtual point; default the leader);
 - ``[disturbances]`` (optional, all off by default): see :mod:`mjquad.scenario.disturbances`;
@@ -46,6 +52,7 @@ from typing import Any
 
 from mjquad.errors import ConfigError
 from mjquad.scenario.disturbances import Disturbances
+from mjquad.scenario.geometry import BoxObstacle, Gate, Obstacle
 from mjquad.scenario.limits import TRAJECTORY_KEYS, control_substeps
 from mjquad.scenario.timing import Timing
 from mjquad.scenario.validate import validate
@@ -56,6 +63,8 @@ __all__ = [
     "ANY_CONTROLLER",
     "DEFAULT_REACH_TOLERANCE_M",
     "Obstacle",
+    "BoxObstacle",
+    "Gate",
     "TrajectorySpec",
     "VehicleSpec",
     "Formation",
@@ -77,21 +86,6 @@ ANY_CONTROLLER = "*"
 
 #: Default distance [m] within which a waypoint counts as reached while it is active.
 DEFAULT_REACH_TOLERANCE_M = 0.15
-
-
-@dataclasses.dataclass(frozen=True)
-class Obstacle:
-    """A vertical cylinder standing on the floor.
-
-    Attributes:
-        center: (x, y) of its axis [m], world frame.
-        radius: radius R0 [m], > 0.
-        height: height [m], > 0; it stands from z = 0 to z = height.
-    """
-
-    center: tuple[float, float]
-    radius: float
-    height: float = 2.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,7 +207,8 @@ class Scenario:
     name: str
     duration_s: float
     vehicles: tuple[VehicleSpec, ...]
-    obstacles: tuple[Obstacle, ...] = ()
+    #: Vertical cylinders (:class:`Obstacle`) and oriented boxes (:class:`BoxObstacle`), in any order.
+    obstacles: tuple[Obstacle | BoxObstacle, ...] = ()
     formation: Formation | None = None
     physics_dt_s: float = DEFAULT_PHYSICS_DT_S
     control_dt_s: float = DEFAULT_CONTROL_DT_S
@@ -227,6 +222,9 @@ class Scenario:
     #: The values a parameterised built-in was made with (``agile-circle[speed_mps=3]``:
     #: ``(("speed_mps", 3.0),)``), a record for the campaign's tables; empty for any other.
     parameters: tuple[tuple[str, float], ...] = ()
+    #: The openings to fly through in order (:class:`Gate`; a course), scored per vehicle with its
+    #: own reference (:mod:`mjquad.flight.metrics`); empty for any other scenario.
+    gates: tuple[Gate, ...] = ()
 
     def __post_init__(self) -> None:
         for k, x in self.parameters:  # a record only: names and finite numbers (TOML: [parameters])
@@ -286,10 +284,9 @@ class Scenario:
                 d["trajectory"] = v.trajectory.to_dict()
             out["vehicles"].append(d)
         if self.obstacles:
-            out["obstacles"] = [
-                {"center": list(o.center), "radius": o.radius, "height": o.height}
-                for o in self.obstacles
-            ]
+            out["obstacles"] = [o.to_dict() for o in self.obstacles]
+        if self.gates:
+            out["gates"] = [g.to_dict() for g in self.gates]
         if self.formation is not None:
             f = self.formation
             out["formation"] = {

@@ -15,9 +15,11 @@ from typing import Any, Mapping
 
 from mjquad.errors import ConfigError
 from mjquad.scenario.formation import max_formation_spacing_m, min_formation_spacing_m
+from mjquad.scenario.geometry import BoxObstacle, Obstacle, signed_distance_m
 from mjquad.scenario.limits import (
     _NAME_RE,
     _RESERVED_NAMES,
+    ARENA_HALF_EXTENT_M,
     ARENA_LIMIT_M,
     FORMATION_MARGIN_M,
     MAX_ALTITUDE_M,
@@ -148,6 +150,50 @@ def _float_field(field: str, x: Any, unit: str, strict: bool = True) -> float:
     return float(x)
 
 
+def _finite(field: str, x: Any, unit: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise ConfigError(field, f"expected a finite number [{unit}], got {x!r}")
+    return float(x)
+
+
+def _check_box(f: str, o: Any) -> None:
+    """A box's numbers: a finite centre and yaw, positive half-sizes, every corner over the
+    arena's floor (|x|, |y| ≤ :data:`ARENA_HALF_EXTENT_M`), from the floor up (its bottom at
+    z ≥ 0: a box below the floor is a typo) to at most :data:`MAX_ALTITUDE_M`.
+    """
+    _point(f"{f}.center", o.center, 3)
+    hs = _point(f"{f}.half_size", o.half_size, 3)
+    for k, h in enumerate(hs):
+        if h <= 0.0:
+            raise ConfigError(f"{f}.half_size", f"expected three positive half-lengths [m], got {list(hs)} ({'xyz'[k]}: {h:g})")
+    _finite(f"{f}.yaw_deg", o.yaw_deg, "deg")
+    reach = float(abs(o.corners_xy()).max())
+    if reach > ARENA_HALF_EXTENT_M:
+        raise ConfigError(f, f"the box reaches |x| or |y| = {reach:.4g} m; expected within {ARENA_HALF_EXTENT_M:g} m (the arena's floor)")
+    if o.bottom_m < 0.0:
+        raise ConfigError(f"{f}.center", f"the box's bottom is at z = {o.bottom_m:.4g} m; expected at least 0 (the floor)")
+    if o.top_m > MAX_ALTITUDE_M:
+        raise ConfigError(f"{f}.center", f"the box's top is at z = {o.top_m:.4g} m; expected at most {MAX_ALTITUDE_M:g} m")
+
+
+def _check_gate(f: str, g: Any) -> None:
+    """A gate's numbers: its centre within the arena (|x|, |y| ≤ :data:`ARENA_LIMIT_M`, where the
+    vehicles may fly), a finite yaw, a positive width and height, the opening above the floor and
+    below :data:`MAX_ALTITUDE_M`.
+    """
+    if not all(hasattr(g, k) for k in ("center", "yaw_deg", "width", "height")):
+        raise ConfigError(f, f"expected a Gate, got {type(g).__name__}")
+    c = _point(f"{f}.center", g.center, 3)
+    if max(abs(c[0]), abs(c[1])) > ARENA_LIMIT_M:
+        raise ConfigError(f"{f}.center", f"expected |x|, |y| <= {ARENA_LIMIT_M} m (inside the arena), got {list(c)}")
+    _finite(f"{f}.yaw_deg", g.yaw_deg, "deg")
+    _positive(f"{f}.width", g.width, "m")
+    _positive(f"{f}.height", g.height, "m")
+    if c[2] - g.height / 2.0 < 0.0 or c[2] + g.height / 2.0 > MAX_ALTITUDE_M:
+        raise ConfigError(f"{f}.center", f"the opening spans z = {c[2] - g.height / 2:.4g} to {c[2] + g.height / 2:.4g} m; "
+                                         f"expected within 0 (the floor) to {MAX_ALTITUDE_M:g} m")
+
+
 def check_trajectory(f: str, v: Any) -> None:
     """Structural checks of ``v.trajectory`` (``f``: the vehicle's field, ``vehicles[i]``): its
     kind and keys, every value's type, sign and unit, the curve inside the arena and below
@@ -271,11 +317,18 @@ def validate(s: Any) -> None:
             check_trajectory(f, v)
     for i, o in enumerate(s.obstacles):
         f = f"obstacles[{i}]"
+        if isinstance(o, BoxObstacle):
+            _check_box(f, o)
+            continue
+        if not isinstance(o, Obstacle):
+            raise ConfigError(f, f"expected an Obstacle (a cylinder) or a BoxObstacle, got {type(o).__name__}")
         _point(f"{f}.center", o.center, 2)
         _positive(f"{f}.radius", o.radius, "m")
         if o.radius > ARENA_LIMIT_M:  # a cylinder wider than the arena is a typo (and its numbers would fill a screen)
             raise ConfigError(f"{f}.radius", f"expected at most {ARENA_LIMIT_M:g} m (the arena's half-width), got {o.radius:.4g} m")
         _positive(f"{f}.height", o.height, "m")
+    for i, g in enumerate(s.gates):
+        _check_gate(f"gates[{i}]", g)
     fm = s.formation
     if fm is not None:
         if fm.leader not in names:
@@ -332,13 +385,12 @@ def check_geometry(s: Any, vehicle_radius_m: float, vehicle_half_height_m: float
             if p[2] - vehicle_half_height_m <= 0.0:
                 raise ConfigError(fld, f"expected z > {vehicle_half_height_m} m (the hull above the floor), got z = {p[2]} m")
             for k, o in enumerate(s.obstacles):
-                d = math.hypot(p[0] - o.center[0], p[1] - o.center[1])
-                if d < o.radius + vehicle_radius_m and p[2] - vehicle_half_height_m < o.height:
+                d = float(signed_distance_m(o, p, grow_h_m=vehicle_radius_m, grow_v_m=vehicle_half_height_m))
+                if d < 0.0:
                     raise ConfigError(
                         fld,
-                        f"the vehicle (radius {vehicle_radius_m} m) at {list(p)} would be inside obstacles[{k}] "
-                        f"(centre {list(o.center)}, radius {o.radius:.4g} m): axis distance {d:.4g} m, "
-                        f"expected at least {o.radius + vehicle_radius_m:.4g} m",
+                        f"the vehicle (radius {vehicle_radius_m} m, half-height {vehicle_half_height_m} m) at {list(p)} would be "
+                        f"inside obstacles[{k}] ({_describe(o)}): {-d:.4g} m into it grown by the hull, expected outside",
                     )
     for i, a in enumerate(s.vehicles):
         for j in range(i + 1, len(s.vehicles)):
@@ -381,15 +433,20 @@ def check_trajectory_path(s: Any, i: int, times, *, pos, vehicle_radius_m: float
         (P[:, 2] - vehicle_half_height_m <= 0.0, f"expected z > {vehicle_half_height_m} m (the hull above the floor)"),
     ]
     for k, o in enumerate(s.obstacles):
-        d = np.hypot(P[:, 0] - o.center[0], P[:, 1] - o.center[1])
-        checks.append(((d < o.radius + vehicle_radius_m) & (P[:, 2] - vehicle_half_height_m < o.height),
-                       f"the vehicle (radius {vehicle_radius_m} m) would be inside obstacles[{k}] "
-                       f"(centre {list(o.center)}, radius {o.radius} m)"))
+        d = signed_distance_m(o, P, grow_h_m=vehicle_radius_m, grow_v_m=vehicle_half_height_m)
+        checks.append((d < 0.0, f"the vehicle (radius {vehicle_radius_m} m) would be inside obstacles[{k}] ({_describe(o)})"))
     for mask, what in checks:
         j = first(mask)
         if j is not None:
             raise ConfigError(ft, f"{what}; the reference at t = {T[j]:.3f} s is at "
                                   f"({P[j, 0]:.3f}, {P[j, 1]:.3f}, {P[j, 2]:.3f}) m")
+
+
+def _describe(o: Any) -> str:
+    """An obstacle in a message: a cylinder's centre and radius, a box's centre, half-sizes and yaw."""
+    if isinstance(o, BoxObstacle):
+        return f"a box, centre {list(o.center)}, half-sizes {list(o.half_size)} m, yaw {o.yaw_deg:g} deg"
+    return f"centre {list(o.center)}, radius {o.radius:.4g} m"
 
 
 def check_formation_spacing(fm: Any, vehicle_radius_m: float) -> None:

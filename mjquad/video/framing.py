@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from mjquad.errors import ConfigError
+from mjquad.scenario.geometry import signed_distance_m
 
 __all__ = [
     "DEFAULT_SIZE",
@@ -236,18 +237,15 @@ def sight_blocked(
     camera_pos: np.ndarray, target: np.ndarray, obstacles, *, clearance_m: float = CHASE_CLEARANCE_M
 ) -> bool:
     """Whether the segment camera → target passes within ``clearance_m`` of an obstacle (a
-    vertical cylinder from the floor to its height), or the camera is inside one.
+    vertical cylinder from the floor to its height, or a box; their signed distance,
+    :func:`mjquad.scenario.geometry.signed_distance_m`), or the camera is inside one.
     """
     if not obstacles:
         return False
     s = np.linspace(0.0, 1.0, SIGHT_SAMPLES)[:, None]
     p = camera_pos + s * (np.asarray(target) - camera_pos)
     p = p[: -max(1, SIGHT_SAMPLES // 12)]  # the last few samples lie within the vehicle itself
-    for o in obstacles:
-        d = np.hypot(p[:, 0] - o.center[0], p[:, 1] - o.center[1])
-        if np.any((d < o.radius + clearance_m) & (p[:, 2] < o.height + clearance_m)):
-            return True
-    return False
+    return any(np.any(signed_distance_m(o, p, grow_h_m=clearance_m, grow_v_m=clearance_m) < 0.0) for o in obstacles)
 
 
 class ChaseView:
