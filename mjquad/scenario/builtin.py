@@ -1,5 +1,6 @@
 """Built-in scenarios: the thesis' flights exactly as thesis §8 defines them, a circle, the agile
-benchmark (``agile-circle``, ``agile-lemniscate``: a speed parameter, gusty wind), and a registry.
+benchmark (``agile-circle``, ``agile-lemniscate``: a speed parameter, gusty wind), the cluttered
+benchmark (``forest``: a layout seed; ``gates``: a course of three gates), and a registry.
 
 All fly at the thesis' hover altitude of 1 m and start in stable hover. In the thesis' flights
 each waypoint is the reference for 10 s, in order (the same r(t) for every controller); the
@@ -67,6 +68,8 @@ __all__ = [
     "FOREST_DURATION_S",
     "FOREST_LAYOUTS",
     "forest",
+    "GATES_SETTLING_S",
+    "gates",
 ]
 
 #: Hover altitude of all the thesis' flights [m] (thesis §8).
@@ -433,4 +436,34 @@ def forest(layout: float = 0.0) -> Scenario:
         vehicles=(VehicleSpec("uav1", FOREST_START_M, (FOREST_GOAL_M,), FOREST_DURATION_S),),
         obstacles=f.trees,
         parameters=(("layout", float(layout)),),
+    )
+
+
+#: The time after the reference's end [s] within which the goal is to be reached: the reference
+#: ends at rest on the goal, and a planner that lags it (the sampling planners fly at most their
+#: 1 m/s cruise speed) arrives later; 5 s is three of the thesis' 1.7 s position time constants
+#: (mjquad.flight.metrics.TRACKING_SETTLING_S's argument) for the slowest controller to settle
+#: within the goal's tolerance, with room.
+GATES_SETTLING_S = 5.0
+
+
+@register("gates")
+def gates() -> Scenario:
+    """Three gates at different heights and yaws (mjquad.scenario.gates), each a frame of four
+    boxes about a 1.6 m square opening, from (-4.5, 0, 1) to the goal (4.5, 0, 1): a minimum-snap
+    reference through each gate's centre along its normal, then the settling time.
+    """
+    from mjquad.scenario.gates import GATES_SPEED_MPS, GATES_START_M, course_gates, course_obstacles, course_waypoints
+
+    gs = course_gates()
+    wps = course_waypoints(gs)
+    knots = (GATES_START_M, *wps)
+    span_s = sum(math.dist(a, b) for a, b in zip(knots[:-1], knots[1:])) / GATES_SPEED_MPS  # min_snap_segment_times' sum
+    traj = TrajectorySpec(kind="min-snap", speed_mps=GATES_SPEED_MPS)
+    return Scenario(
+        name="gates",
+        duration_s=float(math.ceil(span_s + GATES_SETTLING_S)),
+        vehicles=(VehicleSpec("uav1", GATES_START_M, wps, trajectory=traj),),
+        obstacles=course_obstacles(gs),
+        gates=gs,
     )
