@@ -91,8 +91,11 @@ def metric_unit(name: str) -> str:
 def scheduled_waypoints(v: VehicleSpec, s: Scenario) -> int:
     """How many of ``v``'s waypoints had their turn within the flight of ``s``: the index
     active at the last physics step, plus one (the reach check of :mod:`mjquad.flight.metrics` looks at
-    every physics step while its waypoint is active).
+    every physics step while its waypoint is active). A vehicle with a trajectory has no schedule
+    of steps (a min-snap curve passes through its waypoints, timed by the curve): all of them.
     """
+    if v.trajectory is not None:
+        return len(v.waypoints)
     if not v.waypoints:
         return 0
     ticks = round(s.duration_s / s.control_dt_s)

@@ -1,10 +1,13 @@
 """The cluttered benchmark's outputs of a campaign whose scenarios are variants of one built-in
-by an *unordered* parameter (a layout seed: ``mjquad compare forest --sweep layout=0,...,9``):
-each controller's results pooled over the layouts and seeds (docs/benchmark.md#the-forest).
+by an *unordered* parameter (a layout seed: ``mjquad compare forest --sweep layout=0,...,9``), or
+a course of gates (``mjquad compare gates``): each controller's results pooled over the layouts
+and seeds (docs/benchmark.md#the-forest, docs/benchmark.md#the-gates).
 
 **Pools.** The scenarios made from one built-in (their label's name) that fly the same vehicle
 and differ only in unordered parameters (:attr:`~mjquad.scenario.builtin.ScenarioParameter.ordered`
 False) form a pool; an ordered one (a speed) is a sweep of :mod:`mjquad.campaign.agile` instead.
+A scenario with gates (a course, ``Scenario.gates``) that is no variant of another is a pool of
+its own, pooled over the seeds.
 
 **Per controller and pool**, over all its runs (layouts × seeds):
 
@@ -16,7 +19,9 @@ False) form a pool; an ordered one (a speed) is a sweep of :mod:`mjquad.campaign
 - the minimum clearance (``min_clearance_m``, the hull to the nearest obstacle's surface over
   the flight): the smallest over the completed runs, and its mean with the t interval;
 - the compute per control tick: the median over the runs of each run's median (``solver.
-  solve_time_median_us``), and the ticks whose compute took longer than the control period.
+  solve_time_median_us``), and the ticks whose compute took longer than the control period;
+- on a course, the runs whose every vehicle passed every gate in order (``gates_passed`` of
+  ``gates_total``), whether or not they then reached the goal.
 
 The paths of all controllers over each field are the campaign's overlay plots
 (``plots/<scenario>_xy.png``, :mod:`mjquad.campaign.plots`), listed in the document.
@@ -77,17 +82,19 @@ def pools(spec: CampaignSpec) -> list[Pool]:
     for s in spec.scenarios:
         label, vehicle = spec.origin(s)
         parsed = split_scenario_spec(label)
-        if parsed is None or not s.parameters:
+        unordered = tuple(p.name for p in scenario_parameters(parsed[0]) if not p.ordered) if parsed is not None else ()
+        if parsed is None or not s.parameters or not unordered:
+            if s.gates:  # a course on its own: pooled over the seeds
+                key = (s.name, vehicle, ("course",))
+                groups.setdefault(key, []).append(s)
+                keys_of[key] = ()
             continue
         base = parsed[0]
-        unordered = tuple(p.name for p in scenario_parameters(base) if not p.ordered)
-        if not unordered:
-            continue
         rest = tuple((k, v) for k, v in s.parameters if k not in unordered)
         key = (base, vehicle, rest)
         groups.setdefault(key, []).append(s)
         keys_of[key] = unordered
-    return [Pool(k[0], k[1], keys_of[k], tuple(ms)) for k, ms in groups.items() if len(ms) >= 2]
+    return [Pool(k[0], k[1], keys_of[k], tuple(ms)) for k, ms in groups.items() if len(ms) >= 2 or not keys_of[k]]
 
 
 def _metric(r: Row, name: str) -> float | None:
@@ -96,6 +103,12 @@ def _metric(r: Row, name: str) -> float | None:
     if not xs:
         return None
     return min(xs) if name == CLEARANCE_METRIC else max(xs)
+
+
+def _all_gates(r: Row) -> bool:
+    """Whether every vehicle of a completed run with gates passed them all in order."""
+    vs = [vm for vm in (r.metrics.get("vehicles") or {}).values() if vm.get("gates_total")]
+    return r.status == "completed" and bool(vs) and all((vm.get("gates_passed") or 0) >= vm["gates_total"] for vm in vs)
 
 
 def _solver(r: Row, key: str) -> float | None:
@@ -117,6 +130,8 @@ class PoolResult:
     collisions: int
     compute_median_us: float | None
     overrun_ticks: int
+    #: On a course: the runs whose every vehicle passed every gate in order (None without gates).
+    gates_runs: int | None = None
 
     @property
     def success(self) -> Interval:
@@ -136,9 +151,10 @@ def pool_results(pool: Pool, rows: Sequence[Row], agg: Aggregate) -> list[PoolRe
         compute = [x for r in mine if (x := _solver(r, "solve_time_median_us")) is not None]
         over = sum(int(x) for r in mine if (x := _solver(r, "solve_time_overrun_ticks")) is not None)
         collisions = sum(int(v) for r in mine for k, v in r.values.items() if k.rsplit(".", 1)[-1] == "collisions")
+        gates = sum(_all_gates(r) for r in mine) if any(s.gates for s in pool.scenarios) else None
         out.append(PoolResult(c, len(mine), sum(r.success for r in mine), mean_interval(times) if times else None, len(times),
                               min(clear) if clear else None, mean_interval(clear) if clear else None, collisions,
-                              float(np.median(compute)) if compute else None, over))
+                              float(np.median(compute)) if compute else None, over, gates))
     return out
 
 
@@ -157,13 +173,14 @@ def cluttered_table(ps: Sequence[Pool], rows: Sequence[Row], agg: Aggregate) -> 
             Column("clearance_mean_m", "mean min clearance", "m", kind="num"), Column("clearance_ci_low", "CI low", "m", kind="num"),
             Column("clearance_ci_high", "CI high", "m", kind="num"), Column("collisions", "collisions", kind="int"),
             Column("compute_median_us", "compute per tick, median", "µs", kind="num"),
-            Column("overrun_ticks", "ticks over the control period", kind="int"))
+            Column("overrun_ticks", "ticks over the control period", kind="int"),
+            Column("all_gates_runs", "runs through every gate in order", kind="int"))
     body = []
     for p in ps:
         for r in pool_results(p, rows, agg):
             w = r.success
             body.append((p.base, p.vehicle, r.controller, r.runs, r.succeeded, w.low, w.high, r.reached, *_iv(r.goal_time_s),
-                         r.min_clearance_m, *_iv(r.clearance_m), r.collisions, r.compute_median_us, r.overrun_ticks))
+                         r.min_clearance_m, *_iv(r.clearance_m), r.collisions, r.compute_median_us, r.overrun_ticks, r.gates_runs))
     return Table(cols, tuple(body))
 
 
@@ -184,20 +201,31 @@ def cluttered_document(ps: Sequence[Pool], rows: Sequence[Row], agg: Aggregate) 
             Column("clear", "min clearance per run, mean [95 % CI]", "m", kind="text"),
             Column("collisions", "collisions", kind="int"), Column("compute", "compute per tick, median", "ms", kind="num"),
             Column("over", "ticks over the control period", kind="int"))
+    gate_col = (Column("gates", "runs through every gate in order", kind="text"),)
     for p in ps:
         res = pool_results(p, rows, agg)
+        course = any(s.gates for s in p.scenarios)
         body = tuple((r.controller, f"{r.succeeded}/{r.runs}", rate_text(r.succeeded, r.runs), _ci_text(r.goal_time_s),
                       r.min_clearance_m, _ci_text(r.clearance_m), r.collisions,
-                      None if r.compute_median_us is None else r.compute_median_us / 1e3, r.overrun_ticks) for r in res)
+                      None if r.compute_median_us is None else r.compute_median_us / 1e3, r.overrun_ticks)
+                     + ((f"{r.gates_runs}/{r.runs}",) if course else ()) for r in res)
         plots = ", ".join(f"plots/{s.name}_xy.png" for s in p.scenarios)
-        note: Paragraph = (f"{len(p.scenarios)} variants by {', '.join(p.keys)}: ", ", ".join(s.name for s in p.scenarios),
-                           f". The paths of all controllers over each field: {plots}.")
-        sections.append(Section((Code(p.base), ", vehicle ", Code(p.vehicle), ": pooled over ", ", ".join(p.keys)), (note,),
-                                (Table(cols, body),)))
+        if p.keys:
+            note: Paragraph = (f"{len(p.scenarios)} variants by {', '.join(p.keys)}: ", ", ".join(s.name for s in p.scenarios),
+                               f". The paths of all controllers over each field: {plots}.")
+        else:
+            note = (f"A course of {len(p.scenarios[0].gates)} gates, every run of it. The paths of all controllers through the "
+                    f"gates: {plots}.",)
+        over = ", ".join(p.keys) if p.keys else "the seeds"
+        sections.append(Section((Code(p.base), ", vehicle ", Code(p.vehicle), ": pooled over ", over), (note,),
+                                (Table(cols + (gate_col if course else ()), body),)))
+    courses = any(s.gates for p in ps for s in p.scenarios)
     intro: tuple[Paragraph, ...] = ((
         "Each controller over all the runs of the variants (layouts × seeds). A run succeeds when it completed, collided with "
-        "nothing and reached its goal; the rate's interval is the 95 % Wilson score interval. Time to goal: goal_time_s of the "
+        "nothing and reached its goal" + (" (on a course, after passing every gate in order)" if courses else "") +
+        "; the rate's interval is the 95 % Wilson score interval. Time to goal: goal_time_s of the "
         f"runs that succeeded, mean with its {T_METHOD}. Clearance: min_clearance_m, the hull to the nearest obstacle's "
         "surface over the flight (negative: inside), the smallest of all runs and the mean over the completed runs. Compute: "
-        "the median over the runs of each run's median per-tick compute time.",),)
-    return Document("The cluttered benchmark: pooled over the layouts", intro, tuple(sections))
+        "the median over the runs of each run's median per-tick compute time." +
+        (" Gates: the runs whose every vehicle passed every gate in order (gates_passed = gates_total)." if courses else ""),),)
+    return Document("The cluttered benchmark: pooled over the layouts" + (" and seeds" if courses else ""), intro, tuple(sections))

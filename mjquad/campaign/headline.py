@@ -52,7 +52,9 @@ def headline_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row]) -
     obstacles = any(s.obstacles for s in spec.scenarios)
     intro: list[Paragraph] = [
         ("Success: exit status ", Code("completed"), ", every waypoint whose turn began within the flight reached (a "
-         "trajectory: tracked within tolerance), no collision; over all seeds. Tracking error: the RMS distance to the "
+         "trajectory: tracked within tolerance" +
+         ("; a course of gates: every gate passed in order and the goal reached" if any(s.gates for s in spec.scenarios) else "") +
+         "), no collision; over all seeds. Tracking error: the RMS distance to the "
          "reference over the flight [m], the worst vehicle's where there are several" +
          ("; clearance: the smallest distance between a vehicle's hull and an obstacle's surface [m] (— without obstacles)"
           if obstacles else "") +

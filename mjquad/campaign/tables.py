@@ -181,7 +181,9 @@ def results_document(spec: CampaignSpec, agg: Aggregate, rows: Sequence[Row], *,
          *_names(list(dict.fromkeys(spec.origin(s)[1] for s in spec.scenarios))), ". Baseline of the paired differences: ",
          Code(agg.baseline), "."),
         ("Success: exit status ", Code("completed"), ", every waypoint whose turn began within the flight reached (a "
-         "trajectory: tracked within tolerance after the settling time), no collision.", ),
+         "trajectory: tracked within tolerance after the settling time" +
+         ("; a course of gates: every gate passed in order and the goal reached" if any(s.gates for s in spec.scenarios) else "") +
+         "), no collision.", ),
         (STATISTICS_SENTENCE,),
         physics,
     ]
