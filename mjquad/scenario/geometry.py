@@ -33,11 +33,11 @@ so a clearance computed this way is never overstated).
 A cylinder stands on the floor: its v is z − height, its top only. Below its top, the only
 surface a point inside it can leave by is the side or the top (its bottom face is flush with the
 floor, no free space), so z − height, not the slab's |z − height/2| − height/2, is the depth that
-matters; for every point above the floor and outside it the two agree. This is the cylinder's
-vertical gap as the metrics and the planners counted it before boxes existed, and the operations
-are kept in the same order, so a cylinder's distances are bit-for-bit what they were wherever
-h ≤ 0 or v ≤ 0 (everywhere but above a cylinder's top, beside it, where the old max(h, v) was a
-lower bound and the hypotenuse is the exact distance).
+matters; for every point above the floor and outside it the two agree. Its arithmetic is kept in
+the order (‖p − c‖ − R) − g_h and (z − g_v) − height, the horizontal gap beside a cylinder and the
+vertical gap above it, so that a cylinder's clearance is the same to the last bit wherever h ≤ 0
+or v ≤ 0, whichever layer computes it; only beyond a cylinder's top edge (h > 0 and v > 0) is it
+the hypotenuse, the exact distance where max(h, v) is a lower bound.
 
 A box floats where its centre puts it (a gate's bar): its v is |z − c_z| − h_z.
 """
