@@ -144,10 +144,19 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("name, extra, msg", BAD, ids=[b[0] for b in BAD])
-def test_a_bad_box_or_gate_is_one_line_naming_its_field(tmp_path, capsys, name, extra, msg):
+#: A min-snap hop of 2 m whose reference runs through a box between its ends (its start and
+#: waypoint are clear of it: the reference's path is checked on its own).
+THROUGH_A_BOX = (hop_toml(duration_s=8.0).replace("waypoints = [[0.5, 0.0, 1.0]]\ndwell_s = 2.0\n", "waypoints = [[2.0, 0.0, 1.0]]\n")
+                 + 'trajectory = { kind = "min-snap", speed_mps = 0.5 }\n'
+                 + BOX + "center = [1.0, 0.0, 1.0]\nhalf_size = [0.05, 0.5, 0.5]\n")
+FILES = [(name, hop_toml() + extra, msg) for name, extra, msg in BAD] + [
+    ("reference_through_a_box", THROUGH_A_BOX, "vehicles[0].trajectory: the vehicle (radius 0.26 m) would be inside obstacles[0] (a box")]
+
+
+@pytest.mark.parametrize("name, text, msg", FILES, ids=[b[0] for b in FILES])
+def test_a_bad_box_or_gate_is_one_line_naming_its_field(tmp_path, capsys, name, text, msg):
     p = tmp_path / "s.toml"
-    p.write_text(hop_toml() + extra)
+    p.write_text(text)
     out = tmp_path / "out"
     code = main(["run", str(p), "--out", str(out), "--no-video"])
     err = capsys.readouterr().err.strip().splitlines()
