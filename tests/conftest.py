@@ -95,3 +95,18 @@ def logs_equal(a, b) -> bool:
         elif x != y:
             return False
     return True
+
+
+def rollouts_on_both_backends(c, ctx, x0, seqs, *, cutoff_m: float = 1.0):
+    """The same sequences ``seqs`` from ``x0`` rolled out by an mppi controller ``c`` (reset on
+    ``ctx``) on the shared model and on the MuJoCo scene: (numpy's Rollouts, MuJoCo's Rollouts).
+    """
+    from mjquad.control.mppi_rollouts import MujocoRollout, NumpyRollout
+
+    a = NumpyRollout(c.model, c.loop, ctx, ctx.control_dt_s, cutoff_m=cutoff_m).rollout(x0, seqs)
+    mj = MujocoRollout(c.loop, ctx, ctx.control_dt_s, cutoff_m=cutoff_m)
+    try:
+        b = mj.rollout(x0, seqs)
+    finally:
+        mj.close()
+    return a, b

@@ -15,7 +15,7 @@ import types
 import mujoco
 import numpy as np
 import pytest
-from conftest import hop_toml
+from conftest import hop_toml, rollouts_on_both_backends
 
 from mjquad.cli import main
 from mjquad.errors import ConfigError
@@ -331,7 +331,7 @@ def test_the_mujoco_backend_sees_the_boxes():
     covered in a step (0.5 m/s × 2 ms = 1 mm) farther; plus the two back-ends' positions'
     difference and MuJoCo's distance tolerance."""
     from mjquad.control.base import ControllerContext, Scene
-    from mjquad.control.mppi import MPPIController, MPPIParams, MujocoRollout, NumpyRollout
+    from mjquad.control.mppi import MPPIController, MPPIParams
 
     s = load_scenario("gates")
     world = build_scenario_world(s)
@@ -350,12 +350,7 @@ def test_the_mujoco_backend_sees_the_boxes():
     seqs = np.zeros((2, c.K, 4))
     seqs[:, :, 0] = c.loop.hover_n
     x0 = np.concatenate([np.array(start), SPEED_MPS * g.lateral, [1.0, 0.0, 0.0, 0.0], np.zeros(3)])
-    a = NumpyRollout(c.model, c.loop, ctx, 0.02, cutoff_m=1.0).rollout(x0, seqs)
-    mj = MujocoRollout(c.loop, ctx, 0.02, cutoff_m=1.0)
-    try:
-        b = mj.rollout(x0, seqs)
-    finally:
-        mj.close()
+    a, b = rollouts_on_both_backends(c, ctx, x0, seqs, cutoff_m=1.0)
     assert np.all(b.clearance_m < 1.0)  # the post is within the cutoff all along: MuJoCo sees it
     assert b.clearance_m[-1, 0] < b.clearance_m[0, 0] - 0.1  # and the vehicle closing on it
     apart = np.abs(a.states[1:, 0:3] - b.states[1:, 0:3]).max()

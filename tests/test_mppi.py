@@ -10,9 +10,10 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
+from conftest import rollouts_on_both_backends
 
 from mjquad.control.base import ControllerContext, Scene
-from mjquad.control.mppi import MPPIController, MPPIParams, MujocoRollout, NumpyRollout
+from mjquad.control.mppi import MPPIController, MPPIParams
 from mjquad.control.sampling import SplinePlanner, effective_sample_size, interpolation_matrix
 from mjquad.flight.runner import simulate
 from mjquad.model.world import build_scenario_world
@@ -145,12 +146,7 @@ def test_the_two_backends_give_the_same_rollouts():
     mujoco.mj_forward(world.model, d)
     _, seqs = c.planner.sample(params.samples)
     x0 = np.concatenate([np.array(start), np.zeros(3), [1.0, 0.0, 0.0, 0.0], np.zeros(3)])
-    a = NumpyRollout(c.model, c.loop, ctx, 0.02, cutoff_m=1.0).rollout(x0, seqs)
-    mj = MujocoRollout(c.loop, ctx, 0.02, cutoff_m=1.0)
-    try:
-        b = mj.rollout(x0, seqs)
-    finally:
-        mj.close()
+    a, b = rollouts_on_both_backends(c, ctx, x0, seqs, cutoff_m=1.0)
     pos_a, pos_b = a.states[:, 0:3], b.states[:, 0:3]
     acc = np.abs(np.diff(a.states[:, 3:6], axis=0)).max() / 0.02
     assert acc > 1.0  # the samples do manoeuvre
