@@ -17,6 +17,7 @@ from mjquad.control.mppi import MPPIController, MPPIParams
 from mjquad.control.sampling import SplinePlanner, effective_sample_size, interpolation_matrix
 from mjquad.flight.runner import simulate
 from mjquad.model.world import build_scenario_world
+from mjquad.scenario import Scenario, VehicleSpec
 from mjquad.scenario.builtin import load_scenario
 from mjquad.simulation.prepare import prepare
 
@@ -239,3 +240,18 @@ def test_same_seed_same_log(controller):
         else:
             assert x == y, f.name
     assert other.thrust.tobytes() != a.thrust.tobytes()  # the noise is the seed's
+
+
+#: How far a hovering sampling planner may wander from its set point [m]: a third of the reach
+#: tolerance (0.15 m), so that a goal once reached is held, not only touched. MPPI's weighted mean
+#: random-walks by about σ/√ESS a tick (mppi.NOISE_RATE_FRACTION); at the default rate noise the
+#: largest error over seeds 0–5 in 10 s was 1.9 cm, at the former 20 % of the rate bound 6.8 cm.
+HOVER_WANDER_M = 0.05
+
+
+@pytest.mark.parametrize("controller", ["mppi", "predictive-sampling"])
+def test_a_hover_is_held(controller):
+    hover = VehicleSpec("uav1", (0.0, 0.0, 1.0), ((0.0, 0.0, 1.0),), dwell_s=10.0)
+    log, _ = simulate(prepare(Scenario(name="hover", duration_s=10.0, vehicles=(hover,)), controller, 0), progress=False)
+    settled = log.t >= 1.0
+    assert np.abs(log.pos[settled, 0] - (0.0, 0.0, 1.0)).max() <= HOVER_WANDER_M

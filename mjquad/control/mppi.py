@@ -134,13 +134,20 @@ __all__ = [
 #: The rollout back-ends (module docstring).
 BACKENDS = ("numpy", "mujoco")
 #: The default noise σ of the thrust's knots, as a fraction of hover [-], and of the rates', as a
-#: fraction of their bounds [-]. MPPI's new plan is a weighted mean of the samples, so each tick
-#: it moves by about σ/√ESS at random (ESS the weights' effective sample size, about 80 of 256 at
-#: the default temperature): hovering in open space with σ = 15 % of hover and half the rate bound
-#: the height wandered by 0.07 m (std over 5 s, seed 0), with 5 % and 20 % by 0.026 m, and the
-#: forest's gaps are still found (the geodesic cost, not the noise, chooses the gap).
+#: fraction of their bounds [-], per update rule. MPPI's new plan is a weighted mean of the
+#: samples, so each tick it moves by about σ/√ESS at random (ESS the weights' effective sample
+#: size, about 80 of 256 at the default temperature), a random walk that the cost pulls back only
+#: as far as the cost's spread lets the weights see it. The spread is the rate noise's: the
+#: sideways motion it causes costs far more than a few centimetres of height, so the thrust's
+#: knots wander. Measured hovering at 1 m for 10 s (seeds 0–5, 256 samples, the largest |z − 1|
+#: after the first second): σ_ω = 20 % of the rate bound, 6.8 cm; 10 %, 1.9 cm; 4 %, 0.3 cm.
+#: Halving it costs the forest nothing: 10/10 layouts reached without contact either way, the
+#: time to goal 7.58 s against 7.43 s, and 10/10 of the gates (docs/benchmark.md), since the
+#: geodesic cost, not the noise, chooses the gap. Predictive sampling keeps the noiseless nominal
+#: whenever it is the best sample, so its noise only explores (hovering, it held within 0.01 mm)
+#: and keeps 20 %.
 NOISE_THRUST_FRACTION = 0.05
-NOISE_RATE_FRACTION = 0.2
+NOISE_RATE_FRACTION = {"mppi": 0.1, "best": 0.2}
 #: The pseudo-Huber scale of the position cost [m]: quadratic within about 1 m of the
 #: reference, linear beyond (module docstring).
 HUBER_SCALE_M = 1.0
@@ -173,8 +180,10 @@ class MPPIParams:
     temperature: float = knob(0.3, "-", "(0, inf)", doc="λ over the costs' spread (median − min): the adaptive MPPI temperature")
     backend: str = knob("numpy", "-", None, doc="rollouts on the shared nonlinear model (numpy) or the MuJoCo scene (mujoco)")
     noise_thrust_n: float | None = knob(None, "N", "(0, inf)", doc="σ of the thrust u_z's knots (none: 5 % of hover)")
-    noise_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the roll and pitch rates' knots (none: 20 % of their bound)")
-    noise_yaw_rate_radps: float | None = knob(None, "rad/s", "(0, inf)", doc="σ of the yaw rate's knots (none: 20 % of its bound)")
+    noise_rate_radps: float | None = knob(None, "rad/s", "(0, inf)",
+                                          doc="σ of the roll and pitch rates' knots (none: 10 % of their bound with the mppi update, 20 % with best)")
+    noise_yaw_rate_radps: float | None = knob(None, "rad/s", "(0, inf)",
+                                              doc="σ of the yaw rate's knots (none: 10 % of its bound with the mppi update, 20 % with best)")
     rate_time_constant_s: float = knob(0.05, "s", "(0, 1]", doc="1/K_ω, the time constant of the rate loop inside the rollout")
     rate_authority_fraction: float = knob(0.7, "-", "(0, 1]", doc="fraction of the angular authority a rate step from rest asks (the rate bounds)")
     navigation: bool = knob(True, "-", None, doc="score a waypoint by the geodesic distance around the obstacles (false: the straight one)")
@@ -240,10 +249,11 @@ class MPPIController(Controller):
         self.K = self._steps(ctx)
         self.model = RigidBodyModel.from_vehicle(ctx.params)
         self.loop = lp = RateLoop.of(p, self.model, ctx.params)
+        fr = NOISE_RATE_FRACTION[p.update]
         sigma = np.array([p.noise_thrust_n or NOISE_THRUST_FRACTION * lp.hover_n,
-                          p.noise_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[0],
-                          p.noise_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[1],
-                          p.noise_yaw_rate_radps or NOISE_RATE_FRACTION * lp.rate_max_radps[2]])
+                          p.noise_rate_radps or fr * lp.rate_max_radps[0],
+                          p.noise_rate_radps or fr * lp.rate_max_radps[1],
+                          p.noise_yaw_rate_radps or fr * lp.rate_max_radps[2]])
         low = np.concatenate([[lp.thrust_min_n], -lp.rate_max_radps])
         high = np.concatenate([[lp.thrust_max_n], lp.rate_max_radps])
         self.planner = SplinePlanner(4, self.K, self.dt_s, p.knot_dt_s, p.spline, sigma, low, high,
