@@ -23,8 +23,10 @@ goal (:data:`GATES_GOAL_M`) 9 m away, both at the hover altitude.
 gate in order, a point :data:`GATE_APPROACH_M` before its centre along its normal, the centre,
 and a point as far behind it, then the goal: between the approach and the exit points the curve
 is nearly straight along the normal, so it crosses every gate square to its plane, at its centre.
-Its mean speed :data:`GATES_SPEED_MPS` keeps its peak speed at the sampling planners' 1 m/s
-cruise speed (tests/test_gates.py checks the peak). A vehicle succeeds when it passes every gate
+Its mean speed :data:`GATES_SPEED_MPS` keeps it at or below the sampling planners' 1 m/s
+cruise speed within :data:`GATE_APPROACH_M` of every gate (tests/test_gates.py checks it there);
+on the longer legs between the gates it peaks at about 1.24 m/s, where the planners' speed cost
+holds them a little behind it. A vehicle succeeds when it passes every gate
 in order, touches nothing and reaches the goal (:func:`mjquad.flight.metrics.success`); the
 reference is the guide, not the score.
 """
