@@ -10,7 +10,7 @@ The public API (each name is imported when first used, so ``import mjquad`` stay
 - :class:`Scenario` and :func:`load_scenario` (a built-in name or a TOML file);
 - :func:`run`: one flight to a run directory (log, metrics, figures, video);
 - :func:`compare`: a campaign of controllers × scenarios × seeds on identical physics;
-- :class:`Command`: what a controller returns (u [N], φ, θ, ψ [rad]);
+- :class:`Command`: what a controller returns (u [N], τ̃φ, τ̃θ, τ̃ψ [rad/s²]: thrust and body angular accelerations);
 - the controller registry: :func:`register`, :func:`make`, :func:`names`;
 - :mod:`vehicles`: the built-in vehicles and the rules for a user's MJCF file.
 
