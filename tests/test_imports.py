@@ -276,3 +276,19 @@ def test_the_layer_checker_finds_an_upward_import():
 def test_every_import_follows_the_layers():
     """At every level, function-local imports included: no module reaches up."""
     assert layer_violations(import_graph(all_levels=True)) == []
+
+
+#: The size above which a module needs its reason in docs/architecture.md [lines]: "about 500"
+#: there, so a module of up to 500 lines needs none.
+MODULE_SIZE_LINES = 500
+
+
+def test_every_large_module_has_its_reason_in_the_architecture():
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    section = text[text.index("## Module sizes"):]
+    section = section[: section.find("\n## ", 1)] if "\n## " in section[1:] else section
+    modules = sorted((ROOT / "mjquad").rglob("*.py"))
+    assert len(modules) > 50  # the package was found (an empty glob would pass any rule)
+    large = [p.relative_to(ROOT / "mjquad").as_posix() for p in modules if len(p.read_text().splitlines()) > MODULE_SIZE_LINES]
+    missing = [m for m in large if f"`{m}`" not in section]
+    assert not missing, f"modules over {MODULE_SIZE_LINES} lines without their reason in docs/architecture.md#module-sizes: {missing}"
