@@ -142,7 +142,7 @@ BACKENDS = ("numpy", "mujoco")
 #: knots wander. Measured hovering at 1 m for 10 s (seeds 0–5, 256 samples, the largest |z − 1|
 #: after the first second): σ_ω = 20 % of the rate bound, 6.8 cm; 10 %, 1.9 cm; 4 %, 0.3 cm.
 #: Halving it costs the forest nothing: 10/10 layouts reached without contact either way, the
-#: time to goal 7.58 s against 7.43 s, and 10/10 of the gates (docs/benchmark.md), since the
+#: time to goal 7.57 s against 7.43 s, and 10/10 of the gates (docs/benchmark.md), since the
 #: geodesic cost, not the noise, chooses the gap. Predictive sampling keeps the noiseless nominal
 #: whenever it is the best sample, so its noise only explores (hovering, it held within 0.01 mm)
 #: and keeps 20 %.
