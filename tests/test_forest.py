@@ -96,3 +96,23 @@ def test_a_layout_sweep_is_pooled(tmp_path):
     assert float(rows[0]["success_ci_high"]) == pytest.approx(z * z / (2 + z * z), rel=1e-9)
     assert float(rows[0]["min_clearance_m"]) > 0.0  # 0.5 s from the start, 1.5 m outside the field
     assert (out / "cluttered.md").exists() and not (out / "agile.md").exists()
+
+
+def test_the_plan_view_labels_the_forests_range_of_radii():
+    """A forest's trees differ in radius: the plan view's key gives their range, not the first one's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjquad.figures.data import draw_obstacles
+
+    trees = load_scenario("forest").obstacles
+    fig, ax = plt.subplots()
+    try:
+        draw_obstacles(ax, trees)
+        labels = [p.get_label() for p in ax.patches if p.get_label() and not p.get_label().startswith("_")]
+    finally:
+        plt.close(fig)
+    r = [o.radius for o in trees]
+    assert min(r) < max(r) and labels == [f"obstacles (R = {min(r):.2f}–{max(r):.2f} m)"]

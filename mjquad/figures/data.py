@@ -89,10 +89,13 @@ THESIS_TITLES = {
 
 def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | None = None) -> None:
     """The obstacles on a plan view, to scale: a cylinder's disc, a box's footprint (a rectangle
-    turned by its yaw); the first of each shape labelled (a cylinder with its radius [m] when
-    ``with_radius``).
+    turned by its yaw); the first of each shape labelled (the cylinders with their radius [m], or
+    the range of their radii, when ``with_radius``).
     """
     kw = {} if zorder is None else {"zorder": zorder}
+    radii = sorted({o.radius for o in obstacles if o.shape == "cylinder"})
+    # one radius: the obstacle's; several (a forest): their range
+    size = (f"R = {radii[0]:.2f} m" if len(radii) == 1 else f"R = {radii[0]:.2f}–{radii[-1]:.2f} m") if radii else ""
     seen: set[str] = set()
     for o in obstacles:
         first = o.shape not in seen
@@ -101,7 +104,7 @@ def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | N
             ax.add_patch(plt.Polygon(o.corners_xy(), closed=True, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0,
                                      label="box" if first else None, **kw))
             continue
-        label = (f"obstacle (R = {o.radius:.2f} m)" if with_radius else "obstacle") if first else None
+        label = ((f"obstacle ({size})" if len(radii) == 1 else f"obstacles ({size})") if with_radius else "obstacle") if first else None
         ax.add_patch(plt.Circle(o.center, o.radius, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0, label=label, **kw))
 
 

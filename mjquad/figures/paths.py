@@ -29,8 +29,30 @@ def _finish_plan_view(fig, ax, title: str, out: Path, formats) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title)
-    _legend(ax, loc="best")
+    _plan_legend(ax)
     return style.save(fig, out, formats)
+
+
+#: Legend entries above which a plan view's key goes below the axes [-]: a longer key inside them
+#: covers part of the field (a forest's trees), whichever corner it takes.
+PLAN_LEGEND_INSIDE_MAX = 4
+
+
+#: Columns of a long key below a figure laid out by matplotlib's constrained layout [-].
+PLAN_LEGEND_COLUMNS = 2
+
+
+def _plan_legend(ax) -> None:
+    """A plan view's key: inside the axes where it is short, below them where it is long (in a
+    constrained layout, under the whole figure, where the layout makes room for it).
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    if len(handles) <= PLAN_LEGEND_INSIDE_MAX:
+        _legend(ax, loc="best")
+    elif ax.figure.get_layout_engine() is not None:  # a campaign's figure: constrained
+        ax.figure.legend(handles, labels, loc="outside lower center", ncol=PLAN_LEGEND_COLUMNS)
+    else:  # many entries: below the axes, off the paths
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)
 
 
 # --------------------------------------------------------------------------- thesis figures
@@ -141,10 +163,7 @@ def plot_xy(
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_title(title)
-        if len(ax.get_legend_handles_labels()[0]) > 4:  # many entries: below the axes, off the paths
-            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)
-        else:
-            _legend(ax, loc="best")
+        _plan_legend(ax)
         return style.save(fig, out, formats)
 
 
