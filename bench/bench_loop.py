@@ -195,8 +195,8 @@ def run() -> str:
             f"at the physics rate (the thesis' cascade) and the recording take {per[4]:.1f} µs, the three MPCs "
             f"{per[1]:.1f} µs amortised over the {round(steps / (prep.scenario.duration_s / prep.scenario.control_dt_s))} "
             f"physics steps of a tick, the plan log {per[2]:.1f} and the read-out {per[3]:.1f}. The physics-rate path is "
-            "CPython arithmetic, not calls: the five functions written out as one fused kernel were measured at 5 % "
-            "of the flight (not kept), so the target needs compiled code for that path or the attitude loop at "
+            "CPython arithmetic, not calls: the five functions written out as one fused kernel saved 5 % of the "
+            "flight when tried on 2026-12-25 (not kept), so the target needs compiled code for that path or the attitude loop at "
             "the control rate, which would change the thesis' flights.",
         ]
     return "\n".join(lines)
