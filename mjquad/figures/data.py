@@ -94,8 +94,9 @@ def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | N
     """
     kw = {} if zorder is None else {"zorder": zorder}
     radii = sorted({o.radius for o in obstacles if o.shape == "cylinder"})
-    # one radius: the obstacle's; several (a forest): their range
-    size = (f"R = {radii[0]:.2f} m" if len(radii) == 1 else f"R = {radii[0]:.2f}–{radii[-1]:.2f} m") if radii else ""
+    cylinders = "obstacle"  # the cylinders' key: one radius, the obstacle's; several (a forest), their range
+    if with_radius and radii:
+        cylinders = f"obstacle (R = {radii[0]:.2f} m)" if len(radii) == 1 else f"obstacles (R = {radii[0]:.2f}–{radii[-1]:.2f} m)"
     seen: set[str] = set()
     for o in obstacles:
         first = o.shape not in seen
@@ -104,8 +105,8 @@ def draw_obstacles(ax, obstacles, with_radius: bool = True, *, zorder: float | N
             ax.add_patch(plt.Polygon(o.corners_xy(), closed=True, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0,
                                      label="box" if first else None, **kw))
             continue
-        label = ((f"obstacle ({size})" if len(radii) == 1 else f"obstacles ({size})") if with_radius else "obstacle") if first else None
-        ax.add_patch(plt.Circle(o.center, o.radius, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0, label=label, **kw))
+        ax.add_patch(plt.Circle(o.center, o.radius, color=style.OBSTACLE_COLOR, alpha=0.9, lw=0,
+                                label=cylinders if first else None, **kw))
 
 
 def draw_gates(ax, gates, *, zorder: float | None = None) -> None:

@@ -36,8 +36,6 @@ def _finish_plan_view(fig, ax, title: str, out: Path, formats) -> Path:
 #: Legend entries above which a plan view's key goes below the axes [-]: a longer key inside them
 #: covers part of the field (a forest's trees), whichever corner it takes.
 PLAN_LEGEND_INSIDE_MAX = 4
-
-
 #: Columns of a long key below a figure laid out by matplotlib's constrained layout [-].
 PLAN_LEGEND_COLUMNS = 2
 
